@@ -1,0 +1,29 @@
+"""The exception family of :mod:`sim`."""
+
+
+class SimError(Exception):
+    """Base of every error raised by :mod:`sim`."""
+
+
+class SpectrumError(SimError, ValueError):
+    """Spectral input that cannot be used: wrong shape, NaN/inf, bad grid."""
+
+
+class UndefinedColourError(SimError, ValueError):
+    """Relative colour asked for a stimulus whose luminance integral is not positive.
+
+    ``K = 100 / sum(S * ybar * dlambda)`` has no value when that sum is zero
+    (or negative, as noise can make it). ``indices`` holds the offending rows.
+    """
+
+    def __init__(self, message: str, indices=()):
+        super().__init__(message)
+        self.indices = tuple(int(i) for i in indices)
+
+
+def describe_rows(indices, names=None, limit: int = 5) -> str:
+    """Name up to ``limit`` offending rows, by name where names are known."""
+    indices = [int(i) for i in indices]
+    shown = [repr(names[i]) if names is not None else f"#{i}" for i in indices[:limit]]
+    more = f" and {len(indices) - limit} more" if len(indices) > limit else ""
+    return ", ".join(shown) + more
