@@ -1,0 +1,62 @@
+"""``rig colour SPECTRA.csv``: tristimulus values, chromaticity and CIELAB of spectra."""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+import pandas as pd
+
+from rig.tables import read_spectra_csv, write_csv
+from sim.colour_difference import XYZ_to_Lab
+from sim.spectral_grid import CANONICAL_GRID, resample_spectra
+from sim.tristimulus import XYZ_to_xy, spectra_to_XYZ_absolute, spectra_to_XYZ_relative
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "colour",
+        help="XYZ, xy and CIELAB of spectra in a CSV",
+        description="Read spectra (first column wavelength_nm, one column per spectrum), "
+        "resample them onto 380-780 nm at 1 nm, and write one row per spectrum: name, X, Y, Z, "
+        "x, y, L, a, b. X, Y, Z are relative (Y = 100) unless --absolute.",
+    )
+    parser.add_argument("spectra", metavar="SPECTRA.csv")
+    parser.add_argument(
+        "--absolute",
+        action="store_true",
+        help="absolute colour (683 lm/W): for W/(m^2 nm) input, Y and illuminance_lx are in lx",
+    )
+    parser.add_argument("--white", default="D65", help="CIELAB reference white (default D65)")
+    parser.add_argument("--out", metavar="OUT.csv", help="write here instead of stdout")
+    parser.set_defaults(func=run)
+
+
+def run(args) -> int:
+    names, wavelength_nm, values = read_spectra_csv(args.spectra)
+    resampled = resample_spectra(wavelength_nm, values, CANONICAL_GRID)
+    for lo, hi in resampled.held_nm:
+        print(
+            f"rig colour: {args.spectra}: {lo:g}-{hi:g} nm lies outside the measured range; "
+            "the nearest measured value is held there",
+            file=sys.stderr,
+        )
+    spectra = resampled.values
+    relative = spectra_to_XYZ_relative(spectra, names=names)
+    XYZ = spectra_to_XYZ_absolute(spectra, names=names) if args.absolute else relative
+    xy = XYZ_to_xy(relative)
+    Lab = XYZ_to_Lab(relative, args.white)
+    frame = pd.DataFrame(
+        {
+            "name": names,
+            "X": XYZ[:, 0], "Y": XYZ[:, 1], "Z": XYZ[:, 2],
+            "x": xy[:, 0], "y": xy[:, 1],
+            "L": Lab[:, 0], "a": Lab[:, 1], "b": Lab[:, 2],
+        }
+    )
+    if args.absolute:
+        frame["illuminance_lx"] = XYZ[:, 1]
+    write_csv(frame, args.out)
+    if args.out:
+        print(f"rig colour: {len(frame)} spectra -> {args.out}", file=sys.stderr)
+    return 0 if np.all(np.isfinite(XYZ)) else 1

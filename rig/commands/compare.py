@@ -1,0 +1,82 @@
+"""``rig compare A.csv B.csv``: ΔE*ab and ΔE00 per pattern, and the tolerance table."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+import numpy as np
+import pandas as pd
+
+from rig.errors import InputError
+from rig.tables import match_patterns, read_xyz_csv, write_csv
+from sim.comparison import compare_XYZ, summarise
+from sim.tolerance import CLASS_NAMES, format_table
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "compare",
+        help="colour difference of two pattern, X, Y, Z tables",
+        description="Match two tables of pattern, X, Y, Z by pattern and give ΔE*ab (CIE 1976) "
+        "and ΔE00 (CIEDE2000) per pattern, with the tolerance-class table scored on ΔE*ab. By "
+        "default each colour is scaled to Y = 100 first, so ΔE is chromaticity alone.",
+    )
+    parser.add_argument("a", metavar="A.csv")
+    parser.add_argument("b", metavar="B.csv")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--white", default="D65", help="CIELAB reference white (default D65)")
+    parser.add_argument(
+        "--absolute-white",
+        type=float,
+        metavar="YN",
+        help="use XYZ as given against a white of luminance YN (same unit): brightness counts",
+    )
+    parser.add_argument("--out", metavar="PER_PATTERN.csv", help="write per-pattern ΔE here")
+    parser.set_defaults(func=run)
+
+
+def run(args) -> int:
+    if args.absolute_white is not None and not (args.absolute_white > 0):
+        raise InputError(f"--absolute-white {args.absolute_white}: must be a positive luminance")
+    a, b = match_patterns(args.a, read_xyz_csv(args.a), args.b, read_xyz_csv(args.b))
+    names = list(a.index)
+    result = compare_XYZ(
+        a.to_numpy(), b.to_numpy(), white=args.white, Y_n=args.absolute_white, names=names
+    )
+    summary = summarise(result)
+    if args.out:
+        per_pattern = pd.DataFrame(
+            {
+                "pattern": names,
+                "delta_e_cie1976": result.delta_E_1976,
+                "delta_e_ciede2000": result.delta_E_2000,
+                "class": np.asarray(CLASS_NAMES)[result.class_index],
+            }
+        )
+        write_csv(per_pattern, args.out)
+    if args.json:
+        json.dump(summary, sys.stdout, indent=2)
+        sys.stdout.write("\n")
+        return 0
+    print(format_summary(summary, args))
+    return 0
+
+
+def format_summary(summary: dict, args) -> str:
+    mode = (
+        f"absolute, white {args.white} at Y = {args.absolute_white:g}"
+        if args.absolute_white
+        else f"relative (Y = 100), white {args.white}"
+    )
+    lines = [f"{summary['n']} patterns, {mode}"]
+    for key, label in (("cie1976", "ΔE*ab"), ("ciede2000", "ΔE00 ")):
+        s = summary["delta_e"][key]
+        lines.append(
+            f"{label}  mean {s['mean']:.3f}  median {s['median']:.3f}  p95 {s['p95']:.3f}  "
+            f"max {s['max']:.3f}"
+        )
+    lines += ["", format_table(summary["classes"])]
+    if args.out:
+        lines.append(f"\nper-pattern ΔE -> {args.out}")
+    return "\n".join(lines)

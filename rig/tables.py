@@ -1,0 +1,145 @@
+"""Reading and writing the CSV tables of the CLI, with errors a user can act on.
+
+Two shapes:
+
+- spectra: first column ``wavelength_nm`` (strictly increasing), then one
+  column per spectrum, named in the header;
+- colours: columns ``pattern, X, Y, Z`` (more columns are ignored), one row
+  per pattern, ``pattern`` unique.
+
+Every problem raises :class:`rig.errors.InputError` naming the file, the line
+(the header is line 1) or column, and what was expected.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from rig.errors import InputError
+
+WAVELENGTH_COLUMN = "wavelength_nm"
+XYZ_COLUMNS = ("pattern", "X", "Y", "Z")
+
+
+def _read_text_table(path: Path) -> pd.DataFrame:
+    try:
+        return pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True)
+    except FileNotFoundError:
+        raise InputError(f"{path}: no such file") from None
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as error:
+        first_line = str(error).splitlines()[0] if str(error) else type(error).__name__
+        raise InputError(f"{path}: not a readable CSV table ({first_line})") from None
+
+
+def _numeric(path: Path, frame: pd.DataFrame, columns) -> np.ndarray:
+    """The named columns as float64, refusing any cell that is not a number."""
+    out = np.empty((len(frame), len(columns)))
+    for j, column in enumerate(columns):
+        text = frame[column].str.strip()
+        values = pd.to_numeric(text, errors="coerce").to_numpy(dtype=np.float64)
+        written_nan = text.str.lower().isin(["nan", "+nan", "-nan"]).to_numpy()
+        bad = np.flatnonzero(np.isnan(values) & ~written_nan)
+        if bad.size:
+            row = int(bad[0])
+            raise InputError(
+                f"{path}: line {row + 2}, column {column!r}: {frame[column].iloc[row]!r} is not "
+                "a number"
+            )
+        out[:, j] = values
+    return out
+
+
+def read_spectra_csv(path) -> tuple[list[str], np.ndarray, np.ndarray]:
+    """Return (names, wavelength_nm (M,), spectra (N, M)) from a spectra CSV."""
+    path = Path(path)
+    frame = _read_text_table(path)
+    columns = [str(c).strip() for c in frame.columns]
+    frame.columns = columns
+    if WAVELENGTH_COLUMN not in columns:
+        raise InputError(
+            f"{path}: no {WAVELENGTH_COLUMN!r} column; the first column must be "
+            f"{WAVELENGTH_COLUMN!r}, then one column per spectrum (found: "
+            f"{', '.join(columns[:5])})"
+        )
+    if columns[0] != WAVELENGTH_COLUMN:
+        raise InputError(f"{path}: column {WAVELENGTH_COLUMN!r} must come first, not "
+                         f"{columns[0]!r}")
+    names = columns[1:]
+    if not names:
+        raise InputError(f"{path}: no spectrum columns after {WAVELENGTH_COLUMN!r}")
+    if len(frame) < 2:
+        raise InputError(f"{path}: need at least two wavelength rows, found {len(frame)}")
+    values = _numeric(path, frame, columns)
+    wavelength_nm = values[:, 0]
+    if not np.all(np.isfinite(wavelength_nm)):
+        row = int(np.flatnonzero(~np.isfinite(wavelength_nm))[0])
+        raise InputError(f"{path}: line {row + 2}, column {WAVELENGTH_COLUMN!r}: not finite")
+    steps = np.diff(wavelength_nm)
+    if np.any(steps <= 0):
+        row = int(np.flatnonzero(steps <= 0)[0]) + 1
+        raise InputError(
+            f"{path}: line {row + 2}, column {WAVELENGTH_COLUMN!r}: {wavelength_nm[row]:g} nm "
+            f"after {wavelength_nm[row - 1]:g} nm; wavelengths must increase strictly"
+        )
+    return names, wavelength_nm, values[:, 1:].T.copy()
+
+
+def read_xyz_csv(path) -> pd.DataFrame:
+    """Return a frame indexed by ``pattern`` with float columns X, Y, Z."""
+    path = Path(path)
+    frame = _read_text_table(path)
+    frame.columns = [str(c).strip() for c in frame.columns]
+    missing = [c for c in XYZ_COLUMNS if c not in frame.columns]
+    if missing:
+        raise InputError(
+            f"{path}: missing column(s) {', '.join(map(repr, missing))}; expected columns "
+            f"{', '.join(XYZ_COLUMNS)}"
+        )
+    patterns = frame["pattern"].str.strip()
+    empty = np.flatnonzero((patterns == "").to_numpy())
+    if empty.size:
+        raise InputError(f"{path}: line {empty[0] + 2}, column 'pattern': empty pattern id")
+    duplicated = np.flatnonzero(patterns.duplicated().to_numpy())
+    if duplicated.size:
+        row = int(duplicated[0])
+        raise InputError(
+            f"{path}: line {row + 2}, column 'pattern': {patterns.iloc[row]!r} appears twice; "
+            "pattern ids must be unique"
+        )
+    values = _numeric(path, frame, XYZ_COLUMNS[1:])
+    bad = np.argwhere(~np.isfinite(values))
+    if bad.size:
+        row, col = bad[0]
+        raise InputError(
+            f"{path}: line {row + 2}, column {XYZ_COLUMNS[1 + col]!r}: not a finite number"
+        )
+    return pd.DataFrame(values, index=pd.Index(patterns, name="pattern"), columns=["X", "Y", "Z"])
+
+
+def match_patterns(path_a, a: pd.DataFrame, path_b, b: pd.DataFrame):
+    """Align two colour tables on ``pattern``; refuse ids present in only one."""
+    only_a = a.index.difference(b.index, sort=False)
+    only_b = b.index.difference(a.index, sort=False)
+    for path, other, ids in ((path_a, path_b, only_a), (path_b, path_a, only_b)):
+        if len(ids):
+            shown = ", ".join(map(repr, list(ids[:5]))) + (
+                f" and {len(ids) - 5} more" if len(ids) > 5 else ""
+            )
+            raise InputError(
+                f"{path}: column 'pattern': {shown} not in {other}; both files must hold the "
+                "same pattern ids"
+            )
+    return a, b.loc[a.index]
+
+
+def write_csv(frame: pd.DataFrame, out) -> None:
+    """Write ``frame`` to a path, or to stdout when ``out`` is None or '-'."""
+    import sys
+
+    if out in (None, "-"):
+        frame.to_csv(sys.stdout, index=False, float_format="%.10g")
+    else:
+        frame.to_csv(out, index=False, float_format="%.10g")
