@@ -16,7 +16,12 @@ from rig import __version__
 from rig.errors import InputError, RigError
 from sim.errors import SimError
 
-COMMAND_MODULES: tuple[str, ...] = ()
+COMMAND_MODULES: tuple[str, ...] = (
+    "rig.commands.colour",
+    "rig.commands.compare",
+    "rig.commands.bench",
+    "rig.commands.demo",
+)
 
 INPUT_ERRORS = (InputError, SimError)
 """Errors in what the user gave: exit status 2."""

@@ -48,7 +48,9 @@ def _numeric(path: Path, frame: pd.DataFrame, columns) -> np.ndarray:
                 f"{path}: line {row + 2}, column {column!r}: {frame[column].iloc[row]!r} is not "
                 "a number"
             )
-        out[:, j] = values
+        # numpy parses strings with Python's float(), which rounds correctly; pandas'
+        # fast parser can be off by an ulp, and the instruments' digits must survive.
+        out[:, j] = np.asarray(text.to_numpy(dtype=str), dtype=np.float64)
     return out
 
 
@@ -135,11 +137,20 @@ def match_patterns(path_a, a: pd.DataFrame, path_b, b: pd.DataFrame):
     return a, b.loc[a.index]
 
 
+def shortest_repr(value: float) -> str:
+    """The shortest text that reads back as the same float (Python's repr)."""
+    return repr(float(value))
+
+
 def write_csv(frame: pd.DataFrame, out) -> None:
-    """Write ``frame`` to a path, or to stdout when ``out`` is None or '-'."""
+    """Write ``frame`` to a path, or to stdout when ``out`` is None or '-'.
+
+    Floats are written with Python's shortest round-trip repr, so a table read
+    back holds bit-identical numbers. pandas' default formats through numpy's
+    print options, which colour-science sets to numpy 1.13's legacy style
+    (12 significant digits) when it is imported.
+    """
     import sys
 
-    if out in (None, "-"):
-        frame.to_csv(sys.stdout, index=False, float_format="%.10g")
-    else:
-        frame.to_csv(out, index=False, float_format="%.10g")
+    target = sys.stdout if out in (None, "-") else out
+    frame.to_csv(target, index=False, float_format=shortest_repr)

@@ -67,22 +67,30 @@ def white_xy(white) -> np.ndarray:
     ``A``, ...), a string ``"x,y"``, or a pair of numbers.
     """
     if isinstance(white, str):
-        table = colour.CCS_ILLUMINANTS[OBSERVER]
-        if white in table:
-            return np.asarray(table[white], dtype=np.float64)
-        parts = white.split(",")
-        try:
-            xy = np.array([float(p) for p in parts])
-        except ValueError:
-            xy = np.array([])
-        if xy.size != 2:
-            raise SpectrumError(
-                f"white {white!r}: allowed are an illuminant name ({', '.join(white_names())}) "
-                "or a chromaticity 'x,y'"
-            ) from None
-    else:
-        xy = np.asarray(white, dtype=np.float64).reshape(-1)
-    if xy.size != 2 or not np.all(np.isfinite(xy)) or xy[1] <= 0 or xy.sum() >= 1 or np.any(xy <= 0):
+        return _named_white_xy(white).copy()
+    return _checked_xy(np.asarray(white, dtype=np.float64).reshape(-1), white)
+
+
+@lru_cache(maxsize=64)
+def _named_white_xy(white: str) -> np.ndarray:
+    # cached: colour-science's case-insensitive mapping slugifies every key on each lookup
+    table = colour.CCS_ILLUMINANTS[OBSERVER]
+    if white in table:
+        return np.asarray(table[white], dtype=np.float64)
+    try:
+        xy = np.array([float(p) for p in white.split(",")])
+    except ValueError:
+        xy = np.array([])
+    if xy.size != 2:
+        raise SpectrumError(
+            f"white {white!r}: allowed are an illuminant name ({', '.join(white_names())}) "
+            "or a chromaticity 'x,y'"
+        )
+    return _checked_xy(xy, white)
+
+
+def _checked_xy(xy: np.ndarray, white) -> np.ndarray:
+    if xy.size != 2 or not np.all(np.isfinite(xy)) or np.any(xy <= 0) or xy.sum() >= 1:
         raise SpectrumError(f"white {white!r}: x and y must be positive with x + y < 1")
     return xy
 

@@ -28,9 +28,10 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from sim.datasets import K_M_LM_PER_W, cmfs_on
 from sim.errors import SpectrumError
 from sim.spectral_grid import CANONICAL_GRID, SpectralGrid
-from sim.tristimulus import check_spectra, spectra_to_XYZ_absolute
+from sim.tristimulus import check_spectra
 
 CHANNELS = ("R", "G", "B", "Y")
 
@@ -64,9 +65,12 @@ class ChannelModel:
         with level 0 the dark; NaN rows above a channel's highest measured level.
     channels : C channel names.
     grid : the spectral grid of the table.
+    dtype : precision of the XYZ tables; ``np.float32`` is the fast path whose
+        error ``rig bench colour`` measures.
     """
 
-    def __init__(self, table: np.ndarray, channels=CHANNELS, grid: SpectralGrid = CANONICAL_GRID):
+    def __init__(self, table: np.ndarray, channels=CHANNELS, grid: SpectralGrid = CANONICAL_GRID,
+                 dtype=np.float64):
         self.table = np.asarray(table, dtype=np.float64)
         self.channels = tuple(channels)
         self.grid = grid
@@ -77,14 +81,17 @@ class ChannelModel:
             )
         self.dark = self.table[0, 0]
         self.max_level = self.table.shape[1] - 1
-        usable = np.isfinite(self.table).all(axis=2)
-        self.highest_level = np.array([int(np.flatnonzero(row)[-1]) for row in usable])
-        net = self.table - self.dark
-        self._net_spectra = np.nan_to_num(net, nan=0.0)
-        self._net_XYZ = spectra_to_XYZ_absolute(
-            self._net_spectra.reshape(-1, grid.size), grid
-        ).reshape(len(self.channels), self.max_level + 1, 3)
-        self.dark_XYZ = spectra_to_XYZ_absolute(self.dark, grid)[0]
+        # XYZ is linear in the spectrum: one product gives every level's XYZ, and a
+        # row holding NaN (a level above the last measured one) shows as non-finite XYZ.
+        flat = self.table.reshape(-1, grid.size).astype(dtype, copy=False)
+        XYZ = (flat @ cmfs_on(grid).astype(dtype)).reshape(len(self.channels), -1, 3)
+        XYZ *= dtype(K_M_LM_PER_W * grid.step_nm)
+        usable = np.isfinite(XYZ).all(axis=2)
+        if not usable[:, 0].all():
+            raise SpectrumError("table: level 0 (the dark) must be finite for every channel")
+        self.highest_level = np.argmin(np.c_[usable, np.zeros(len(usable), bool)], axis=1) - 1
+        self.dark_XYZ = XYZ[0, 0].astype(np.float64)
+        self._net_XYZ = np.where(usable[..., np.newaxis], XYZ - XYZ[0, 0], 0.0).astype(dtype)
 
     @classmethod
     def from_measurements(
@@ -107,7 +114,8 @@ class ChannelModel:
                     f"channel {channel}: need one integer level per spectrum, got levels of "
                     f"shape {levels.shape} for {spectra.shape[0]} spectra"
                 )
-            if levels.min() < 0 or levels.max() > max_level or np.unique(levels).size != levels.size:
+            distinct = np.unique(levels).size == levels.size
+            if levels.min() < 0 or levels.max() > max_level or not distinct:
                 raise SpectrumError(
                     f"channel {channel}: levels must be distinct and within 0..{max_level}"
                 )
@@ -153,4 +161,5 @@ class ChannelModel:
         """(N, W) spectra of patterns (N, C): ``D + sum_c (S_c(L_c) - D)``."""
         levels = self.check_levels(levels)
         channel_index = np.arange(len(self.channels))
-        return self.dark + self._net_spectra[channel_index, levels].sum(axis=1)
+        net = self.table[channel_index, levels] - self.dark
+        return self.dark + net.sum(axis=1)

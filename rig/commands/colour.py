@@ -42,10 +42,25 @@ def run(args) -> int:
             file=sys.stderr,
         )
     spectra = resampled.values
-    relative = spectra_to_XYZ_relative(spectra, names=names)
-    XYZ = spectra_to_XYZ_absolute(spectra, names=names) if args.absolute else relative
-    xy = XYZ_to_xy(relative)
-    Lab = XYZ_to_Lab(relative, args.white)
+    if args.absolute:
+        XYZ = spectra_to_XYZ_absolute(spectra, names=names)
+        # a dark spectrum has an absolute colour (zero) but no chromaticity: flag it
+        defined = XYZ[:, 1] > 0
+        for name in np.asarray(names)[~defined]:
+            print(f"rig colour: {args.spectra}: spectrum {name!r} has no luminance; x, y, L, a, "
+                  "b are left empty", file=sys.stderr)
+    else:
+        defined = np.ones(len(names), bool)
+    relative = np.full((len(names), 3), np.nan)
+    relative[defined] = spectra_to_XYZ_relative(
+        spectra[defined], names=list(np.asarray(names)[defined])
+    )
+    if not args.absolute:
+        XYZ = relative
+    xy = np.full((len(names), 2), np.nan)
+    Lab = np.full((len(names), 3), np.nan)
+    xy[defined] = XYZ_to_xy(relative[defined])
+    Lab[defined] = XYZ_to_Lab(relative[defined], args.white)
     frame = pd.DataFrame(
         {
             "name": names,
@@ -59,4 +74,4 @@ def run(args) -> int:
     write_csv(frame, args.out)
     if args.out:
         print(f"rig colour: {len(frame)} spectra -> {args.out}", file=sys.stderr)
-    return 0 if np.all(np.isfinite(XYZ)) else 1
+    return 0

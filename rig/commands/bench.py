@@ -1,0 +1,51 @@
+"""``rig bench colour``: the project's benchmarks (see docs/benchmarks.md)."""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import sys
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser("bench", help="benchmarks: run time against error")
+    which = parser.add_subparsers(dest="bench", required=True, metavar="BENCH")
+    colour_parser = which.add_parser(
+        "colour", help="10^4 patterns from the characterisation table to ΔE per class"
+    )
+    colour_parser.add_argument("--json", action="store_true", help="print the rows as JSON")
+    colour_parser.add_argument("--repeats", type=int, default=20,
+                               help="timed repeats per vectorised row; the best is kept")
+    colour_parser.add_argument("--reference-patterns", type=int, default=None,
+                               help="patterns for the slow reference loop (default all)")
+    colour_parser.set_defaults(func=run_colour)
+
+
+def cpu_model() -> str:
+    try:
+        with open("/proc/cpuinfo") as cpuinfo:
+            for line in cpuinfo:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def machine_description() -> str:
+    return f"{cpu_model()}, {os.cpu_count()} cores, Python {platform.python_version()}"
+
+
+def run_colour(args) -> int:
+    from rig.bench_colour import format_rows, rows_as_dicts, run_benchmark
+
+    rows = run_benchmark(repeats=max(1, args.repeats), reference_patterns=args.reference_patterns)
+    if args.json:
+        json.dump({"machine": machine_description(), "rows": rows_as_dicts(rows)}, sys.stdout,
+                  indent=2)
+        sys.stdout.write("\n")
+    else:
+        print(f"machine: {machine_description()}  (synthetic LED channels, simulated meter)")
+        print(format_rows(rows))
+    return 0

@@ -1,0 +1,63 @@
+import colour
+import numpy as np
+import pandas as pd
+import pytest
+
+from sim.datasets import cmfs_on, illuminant_on
+from sim.led import DEFAULT_CHANNELS, ohno2005
+from sim.meter_model import FilterMismatch, TristimulusMeter, f1_prime, round_significant
+from sim.spectral_grid import CANONICAL_GRID
+from sim.tristimulus import spectra_to_XYZ_absolute
+
+
+def test_ohno_shape_matches_colour_science():
+    sd = colour.colorimetry.sd_single_led_Ohno2005(
+        600, half_spectral_width=20, shape=CANONICAL_GRID.to_colour_shape()
+    )
+    np.testing.assert_allclose(ohno2005(CANONICAL_GRID.wavelengths_nm, 600, 20), sd.values,
+                               rtol=1e-12)
+
+
+def test_led_power_grows_with_level_and_peak_shifts_red():
+    R = DEFAULT_CHANNELS[0]
+    spectra = R.spectra([100, 500, 1000])
+    power = spectra.sum(axis=1)
+    assert np.all(np.diff(power) > 0)
+    peaks = CANONICAL_GRID.wavelengths_nm[spectra.argmax(axis=1)]
+    assert peaks[-1] > peaks[0]
+
+
+def test_perfect_filters_have_f1_prime_zero_and_read_like_the_cmfs():
+    meter = TristimulusMeter(FilterMismatch((0, 0, 0), (0, 0, 0)), digits=15)
+    assert meter.f1_prime == pytest.approx(0.0, abs=1e-12)
+    S = DEFAULT_CHANNELS[1].spectra([700])
+    np.testing.assert_allclose(meter.read_XYZ(S), spectra_to_XYZ_absolute(S), rtol=1e-9)
+
+
+def test_meter_reads_illuminant_a_right_after_calibration():
+    meter = TristimulusMeter()
+    A = illuminant_on("A") * 1e-3
+    np.testing.assert_allclose(meter.read_XYZ(A), spectra_to_XYZ_absolute(A), rtol=5e-4)
+    assert 0.001 < meter.f1_prime < 0.1
+
+
+def test_f1_prime_of_a_shifted_v_lambda_grows_with_the_shift():
+    V = cmfs_on()[:, 1]
+    wl = CANONICAL_GRID.wavelengths_nm
+    values = [f1_prime(np.interp(wl - d, wl, V)) for d in (0.5, 1, 2)]
+    assert values[0] < values[1] < values[2]
+
+
+def test_round_significant_keeps_four_digits():
+    np.testing.assert_array_equal(round_significant([27.349, 0.45454, 0.0, -1234.6]),
+                                  [27.35, 0.4545, 0.0, -1235.0])
+
+
+def test_bundled_fixture_is_what_the_led_model_gives():
+    path = "fixtures/spectra/rgby-channels-synthetic.csv"
+    frame = pd.read_csv(path)
+    levels = np.arange(100, 1001, 100)
+    for channel in DEFAULT_CHANNELS:
+        table = frame[[f"{channel.name}@{lv}" for lv in levels]].to_numpy().T
+        np.testing.assert_allclose(table, channel.spectra(levels), rtol=1e-6, atol=1e-30)
+    assert np.all(frame["dark"] == 0)
