@@ -1,22 +1,27 @@
-"""Spectra of LED channels at every dimming level (a physical model, not a measurement).
+"""Spectra of a multi-channel LED luminaire at any pattern (a physical model).
 
 The emission shape of one LED is Ohno's (2005) model,
 ``S(l) = (g + 2 g^5) / 3`` with ``g = exp(-((l - l0) / w)^2)`` and ``w`` the
 half spectral width; colour-science's ``sd_single_led_Ohno2005`` is the same
 formula and serves as the test oracle.
 
-Dimming changes more than the power (Schubert, *Light-Emitting Diodes*,
-2nd ed., ch. 6):
+What dimming and heat do (Schubert, *Light-Emitting Diodes*, 2nd ed., ch. 6
+and 15):
 
 - the radiant power follows the duty cycle through a non-linear driver,
   ``P = P_max (L / L_max) ** gamma``;
-- the junction warms with the drive current: the power droops by
-  ``droop`` at full level, and the peak shifts to longer wavelengths by
-  ``shift_nm`` at full level (about 0.1-0.3 nm/K for AlInGaP red and amber,
-  less for InGaN), and the band broadens by ``broadening_nm``.
+- the junction temperature rises with electrical power: by ``own_K_per_W``
+  for the channel's own power (fast, junction to heat sink), and by
+  ``shared_K_per_W`` for the power of *all* channels on the common heat
+  sink (slow: it follows ``1 - exp(-t / warmup_tau_s)`` from switch-on);
+- a warmer junction emits less (``droop_per_K``), further to the red
+  (``shift_nm_per_K``) and broader (``broadening_nm_per_K``). AlInGaP red is
+  the most sensitive; InGaN blue and green and phosphor-converted amber much
+  less.
 
-:class:`LedChannel` holds one channel's parameters; ``spectra(levels)`` gives
-(N, W) spectral irradiance in W/(m^2 nm) at the instrument's position.
+So a channel measured alone (the characterisation) is cooler than the same
+channel in a pattern with others on: the sum of single-channel spectra, which
+the simulator uses, misses that thermal crosstalk, most for the red.
 """
 
 from __future__ import annotations
@@ -44,48 +49,88 @@ def ohno2005(wavelength_nm, peak_nm, half_width_nm) -> np.ndarray:
 
 @dataclass(frozen=True)
 class LedChannel:
-    """One LED channel of a luminaire.
-
-    ``peak_irradiance`` is the spectral irradiance at the peak, W/(m^2 nm),
-    at full level before droop.
-    """
+    """One LED channel. ``peak_irradiance`` (W/(m^2 nm)) is at full level with a cold junction."""
 
     name: str
     peak_nm: float
     half_width_nm: float
     peak_irradiance: float
     gamma: float = 1.0
-    droop: float = 0.0
-    shift_nm: float = 0.0
-    broadening_nm: float = 0.0
+    electrical_power_W: float = 3.0
+    droop_per_K: float = 0.0
+    shift_nm_per_K: float = 0.0
+    broadening_nm_per_K: float = 0.0
     max_level: int = 1000
 
-    def relative_drive(self, levels) -> np.ndarray:
+    def drive(self, levels) -> np.ndarray:
         return np.asarray(levels, dtype=np.float64) / self.max_level
 
-    def spectra(self, levels, grid: SpectralGrid = CANONICAL_GRID, heat=None) -> np.ndarray:
-        """(N, W) spectral irradiance at ``levels`` (N,).
-
-        ``heat`` (N,) in 0..1 is the junction's thermal state relative to
-        steady state at full level; by default the steady state at each
-        level (``heat = level / max_level``).
-        """
-        drive = self.relative_drive(levels)
-        heat = drive if heat is None else np.asarray(heat, dtype=np.float64)
-        power = drive**self.gamma * (1.0 - self.droop * heat)
+    def spectra(self, levels, rise_K, grid: SpectralGrid = CANONICAL_GRID) -> np.ndarray:
+        """(N, W) spectral irradiance at ``levels`` (N,) with junction rise ``rise_K`` (N,)."""
+        rise_K = np.asarray(rise_K, dtype=np.float64)
+        power = self.drive(levels) ** self.gamma * np.clip(1.0 - self.droop_per_K * rise_K, 0, None)
         shape = ohno2005(
             grid.wavelengths_nm,
-            self.peak_nm + self.shift_nm * heat,
-            self.half_width_nm + self.broadening_nm * heat,
+            np.atleast_1d(self.peak_nm + self.shift_nm_per_K * rise_K),
+            np.atleast_1d(self.half_width_nm + self.broadening_nm_per_K * rise_K),
         )
-        return (self.peak_irradiance * power)[:, np.newaxis] * shape
+        return (self.peak_irradiance * np.atleast_1d(power))[:, np.newaxis] * shape
 
 
-DEFAULT_CHANNELS = (
-    LedChannel("R", 635.0, 9.0, 0.0200, gamma=1.15, droop=0.12, shift_nm=3.0, broadening_nm=1.5),
-    LedChannel("G", 525.0, 17.0, 0.0080, gamma=1.08, droop=0.06, shift_nm=1.0, broadening_nm=1.0),
-    LedChannel("B", 450.0, 11.0, 0.0120, gamma=1.05, droop=0.05, shift_nm=0.8, broadening_nm=0.6),
-    LedChannel("Y", 590.0, 8.0, 0.0110, gamma=1.12, droop=0.15, shift_nm=2.5, broadening_nm=1.2),
+@dataclass(frozen=True)
+class Luminaire:
+    """Channels on one heat sink; see the module docstring for the thermal model."""
+
+    channels: tuple[LedChannel, ...]
+    own_K_per_W: float = 8.0
+    shared_K_per_W: float = 2.5
+    warmup_tau_s: float = 600.0
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(c.name for c in self.channels)
+
+    def junction_rise_K(self, levels, time_on_s=np.inf) -> np.ndarray:
+        """(N, C) junction temperature rise above ambient for patterns (N, C)."""
+        levels = np.atleast_2d(levels)
+        power_W = np.stack(
+            [c.drive(levels[:, i]) * c.electrical_power_W for i, c in enumerate(self.channels)],
+            axis=1,
+        )
+        warm = 1.0 - np.exp(-np.asarray(time_on_s, dtype=np.float64) / self.warmup_tau_s)
+        shared = self.shared_K_per_W * power_W.sum(axis=1) * warm
+        return self.own_K_per_W * power_W + np.reshape(shared, (-1, 1))
+
+    def spectra(self, levels, time_on_s=np.inf, grid: SpectralGrid = CANONICAL_GRID):
+        """(N, W) spectral irradiance of patterns (N, C) after ``time_on_s`` switched on."""
+        levels = np.atleast_2d(levels)
+        rise = self.junction_rise_K(levels, time_on_s)
+        total = np.zeros((levels.shape[0], grid.size))
+        for i, channel in enumerate(self.channels):
+            total += channel.spectra(levels[:, i], rise[:, i], grid)
+        return total
+
+    def single_channel_spectra(self, index: int, levels, time_on_s=np.inf, grid=CANONICAL_GRID):
+        """(N, W) channel ``index`` alone at ``levels`` (the others off)."""
+        patterns = np.zeros((np.size(levels), len(self.channels)), dtype=np.int64)
+        patterns[:, index] = levels
+        return self.spectra(patterns, time_on_s, grid)
+
+
+DEFAULT_LUMINAIRE = Luminaire(
+    channels=(
+        LedChannel("R", 633.0, 10.0, 0.060, gamma=1.12, electrical_power_W=3.0,
+                   droop_per_K=0.0055, shift_nm_per_K=0.13, broadening_nm_per_K=0.03),
+        LedChannel("G", 525.0, 19.0, 0.030, gamma=1.06, electrical_power_W=3.0,
+                   droop_per_K=0.0030, shift_nm_per_K=0.035, broadening_nm_per_K=0.02),
+        LedChannel("B", 452.0, 12.0, 0.045, gamma=1.04, electrical_power_W=3.0,
+                   droop_per_K=0.0015, shift_nm_per_K=0.025, broadening_nm_per_K=0.01),
+        LedChannel("Y", 592.0, 42.0, 0.022, gamma=1.08, electrical_power_W=3.0,
+                   droop_per_K=0.0012, shift_nm_per_K=0.015, broadening_nm_per_K=0.02),
+    ),
 )
-"""Channels near the study's (B 450, G 525, Y 590, R 630-660 nm); parameters are typical
-datasheet values for lighting LEDs, chosen for the synthetic benchmark and demo data."""
+"""Channels near the study's (B 452, G 525, Y 592 phosphor-converted amber, R 633 nm);
+temperature coefficients typical of datasheets for lighting LEDs. Synthetic: used by the
+benchmark, the bundled fixture and the virtual lab's defaults."""
+
+DEFAULT_CHANNELS = DEFAULT_LUMINAIRE.channels
