@@ -1,0 +1,289 @@
+"""Rig configurations: which driver and port each device of a lab uses.
+
+A rig is a TOML file with a ``[dimmer]`` table (required) and ``[meter]`` and
+``[spectrometer]`` tables (each optional: a rig may lack an instrument). The
+built-in rig ``virtual`` (``rig/rigs/virtual.toml``) gives every port as
+``virtual``: the virtual lab makes its ptys and loopback sockets at run time.
+Every key is documented in ``docs/campaigns.md``.
+
+This module also holds :class:`TomlSection`, the validating reader that both
+rig configs and campaigns (:mod:`rig.campaign`) use, so that every mistake in
+either is reported the same way: the file, the dotted key, and what is allowed.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from collections.abc import Iterable
+from dataclasses import dataclass
+from importlib.resources import files
+from pathlib import Path
+from typing import Any
+
+from rig.errors import InputError
+
+VIRTUAL_PORT = "virtual"
+"""The port value meaning "made by the virtual lab at run time"."""
+
+DIMMER_DRIVERS = ("modbus-rtu", "modbus-tcp")
+METER_DRIVERS = ("cl200a",)
+SPECTROMETER_DRIVERS = ("specbos",)
+CHANNELS = ("R", "G", "B", "Y")
+MODBUS_DEVICE_IDS = (1, 247)  # Modbus unit addresses: 0 is broadcast, 248..255 reserved
+REGISTER_ADDRESSES = (0, 65535)
+
+_REQUIRED = object()
+
+
+def read_toml(path: Path) -> tuple[str, dict[str, Any]]:
+    """The text and the parsed tables of a TOML file, as :class:`InputError` on failure."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError(f"{path}: no such file") from None
+    except (OSError, UnicodeDecodeError) as error:
+        raise InputError(f"{path}: cannot be read as UTF-8 text ({error})") from None
+    return text, parse_toml(text, path)
+
+
+def parse_toml(text: str, source: Path | str) -> dict[str, Any]:
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as error:
+        raise InputError(f"{source}: not valid TOML ({error})") from None
+
+
+def _is_integer(value: object) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)  # TOML true is not 1
+
+
+def _is_number(value: object) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+class TomlSection:
+    """One table of a TOML file under validation; every error names file and dotted key."""
+
+    def __init__(self, source: Path | str, data: dict[str, Any], prefix: str = "") -> None:
+        self.source = source
+        self.data = data
+        self.prefix = prefix
+
+    def dotted(self, key: str) -> str:
+        return f"{self.prefix}.{key}" if self.prefix else key
+
+    def error(self, key: str, problem: str) -> InputError:
+        return InputError(f"{self.source}: key {self.dotted(key)!r}: {problem}")
+
+    def only(self, allowed: Iterable[str]) -> None:
+        """Refuse keys not in ``allowed``: a typo must not silently fall back to a default."""
+        allowed = tuple(allowed)
+        for key in self.data:
+            if key not in allowed:
+                where = f"in [{self.prefix}]" if self.prefix else "at the top level"
+                raise InputError(
+                    f"{self.source}: unknown key {self.dotted(key)!r}; allowed keys {where}: "
+                    f"{', '.join(allowed)}"
+                )
+
+    def has(self, key: str) -> bool:
+        return key in self.data
+
+    def _get(self, key: str, default: Any, expected: str) -> Any:
+        if key in self.data:
+            return self.data[key]
+        if default is _REQUIRED:
+            raise InputError(
+                f"{self.source}: missing key {self.dotted(key)!r}; expected {expected}"
+            )
+        return default
+
+    def string(self, key: str, default: Any = _REQUIRED, *, non_empty: bool = True) -> str:
+        expected = "a non-empty string" if non_empty else "a string"
+        value = self._get(key, default, expected)
+        if value is default:
+            return value
+        if not isinstance(value, str) or (non_empty and not value.strip()):
+            raise self.error(key, f"{value!r} is not allowed; expected {expected}")
+        return value
+
+    def choice(self, key: str, allowed: tuple[str, ...], default: Any = _REQUIRED) -> str:
+        expected = "one of " + ", ".join(map(repr, allowed))
+        value = self._get(key, default, expected)
+        if value is default:
+            return value
+        if value not in allowed:
+            raise self.error(key, f"{value!r} is not allowed; allowed values: "
+                             f"{', '.join(map(repr, allowed))}")
+        return value
+
+    def integer(self, key: str, low: int, high: int | None = None,
+                default: Any = _REQUIRED) -> int:
+        expected = f"an integer {low}..{high}" if high is not None else f"an integer >= {low}"
+        value = self._get(key, default, expected)
+        if value is default:
+            return value
+        if not _is_integer(value) or value < low or (high is not None and value > high):
+            raise self.error(key, f"{value!r} is not allowed; expected {expected}")
+        return value
+
+    def number(self, key: str, low: float, default: Any = _REQUIRED, *,
+               low_open: bool = False, unit: str = "") -> float:
+        bound = f"> {low:g}" if low_open else f">= {low:g}"
+        expected = f"a number {bound}" + (f" ({unit})" if unit else "")
+        value = self._get(key, default, expected)
+        if value is default:
+            return value
+        if (not _is_number(value) or value != value
+                or (value <= low if low_open else value < low) or value == float("inf")):
+            raise self.error(key, f"{value!r} is not allowed; expected {expected}")
+        return float(value)
+
+    def boolean(self, key: str, default: Any = _REQUIRED) -> bool:
+        value = self._get(key, default, "true or false")
+        if not isinstance(value, bool):
+            raise self.error(key, f"{value!r} is not allowed; expected true or false")
+        return value
+
+    def table(self, key: str, default: Any = _REQUIRED) -> TomlSection:
+        value = self._get(key, default, "a table")
+        if value is default:
+            return value
+        if not isinstance(value, dict):
+            raise self.error(key, f"{value!r} is not allowed; expected a table")
+        return TomlSection(self.source, value, self.dotted(key))
+
+
+@dataclass(frozen=True)
+class DimmerConfig:
+    driver: str
+    """``modbus-rtu`` (serial line) or ``modbus-tcp``."""
+    port: str
+    """A pyserial URL or device path (rtu), ``host:port`` (tcp), or ``virtual``."""
+    device_id: int
+    max_level: int
+    baudrate: int | None
+    """Serial rate for modbus-rtu; ``None`` leaves the driver's default."""
+    timeout_s: float | None
+    retries: int
+    registers: tuple[tuple[str, int], ...]
+    """Overrides of the driver's register map, (channel, holding register address)."""
+
+
+@dataclass(frozen=True)
+class InstrumentConfig:
+    driver: str
+    port: str
+    timeout_s: float | None
+    """``None`` leaves the driver's default."""
+    retries: int
+    baudrate: int | None
+
+
+@dataclass(frozen=True)
+class RigConfig:
+    source: str
+    """The file it came from; a built-in rig gives ``rig/rigs/<name>.toml``."""
+    name: str
+    description: str
+    dimmer: DimmerConfig
+    meter: InstrumentConfig | None
+    spectrometer: InstrumentConfig | None
+    toml_text: str
+    """The file as written, for the run record."""
+
+    @property
+    def virtual(self) -> bool:
+        """True when every device is made by the virtual lab (data is simulated)."""
+        return self.dimmer.port == VIRTUAL_PORT
+
+    def instruments(self) -> tuple[str, ...]:
+        """The instruments this rig has, of ``meter`` and ``spectrometer``."""
+        return tuple(n for n in ("meter", "spectrometer") if getattr(self, n) is not None)
+
+
+def builtin_rigs() -> tuple[str, ...]:
+    return tuple(sorted(p.name.removesuffix(".toml") for p in files("rig.rigs").iterdir()
+                        if p.name.endswith(".toml")))
+
+
+def load_rig(name_or_path: str | Path) -> RigConfig:
+    """The rig config named (a built-in, e.g. ``virtual``) or at a path, validated."""
+    candidate = str(name_or_path)
+    if candidate in builtin_rigs():
+        resource = files("rig.rigs").joinpath(f"{candidate}.toml")
+        return rig_from_toml(resource.read_text(encoding="utf-8"), f"rig/rigs/{candidate}.toml")
+    path = Path(name_or_path)
+    if not path.exists():
+        raise InputError(f"{path}: no such rig config file, and not a built-in rig "
+                         f"(built-in: {', '.join(builtin_rigs())})")
+    text, _ = read_toml(path)
+    return rig_from_toml(text, path)
+
+
+def rig_from_toml(text: str, source: Path | str) -> RigConfig:
+    """Validate a rig config given as text (e.g. the copy kept in a run record)."""
+    top = TomlSection(source, parse_toml(text, source))
+    top.only(("name", "description", "dimmer", "meter", "spectrometer"))
+    dimmer = _dimmer(top.table("dimmer"))
+    meter = _instrument(top.table("meter"), METER_DRIVERS) if top.has("meter") else None
+    spectrometer = (_instrument(top.table("spectrometer"), SPECTROMETER_DRIVERS)
+                    if top.has("spectrometer") else None)
+    rig = RigConfig(str(source), top.string("name"), top.string("description", "", non_empty=False),
+                    dimmer, meter, spectrometer, text)
+    ports = {"dimmer": dimmer.port, "meter": meter and meter.port,
+             "spectrometer": spectrometer and spectrometer.port}
+    virtual = sorted(k for k, p in ports.items() if p == VIRTUAL_PORT)
+    real = sorted(k for k, p in ports.items() if p and p != VIRTUAL_PORT)
+    if virtual and real:
+        # The virtual lab links the instruments' readings to the dimmer's levels
+        # through simulated light: a real meter cannot see a virtual luminaire.
+        raise InputError(
+            f"{source}: key '{real[0]}.port': real ports ({', '.join(real)}) mixed with "
+            f"{VIRTUAL_PORT!r} ports ({', '.join(virtual)}); allowed: all devices "
+            f"{VIRTUAL_PORT!r} or none"
+        )
+    return rig
+
+
+def _serial_options(section: TomlSection) -> tuple[int | None, float | None, int]:
+    baudrate = section.integer("baudrate", 1, default=None)
+    timeout_s = section.number("timeout_s", 0.0, default=None, low_open=True, unit="s")
+    retries = section.integer("retries", 0, default=0)
+    return baudrate, timeout_s, retries
+
+
+def _dimmer(section: TomlSection) -> DimmerConfig:
+    section.only(("driver", "port", "device_id", "max_level", "baudrate", "timeout_s",
+                  "retries", "registers"))
+    driver = section.choice("driver", DIMMER_DRIVERS)
+    port = section.string("port")
+    if driver == "modbus-tcp" and port != VIRTUAL_PORT:
+        _check_host_port(section, port)
+    if driver == "modbus-tcp" and section.has("baudrate"):
+        raise section.error("baudrate", "only a modbus-rtu (serial) dimmer has a baud rate")
+    baudrate, timeout_s, retries = _serial_options(section)
+    registers: list[tuple[str, int]] = []
+    if section.has("registers"):
+        table = section.table("registers")
+        table.only(CHANNELS)
+        registers = [(c, table.integer(c, *REGISTER_ADDRESSES)) for c in CHANNELS if table.has(c)]
+    return DimmerConfig(driver, port, section.integer("device_id", *MODBUS_DEVICE_IDS),
+                        section.integer("max_level", 1, default=1000), baudrate, timeout_s,
+                        retries, tuple(registers))
+
+
+def _instrument(section: TomlSection, drivers: tuple[str, ...]) -> InstrumentConfig:
+    section.only(("driver", "port", "timeout_s", "retries", "baudrate"))
+    driver = section.choice("driver", drivers)
+    port = section.string("port")
+    baudrate, timeout_s, retries = _serial_options(section)
+    return InstrumentConfig(driver, port, timeout_s, retries, baudrate)
+
+
+def _check_host_port(section: TomlSection, port: str) -> None:
+    host, sep, number = port.rpartition(":")
+    if not sep or not host or not number.isdigit() or not 1 <= int(number) <= 65535:
+        raise section.error("port", f"{port!r} is not allowed; a modbus-tcp port is "
+                            f"'host:port' with port 1..65535 (e.g. '192.168.0.20:502'), "
+                            f"or {VIRTUAL_PORT!r}")
