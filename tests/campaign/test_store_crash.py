@@ -1,0 +1,76 @@
+"""A writer killed with SIGKILL mid-run leaves a sound store holding what it committed."""
+
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from rig.campaign import Step
+from rig.store import Store
+
+WAVELENGTHS = 401
+
+# The child records spectra as fast as it can and prints each index once
+# record_spectrum has returned, i.e. once that row is committed.
+WRITER = f"""
+import sys
+import numpy as np
+from rig.campaign import Step
+from rig.store import Store
+
+store = Store(sys.argv[1])
+run_id = int(sys.argv[2])
+i = 0
+while True:
+    values = np.sin(np.arange({WAVELENGTHS}) * (i + 1) / 7.0)
+    store.record_spectrum(run_id, Step(i, "pattern", (i % 1001, 0, 0, 0), 0),
+                          spectral_values=values, wavelength_start_nm=380.0,
+                          wavelength_step_nm=1.0, raw_header="row %d" % i)
+    print(i, flush=True)
+    i += 1
+"""
+
+
+def expected_values(n: int) -> np.ndarray:
+    return np.sin(np.arange(WAVELENGTHS)[np.newaxis, :] * (np.arange(n)[:, np.newaxis] + 1) / 7.0)
+
+
+@pytest.mark.skipif(not hasattr(signal, "SIGKILL"), reason="needs POSIX SIGKILL")
+@pytest.mark.parametrize("kill_after", [5, 60])
+def test_sigkill_mid_run_loses_at_most_the_row_in_flight(tmp_path, kill_after):
+    path = tmp_path / "run.sqlite"
+    with Store(path) as store:
+        run_id = store.start_run(campaign_name="crash", campaign_toml="", rig_toml="",
+                                 streams=("spectrometer",), virtual=True)
+    with subprocess.Popen([sys.executable, "-c", WRITER, str(path), str(run_id)],
+                          stdout=subprocess.PIPE, text=True) as child:
+        printed = -1
+        while printed < kill_after:
+            line = child.stdout.readline()
+            assert line, f"writer ended early with status {child.poll()}"
+            printed = int(line)
+        os.kill(child.pid, signal.SIGKILL)  # the child is writing the next rows meanwhile
+        printed = max([printed, *map(int, child.stdout.read().split())])
+        assert child.wait() == -signal.SIGKILL
+
+    with sqlite3.connect(path) as db:
+        assert db.execute("PRAGMA integrity_check").fetchall() == [("ok",)]
+    with Store(path) as store:
+        stored = sorted(i for i, _ in store.done_steps(run_id))
+        # every row it said it committed, in order, plus at most the one committed
+        # between its last print and the kill
+        assert stored == list(range(len(stored)))
+        assert printed + 1 <= len(stored) <= printed + 2
+        levels, _, values = store.spectra_array(run_id)
+        assert values.tobytes() == expected_values(len(stored)).tobytes()
+        assert store.run(run_id).status == "running"  # what a died process leaves
+        # the store goes on: the run can be resumed where it stopped
+        store.finish_run(run_id, "interrupted", "writer killed")
+        store.resume_run(run_id)
+        assert store.record_spectrum(run_id, Step(len(stored), "pattern", (0, 0, 0, 0), 0),
+                                     spectral_values=np.zeros(WAVELENGTHS),
+                                     wavelength_start_nm=380.0, wavelength_step_nm=1.0)
