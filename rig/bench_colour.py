@@ -32,7 +32,7 @@ import numpy as np
 from sim.colour_difference import XYZ_to_Lab, delta_E, normalise_to_Y100
 from sim.comparison import compare_XYZ
 from sim.datasets import OBSERVER
-from sim.led import DEFAULT_CHANNELS
+from sim.led import DEFAULT_LUMINAIRE
 from sim.luminaire import ChannelModel
 from sim.meter_model import TristimulusMeter
 from sim.spectral_grid import CANONICAL_GRID
@@ -59,8 +59,7 @@ def grid_patterns(levels=GRID_LEVELS) -> np.ndarray:
 
 def synthetic_characterisation(max_level: int = 1000) -> np.ndarray:
     """(4, max_level + 1, 401) table of the default LED channels, zero dark."""
-    levels = np.arange(max_level + 1)
-    return np.stack([channel.spectra(levels) for channel in DEFAULT_CHANNELS])
+    return DEFAULT_LUMINAIRE.characterisation(np.arange(max_level + 1))
 
 
 def reference_loop(table, patterns, measured_XYZ, white="D65"):
@@ -112,8 +111,7 @@ def timed(function, repeats: int):
 def run_benchmark(repeats: int = 20, reference_patterns: int | None = None) -> list[BenchRow]:
     table = synthetic_characterisation()
     patterns = grid_patterns()
-    spectra = ChannelModel(table).pattern_spectra(patterns)
-    measured = TristimulusMeter().read_XYZ(spectra)
+    measured = TristimulusMeter().read_XYZ(DEFAULT_LUMINAIRE.spectra(patterns))
 
     n_ref = len(patterns) if reference_patterns is None else reference_patterns
     seconds, (XYZ_ref, Lab_ref, counts_ref) = timed(

@@ -33,6 +33,7 @@ import pandas as pd
 
 from rig import __version__
 from rig.errors import RigError
+from rig.tables import write_csv
 
 SCHEMA_VERSION = 1
 STATUSES = ("running", "completed", "interrupted", "failed", "stopped")
@@ -499,7 +500,7 @@ class Store:
         frame.insert(0, "virtual", record.virtual)
         path = Path(path)
         if format == "csv":
-            frame.to_csv(path, index=False)
+            write_csv(frame, path)
             return path
         import pyarrow as pa
         import pyarrow.parquet as pq

@@ -116,6 +116,12 @@ class Luminaire:
         patterns[:, index] = levels
         return self.spectra(patterns, time_on_s, grid)
 
+    def characterisation(self, levels, grid=CANONICAL_GRID) -> np.ndarray:
+        """(C, N, W) every channel alone at each of ``levels``, warmed up: what a
+        characterisation measures, free of instrument error."""
+        return np.stack([self.single_channel_spectra(i, levels, np.inf, grid)
+                         for i in range(len(self.channels))])
+
 
 DEFAULT_LUMINAIRE = Luminaire(
     channels=(
@@ -132,5 +138,3 @@ DEFAULT_LUMINAIRE = Luminaire(
 """Channels near the study's (B 452, G 525, Y 592 phosphor-converted amber, R 633 nm);
 temperature coefficients typical of datasheets for lighting LEDs. Synthetic: used by the
 benchmark, the bundled fixture and the virtual lab's defaults."""
-
-DEFAULT_CHANNELS = DEFAULT_LUMINAIRE.channels

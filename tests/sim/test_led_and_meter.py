@@ -4,7 +4,7 @@ import pandas as pd
 import pytest
 
 from sim.datasets import cmfs_on, illuminant_on
-from sim.led import DEFAULT_CHANNELS, ohno2005
+from sim.led import DEFAULT_LUMINAIRE, ohno2005
 from sim.meter_model import FilterMismatch, TristimulusMeter, f1_prime, round_significant
 from sim.spectral_grid import CANONICAL_GRID
 from sim.tristimulus import spectra_to_XYZ_absolute
@@ -19,18 +19,34 @@ def test_ohno_shape_matches_colour_science():
 
 
 def test_led_power_grows_with_level_and_peak_shifts_red():
-    R = DEFAULT_CHANNELS[0]
-    spectra = R.spectra([100, 500, 1000])
+    spectra = DEFAULT_LUMINAIRE.single_channel_spectra(0, [100, 500, 1000])
     power = spectra.sum(axis=1)
     assert np.all(np.diff(power) > 0)
     peaks = CANONICAL_GRID.wavelengths_nm[spectra.argmax(axis=1)]
     assert peaks[-1] > peaks[0]
 
 
+def test_other_channels_heat_the_red_through_the_shared_heat_sink():
+    alone = DEFAULT_LUMINAIRE.single_channel_spectra(0, [1000])[0]
+    mixed = DEFAULT_LUMINAIRE.spectra([[1000, 1000, 1000, 1000]])[0]
+    others = DEFAULT_LUMINAIRE.spectra([[0, 1000, 1000, 1000]])[0]
+    red_in_mix = mixed - others  # not exact (the others warm too), but red dominates > 620 nm
+    band = CANONICAL_GRID.wavelengths_nm > 640
+    assert red_in_mix[band].sum() > alone[band].sum() * 0.9  # shifted towards the red ...
+    assert mixed.sum() < (others + alone).sum()  # ... and dimmer in total: droop
+
+
+def test_warm_up_follows_time_since_switch_on():
+    rise = DEFAULT_LUMINAIRE.junction_rise_K([[1000] * 4] * 3, [0.0, 600.0, np.inf])
+    assert rise[0, 0] < rise[1, 0] < rise[2, 0]
+    own = DEFAULT_LUMINAIRE.own_K_per_W * 3.0
+    assert rise[0, 0] == pytest.approx(own)
+
+
 def test_perfect_filters_have_f1_prime_zero_and_read_like_the_cmfs():
     meter = TristimulusMeter(FilterMismatch((0, 0, 0), (0, 0, 0)), digits=15)
     assert meter.f1_prime == pytest.approx(0.0, abs=1e-12)
-    S = DEFAULT_CHANNELS[1].spectra([700])
+    S = DEFAULT_LUMINAIRE.single_channel_spectra(1, [700])
     np.testing.assert_allclose(meter.read_XYZ(S), spectra_to_XYZ_absolute(S), rtol=1e-9)
 
 
@@ -57,7 +73,8 @@ def test_bundled_fixture_is_what_the_led_model_gives():
     path = "fixtures/spectra/rgby-channels-synthetic.csv"
     frame = pd.read_csv(path)
     levels = np.arange(100, 1001, 100)
-    for channel in DEFAULT_CHANNELS:
-        table = frame[[f"{channel.name}@{lv}" for lv in levels]].to_numpy().T
-        np.testing.assert_allclose(table, channel.spectra(levels), rtol=1e-6, atol=1e-30)
+    model = DEFAULT_LUMINAIRE.characterisation(levels)
+    for i, name in enumerate(DEFAULT_LUMINAIRE.names):
+        table = frame[[f"{name}@{lv}" for lv in levels]].to_numpy().T
+        np.testing.assert_allclose(table, model[i], rtol=1e-6, atol=1e-30)
     assert np.all(frame["dark"] == 0)

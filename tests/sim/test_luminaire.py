@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from sim.errors import SpectrumError
-from sim.led import DEFAULT_CHANNELS
+from sim.led import DEFAULT_LUMINAIRE
 from sim.luminaire import ChannelModel
 from sim.tristimulus import spectra_to_XYZ_absolute
 
@@ -10,21 +10,25 @@ rng = np.random.default_rng(11)
 DARK = rng.random(401) * 1e-4
 
 
+def alone(channel: int, level: int) -> np.ndarray:
+    return DEFAULT_LUMINAIRE.single_channel_spectra(channel, [level])[0]
+
+
 def measured(levels=(100, 400, 1000), dark=DARK):
     levels = np.array(levels)
-    return {c.name: (levels, c.spectra(levels) + dark) for c in DEFAULT_CHANNELS}
+    table = DEFAULT_LUMINAIRE.characterisation(levels)
+    return {name: (levels, table[i] + dark) for i, name in enumerate(DEFAULT_LUMINAIRE.names)}
 
 
 def test_measured_levels_are_reproduced_exactly():
     model = ChannelModel.from_measurements(measured(), DARK)
-    for i, channel in enumerate(DEFAULT_CHANNELS):
-        np.testing.assert_allclose(model.table[i, 400], channel.spectra([400])[0] + DARK)
+    for i in range(4):
+        np.testing.assert_allclose(model.table[i, 400], alone(i, 400) + DARK)
 
 
 def test_unmeasured_levels_interpolate_linearly_between_neighbours():
     model = ChannelModel.from_measurements(measured(), DARK)
-    R = DEFAULT_CHANNELS[0]
-    lo, hi = R.spectra([100])[0] + DARK, R.spectra([400])[0] + DARK
+    lo, hi = alone(0, 100) + DARK, alone(0, 400) + DARK
     np.testing.assert_allclose(model.table[0, 250], lo + (250 - 100) / 300 * (hi - lo))
     # below the lowest measured level, the lower neighbour is the dark
     np.testing.assert_allclose(model.table[0, 50], DARK + 0.5 * (lo - DARK))
@@ -40,8 +44,7 @@ def test_level_zero_is_the_dark_or_zero_without_one():
 def test_pattern_spectrum_is_the_sum_of_channels_with_the_dark_once():
     model = ChannelModel.from_measurements(measured(), DARK)
     spectrum = model.pattern_spectra([100, 400, 1000, 0])[0]
-    expected = (DEFAULT_CHANNELS[0].spectra([100])[0] + DEFAULT_CHANNELS[1].spectra([400])[0]
-                + DEFAULT_CHANNELS[2].spectra([1000])[0] + DARK)
+    expected = alone(0, 100) + alone(1, 400) + alone(2, 1000) + DARK
     np.testing.assert_allclose(spectrum, expected, rtol=1e-12)
     np.testing.assert_allclose(model.pattern_spectra([0, 0, 0, 0])[0], DARK)
 
