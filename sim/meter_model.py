@@ -9,8 +9,11 @@ responsivities only approximate them. The model here:
   clipped at zero (a filter transmits no negative light);
 - each channel's gain is calibrated on CIE illuminant A, as the makers do,
   so illuminant A reads exactly its CIE XYZ;
-- the reading is rounded to four significant digits, as the meter's
-  protocol carries them.
+- each reading carries a noise floor (``noise_floor_lx`` per channel, from
+  the photodiodes' dark current and amplifier) and a relative noise
+  (``relative_noise``), then is rounded to four significant digits, as the
+  meter's protocol carries them. At low light the floor dominates the
+  chromaticity.
 
 How far the Y filter departs from V(l) is the general V(l) mismatch index
 f1' of CIE S 023/E:2013, computed by :func:`f1_prime`. The error a filter
@@ -78,16 +81,26 @@ class TristimulusMeter:
     """XYZ as a filter meter reads it from spectral irradiance (W/(m^2 nm)) -> lx."""
 
     def __init__(self, mismatch: FilterMismatch = FilterMismatch(),
-                 grid: SpectralGrid = CANONICAL_GRID, digits: int = 4):
+                 grid: SpectralGrid = CANONICAL_GRID, digits: int = 4,
+                 noise_floor_lx: float = 0.0, relative_noise: float = 0.0):
         self.grid = grid
         self.digits = digits
+        self.noise_floor_lx = noise_floor_lx
+        self.relative_noise = relative_noise
         self.responsivities = filter_responsivities(mismatch, grid)
 
     @property
     def f1_prime(self) -> float:
         return f1_prime(self.responsivities[:, 1], self.grid)
 
-    def read_XYZ(self, spectra) -> np.ndarray:
-        """(N, 3) XYZ in lx, rounded to the meter's significant digits."""
-        XYZ = np.atleast_2d(spectra) @ self.responsivities * (683.0 * self.grid.step_nm)
+    def filtered_XYZ(self, spectra) -> np.ndarray:
+        """(N, 3) what the calibrated filters integrate, lx, before noise and rounding."""
+        return np.atleast_2d(spectra) @ self.responsivities * (683.0 * self.grid.step_nm)
+
+    def read_XYZ(self, spectra, rng: np.random.Generator | None = None) -> np.ndarray:
+        """(N, 3) XYZ in lx as displayed: noise (when ``rng`` is given) and four digits."""
+        XYZ = self.filtered_XYZ(spectra)
+        if rng is not None:
+            sigma = np.hypot(self.noise_floor_lx, self.relative_noise * XYZ)
+            XYZ = XYZ + rng.normal(0.0, 1.0, XYZ.shape) * sigma
         return round_significant(XYZ, self.digits)
