@@ -1,0 +1,286 @@
+"""Konica Minolta CL-200A colour illuminance meter: framing, decoding, driver.
+
+Protocol facts in ../shared/protocols.md section 1. Frames are
+``STX body ETX BCC CR LF``; BCC is the XOR of body and ETX as two upper-case
+hex digits. A measured value is 6 chars: sign, 4-char mantissa (space
+padded), exponent digit; value = mantissa x 10**(exponent - 4).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+from functools import reduce
+from operator import xor
+
+from drivers.errors import (
+    DeviceError,
+    MeterNeedsPowerCycle,
+    MeterOverRange,
+    ProtocolError,
+)
+from drivers.transport import declare_identity, guarded, open_port, read_until, with_retries
+
+log = logging.getLogger("drivers.cl200a")
+
+STX, ETX, CRLF = b"\x02", b"\x03", b"\r\n"
+SETTINGS = {"baudrate": 9600, "bytesize": 7, "parity": "E", "stopbits": 1}
+
+PC_MODE = b"00541   "
+HOLD = b"99551  0"
+EXT_MODE = b"004010  "
+TRIGGER = b"994021  "
+READ_XYZ = b"00011200"
+READ_EVXY = b"00021200"
+
+ERROR_MEANINGS = {
+    " ": "none", "0": "none",
+    "1": "needs power cycle", "2": "needs power cycle", "3": "needs power cycle",
+    "4": "EXT/hold error", "5": "over range", "6": "low luminance",
+    "7": "TCP/delta-uv out of range",
+}
+LOW_LUMINANCE, EXT_ERROR, OVER_RANGE = "6", "4", "5"
+POWER_CYCLE = ("1", "2", "3")
+
+
+def bcc(body: bytes) -> bytes:
+    """The block check: XOR of ``body`` and ETX, as two upper-case hex digits.
+
+    >>> bcc(b"00541   "), bcc(b"00021200")
+    (b'13', b'02')
+    """
+    return b"%02X" % reduce(xor, body + ETX, 0)
+
+
+def frame(body: bytes) -> bytes:
+    """``STX body ETX BCC CR LF``.
+
+    >>> frame(b"00021200")
+    b'\\x0200021200\\x0302\\r\\n'
+    """
+    return STX + body + ETX + bcc(body) + CRLF
+
+
+def unframe(data: bytes) -> bytes:
+    """The body of a frame, after checking STX, ETX, BCC and CR LF.
+
+    Bytes before the STX (line noise) are ignored. Raises ProtocolError.
+    """
+    start = data.find(STX)
+    end = data.rfind(ETX)
+    if start < 0 or end < start or not data.endswith(CRLF) or len(data) - end != 5:
+        raise ProtocolError(f"not a CL-200A frame (STX body ETX BCC CR LF): {data!r}")
+    body, check = data[start + 1: end], data[end + 1: end + 3]
+    if check != bcc(body):
+        raise ProtocolError(f"bad BCC in {data!r}: expected {bcc(body)!r}, got {check!r}")
+    return body
+
+
+def decode_value(field6: bytes) -> float:
+    """Decode one 6-char value: ``+ 2733`` -> 27.3, ``+45450`` -> 0.4545.
+
+    >>> decode_value(b"+ 2733"), decode_value(b"+45450"), decode_value(b"-12342")
+    (27.3, 0.4545, -12.34)
+    """
+    text = field6.decode("ascii", errors="replace")
+    sign, mantissa, exponent = text[:1], text[1:5].strip(), text[5:]
+    if len(text) != 6 or sign not in "+-" or not mantissa.isdigit() or not exponent.isdigit():
+        raise ProtocolError(f"not a CL-200A value (sign, 4-char mantissa, exponent): {text!r}")
+    power = int(exponent) - 4
+    value = int(mantissa) * 10**power if power >= 0 else int(mantissa) / 10**-power
+    return -value if sign == "-" else float(value)
+
+
+def encode_value(value: float) -> bytes:
+    """The inverse of :func:`decode_value`, with the most digits that fit.
+
+    >>> encode_value(27.3), encode_value(0.4545)
+    (b'+27302', b'+45450')
+    """
+    magnitude = abs(value)
+    for exponent in range(10):
+        mantissa = round(magnitude * 10 ** (4 - exponent))
+        if mantissa <= 9999:
+            return b"%s%4d%d" % (b"-" if value < 0 else b"+", mantissa, exponent)
+    raise ValueError(f"{value!r} is above the largest CL-200A value (9999e5)")
+
+
+@dataclass(frozen=True)
+class MeasurementBody:
+    """A decoded reply to a read command (01, 02, 03, 08)."""
+
+    head: str
+    command: str
+    status: str
+    error: str
+    status2: str
+    battery_low: bool
+    values: tuple[float, float, float]
+
+
+def parse_measurement(body: bytes) -> MeasurementBody:
+    """Decode the body of a reply to a read command (offsets as in protocols.md).
+
+    >>> parse_measurement(b"00021 10+ 2733+45450+44990").values
+    (27.3, 0.4545, 0.4499)
+    """
+    if len(body) != 26:
+        raise ProtocolError(f"a CL-200A reading body has 26 chars, got {len(body)}: {body!r}")
+    text = body.decode("ascii", errors="replace")
+    values = tuple(decode_value(body[8 + 6 * i: 14 + 6 * i]) for i in range(3))
+    return MeasurementBody(text[0:2], text[2:4], text[4], text[5], text[6], text[7] == "1",
+                           values)  # type: ignore[arg-type]
+
+
+def error_code(body: bytes) -> str:
+    """The error char (offset 5) of a reply body, ``' '`` when the body is short."""
+    return body[5:6].decode("ascii", errors="replace") or " "
+
+
+@dataclass(frozen=True)
+class MeterReading:
+    """One CL-200A reading. X, Y, Z and Ev in lx; x, y chromaticity; 4 significant digits.
+
+    ``error`` is the meter's error char (``' '`` none); ``low_luminance``
+    flags code 6 (chromaticity unreliable); ``raw`` holds the reply frames.
+    """
+
+    X: float
+    Y: float
+    Z: float
+    Ev: float
+    x: float
+    y: float
+    error: str
+    low_luminance: bool
+    battery_low: bool
+    identity: str
+    raw: tuple[bytes, ...] = field(repr=False)
+
+    def as_dict(self) -> dict:
+        return {
+            "X": self.X, "Y": self.Y, "Z": self.Z, "Ev": self.Ev, "x": self.x, "y": self.y,
+            "error": self.error.strip() or None,
+            "error_meaning": ERROR_MEANINGS.get(self.error, "unknown"),
+            "low_luminance": self.low_luminance, "battery_low": self.battery_low,
+            "device": self.identity,
+            "raw": [frame.decode("latin-1") for frame in self.raw],
+        }
+
+
+class ColourMeter:
+    """A CL-200A on ``url`` (anything ``serial.serial_for_url`` opens).
+
+    The protocol has no identity query, so ``identity`` is what the caller
+    declares (``rig emulate meter`` prints the one its emulator should carry).
+    """
+
+    def __init__(
+        self, url: str, *, timeout_s: float = 2.0, retries: int = 2,
+        identity: str = "Konica Minolta CL-200A", pc_mode_gap_s: float = 0.5,
+        hold_settle_s: float = 0.5, integration_s: float = 0.5,
+    ) -> None:
+        self.url, self.timeout_s, self.retries, self.identity = url, timeout_s, retries, identity
+        self.pc_mode_gap_s, self.hold_settle_s = pc_mode_gap_s, hold_settle_s
+        self.integration_s = integration_s
+        self.name = f"{identity} on {url}"
+        self._port = open_port(url, self.name, timeout=timeout_s, **SETTINGS)
+        declare_identity(self._port, identity)
+
+    def _send(self, body: bytes) -> None:
+        guarded(self.name, f"command {body[2:4].decode()}", lambda: (
+            self._port.reset_input_buffer(), self._port.write(frame(body))))
+
+    def _ask(self, body: bytes) -> tuple[bytes, bytes]:
+        """Send a command to head 00 and return (reply body, raw frame), with retries."""
+        command = f"command {body[2:4].decode()} ({body.decode()!r})"
+
+        def attempt() -> tuple[bytes, bytes]:
+            self._send(body)
+            raw = read_until(self._port, CRLF, self.timeout_s, self.name, command)
+            try:
+                return unframe(raw), raw
+            except ProtocolError as error:
+                raise ProtocolError(f"{self.name}: reply to {command}: {error}") from error
+
+        return with_retries(self.name, command, self.retries, attempt)
+
+    def connect(self) -> None:
+        """PC mode (sent twice, as after power-on), hold, then EXT mode."""
+        self._ask(PC_MODE)
+        time.sleep(self.pc_mode_gap_s)
+        self._ask(PC_MODE)
+        self._hold_and_ext()
+
+    def _hold_and_ext(self) -> None:
+        for attempt in range(1, self.retries + 2):
+            self._send(HOLD)
+            time.sleep(self.hold_settle_s)
+            body, _ = self._ask(EXT_MODE)
+            code = error_code(body)
+            if code != EXT_ERROR:
+                self._raise_for(code, "command 40 (EXT mode)", body)
+                return
+            log.warning("%s: EXT mode refused (code 4), hold again (%d)", self.name, attempt)
+        raise DeviceError(
+            f"{self.name}: command 40 (EXT mode) answered error 4 (EXT/hold error) "
+            f"{self.retries + 1} times; switch the meter off and on, then connect again"
+        )
+
+    def _raise_for(self, code: str, command: str, body: bytes) -> None:
+        if code in POWER_CYCLE:
+            raise MeterNeedsPowerCycle(
+                f"{self.name}: {command} answered error {code} ({body!r}): the meter needs a "
+                f"power cycle; switch it off and on, then connect again"
+            )
+        if code == OVER_RANGE:
+            raise MeterOverRange(
+                f"{self.name}: {command} answered error 5, over range ({body!r}): the light "
+                f"is above the meter's range; dim it or add a filter"
+            )
+
+    def measure(self) -> MeterReading:
+        """Trigger one measurement and read X, Y, Z then Ev, x, y."""
+        for attempt in range(1, self.retries + 2):
+            self._send(TRIGGER)
+            time.sleep(self.integration_s)
+            xyz_body, xyz_raw = self._read_values(READ_XYZ)
+            ev_body, ev_raw = self._read_values(READ_EVXY)
+            codes = (xyz_body.error, ev_body.error)
+            if EXT_ERROR not in codes:
+                break
+            log.warning("%s: reading answered code 4 (EXT/hold), hold+EXT again (%d)",
+                        self.name, attempt)
+            self._hold_and_ext()
+        else:
+            raise DeviceError(f"{self.name}: readings answered error 4 (EXT/hold error) "
+                              f"{self.retries + 1} times; power-cycle the meter")
+        for body, raw, name in ((xyz_body, xyz_raw, "01"), (ev_body, ev_raw, "02")):
+            self._raise_for(body.error, f"command {name}", raw)
+        error = next((code for code in codes if code.strip() not in ("", "0")), " ")
+        if error == LOW_LUMINANCE:
+            log.warning("%s: low luminance (code 6): chromaticity unreliable", self.name)
+        battery_low = xyz_body.battery_low or ev_body.battery_low
+        if battery_low:
+            log.warning("%s: low battery flag set: replace the battery", self.name)
+        (X, Y, Z), (Ev, x, y) = xyz_body.values, ev_body.values
+        return MeterReading(X, Y, Z, Ev, x, y, error, error == LOW_LUMINANCE, battery_low,
+                            self.identity, (xyz_raw, ev_raw))
+
+    def _read_values(self, body: bytes) -> tuple[MeasurementBody, bytes]:
+        reply, raw = self._ask(body)
+        try:
+            return parse_measurement(reply), raw
+        except ProtocolError as error:
+            raise ProtocolError(f"{self.name}: reply to command {body[2:4].decode()}: "
+                                f"{error}") from error
+
+    def close(self) -> None:
+        self._port.close()
+
+    def __enter__(self) -> ColourMeter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

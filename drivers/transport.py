@@ -1,0 +1,112 @@
+"""Opening ports and the reliability policy shared by the serial drivers.
+
+Every read has a deadline; retries are bounded and logged; the final error
+names the device, the command and what came back (docs/reliability.md).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable
+from typing import TypeVar
+
+import serial
+
+from drivers.cassette import show_bytes
+from drivers.errors import ConfigError, ConnectionLost, DeviceTimeout, ProtocolError
+
+log = logging.getLogger("drivers")
+T = TypeVar("T")
+RETRYABLE = (DeviceTimeout, ProtocolError)
+
+
+def open_port(url: str, device: str, **settings: object) -> serial.SerialBase:
+    """Open ``url`` with ``serial.serial_for_url``; failures become driver errors."""
+    try:
+        return serial.serial_for_url(url, **settings)
+    except ConfigError:
+        raise
+    except ValueError as error:  # unknown scheme or bad setting, from pyserial
+        raise ConfigError(
+            f"{device}: port {url!r} cannot be used ({error}); give a device path or a URL "
+            f"such as socket://HOST:PORT, rfc2217://HOST:PORT, record://URL?cassette=PATH, "
+            f"replay://PATH"
+        ) from error
+    except (serial.SerialException, OSError) as error:
+        raise ConnectionLost(
+            f"{device}: cannot open port {url!r} ({error}); check the path and that the "
+            f"device (or emulator) is running"
+        ) from error
+
+
+def declare_identity(port: serial.SerialBase, identity: str) -> None:
+    """Tell a recording port which device it records (no-op on other ports)."""
+    hook = getattr(port, "set_device_identity", None)
+    if callable(hook):
+        hook(identity)
+
+
+def read_until(
+    port: serial.SerialBase, terminator: bytes, timeout_s: float, device: str, command: str,
+    drop: bytes = b"", count: int = 1,
+) -> bytes:
+    """Read up to and including the ``count``-th ``terminator`` within ``timeout_s``.
+
+    The port's own timeout bounds each wait for the next bytes (it is not
+    changed here: some ports, such as a 7E1 pty, refuse reconfiguration), so
+    the call returns within ``timeout_s`` plus one port timeout at worst.
+    Bytes in ``drop`` (e.g. the spectrometer's ENQ) are removed as they come;
+    stray bytes after the last terminator are logged and discarded. Raises
+    DeviceTimeout naming what came back; ConnectionLost if the port failed.
+    """
+    deadline = time.monotonic() + timeout_s
+    received = bytearray()
+    while received.count(terminator) < count and time.monotonic() < deadline:
+        chunk = guarded(device, command, lambda: port.read(max(1, min(port.in_waiting, 4096))))
+        if not chunk:
+            break
+        received.extend(byte for byte in chunk if byte not in drop)
+    if received.count(terminator) >= count:
+        end = -1
+        for _ in range(count):
+            end = received.index(terminator, end + 1)
+        end += len(terminator)
+        if end < len(received):
+            log.info("%s: discarded stray bytes after the reply to %s: %s",
+                     device, command, show_bytes(bytes(received[end:])))
+        return bytes(received[:end])
+    what = f"only {show_bytes(bytes(received))}" if received else "nothing"
+    raise DeviceTimeout(
+        f"{device}: no complete reply to {command} within {timeout_s:g} s; got {what}"
+    )
+
+
+def guarded(device: str, command: str, action: Callable[[], T]) -> T:
+    """Run one port operation; a failing port becomes ConnectionLost."""
+    try:
+        return action()
+    except (serial.SerialException, OSError) as error:
+        raise ConnectionLost(
+            f"{device}: the port failed during {command} ({error}); the device was "
+            f"disconnected or switched off: reconnect it and run again"
+        ) from error
+
+
+def with_retries(device: str, command: str, retries: int, attempt: Callable[[], T]) -> T:
+    """Call ``attempt`` up to ``retries + 1`` times on a timeout or a garbled reply.
+
+    Each failure is logged; the last one is raised with the attempt count added.
+    """
+    for number in range(1, retries + 2):
+        try:
+            return attempt()
+        except RETRYABLE as error:
+            if number > retries:
+                raise type(error)(
+                    f"{error} (gave up after {number} attempt(s); check the cable, the port "
+                    f"settings and that the device is on)"
+                ) from error
+            log.warning("%s: attempt %d of %s failed, retrying: %s",
+                        device, number, command, error)
+    raise AssertionError("unreachable")

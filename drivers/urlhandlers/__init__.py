@@ -1,0 +1,1 @@
+"""pyserial URL handlers: ``record://`` and ``replay://`` (see docs/cassettes.md)."""
