@@ -4,10 +4,10 @@ A plan is data, parsed from a SPEC string of comma-separated items
 ``KIND[=VALUE]@WHEN``:
 
 - ``WHEN`` is ``N`` (the N-th command the emulator receives, from 1),
-  ``NAME`` (the first command of that name) or ``NAME:K`` (the K-th of it);
+  ``NAME`` (the first command of that name) or ``NAME#K`` (the K-th of it);
 - ``VALUE`` is the device error code for ``error`` (and ``nak``) faults.
 
-Example: ``no-reply@3,bad-bcc@xyz,error=5@evxy:2,disconnect@7``.
+Example: ``no-reply@3,bad-bcc@xyz,error=5@evxy#2,disconnect@7``.
 Each item fires once. Every emulator states which kinds and command names it
 accepts, so a typo is refused with the allowed values.
 """
@@ -87,7 +87,7 @@ class FaultPlan:
 
 
 def _parse_item(item: str, kinds: tuple[str, ...], commands: tuple[str, ...]) -> Fault:
-    form = "KIND[=VALUE]@N|NAME|NAME:K"
+    form = "KIND[=VALUE]@N|NAME|NAME#K"
     what, at, when = item.partition("@")
     if not at or not when:
         raise ConfigError(f"fault {item!r}: expected {form}")
@@ -105,9 +105,9 @@ def _parse_item(item: str, kinds: tuple[str, ...], commands: tuple[str, ...]) ->
         if int(when) < 1:
             raise ConfigError(f"fault {item!r}: command number counts from 1")
         return Fault(kind, value, index=int(when))
-    name, colon, count = when.partition(":")
+    name, colon, count = when.partition("#")
     if name not in commands:
         raise ConfigError(f"fault {item!r}: unknown command {name!r}; allowed: {list(commands)}")
     if colon and not (count.isdigit() and int(count) >= 1):
-        raise ConfigError(f"fault {item!r}: after ':' give which occurrence, 1 or more")
+        raise ConfigError(f"fault {item!r}: after '#' give which occurrence, 1 or more")
     return Fault(kind, value, command=name, occurrence=int(count) if colon else 1)

@@ -73,7 +73,11 @@ class PtyServer:
             except (OSError, ValueError):  # closed by disconnect()/stop()
                 return
             while (request := self.emulator.split_request(buffer)) is not None:
-                reply = self.emulator.handle(request)
+                try:
+                    reply = self.emulator.handle(request)
+                except Exception:  # an emulator bug must show, not kill the port silently
+                    log.exception("emulator failed on request %r; no reply sent", request)
+                    continue
                 if reply.disconnect:
                     self.disconnect()
                     return

@@ -145,7 +145,7 @@ def test_dark_light_reads_low_luminance_from_the_emulator_physics():
 
 @pytest.mark.timeout(10)
 def test_persistent_no_reply_is_a_timeout_naming_device_and_command():
-    _, server = serve("no-reply@xyz,no-reply@xyz:2,no-reply@xyz:3")
+    _, server = serve("no-reply@xyz,no-reply@xyz#2,no-reply@xyz#3")
     with server, ColourMeter(server.port, timeout_s=TIMEOUT_S, retries=2, **FAST) as meter:
         meter.connect()
         with within(3 * 2 * TIMEOUT_S + 0.5), pytest.raises(DeviceTimeout) as caught:

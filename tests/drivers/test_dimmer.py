@@ -1,0 +1,107 @@
+"""Dimmer: pymodbus client against the pymodbus emulator, TCP on loopback and RTU on a pty."""
+
+from __future__ import annotations
+
+import logging
+
+import pytest
+
+from drivers.dimmer import Dimmer, RegisterMap, parse_tcp
+from drivers.dimmer_emulator import DimmerEmulator
+from drivers.errors import ConfigError, ConnectionLost, DeviceTimeout, DimmerError
+from tests.drivers.conftest import within
+
+TIMEOUT_S = 0.3
+LEVELS = (100, 200, 300, 1000)
+
+
+def open_pair(mode, spec=None, seen=None):
+    emulator = DimmerEmulator(seen.append if seen is not None else None,
+                              DimmerEmulator.parse_faults(spec))
+    if mode == "tcp":
+        dimmer = lambda: Dimmer(tcp=emulator.serve_tcp(), timeout_s=TIMEOUT_S)  # noqa: E731
+    else:
+        dimmer = lambda: Dimmer(emulator.serve_rtu(), timeout_s=TIMEOUT_S)  # noqa: E731
+    return emulator, dimmer
+
+
+@pytest.mark.timeout(10)
+@pytest.mark.parametrize("mode", ["tcp", "rtu"])
+def test_set_and_get_levels(mode):
+    seen = []
+    emulator, make = open_pair(mode, seen=seen)
+    with emulator, make() as dimmer:
+        assert dimmer.set_levels(*LEVELS) == LEVELS
+        assert dimmer.get_levels() == LEVELS
+    assert emulator.levels == LEVELS and seen == [LEVELS]
+    assert emulator.requests == ["write", "read", "read"]
+
+
+RECOVERED = ["no-reply@write", "no-reply@read", "bad-bcc@read", "truncated@read",
+             "truncated@write", "extra-bytes@read", "reset@read"]
+
+
+@pytest.mark.timeout(10)
+@pytest.mark.parametrize("spec", RECOVERED)
+def test_rtu_fault_recovered(spec, caplog):
+    caplog.set_level(logging.WARNING, logger="drivers")
+    emulator, make = open_pair("rtu", spec)
+    with emulator, make() as dimmer, within(3 * TIMEOUT_S + 1):
+        assert dimmer.set_levels(*LEVELS) == LEVELS
+    assert emulator.levels == LEVELS and len(emulator.faults.log) == 1
+    if spec == "reset@read":
+        assert "applying the levels again" in caplog.text
+        assert emulator.requests == ["write", "read", "write", "read"]
+    elif spec != "extra-bytes@read":
+        assert "retrying" in caplog.text
+
+
+@pytest.mark.timeout(10)
+@pytest.mark.parametrize("mode", ["tcp", "rtu"])
+@pytest.mark.parametrize("spec,code", [("error@write", 4), ("error=6@read", 6), ("nak@write", 7)])
+def test_exception_replies_are_typed(mode, spec, code):
+    emulator, make = open_pair(mode, spec)
+    with emulator, make() as dimmer, within(TIMEOUT_S + 1):
+        with pytest.raises(DimmerError, match=f"exception {code}") as caught:
+            dimmer.set_levels(*LEVELS)
+    assert caught.value.code == code
+
+
+@pytest.mark.timeout(10)
+@pytest.mark.parametrize("mode", ["tcp", "rtu"])
+def test_disconnect_is_connection_lost(mode):
+    emulator, make = open_pair(mode, "disconnect@write")
+    with emulator:
+        dimmer = make()
+        with within(TIMEOUT_S + 1), pytest.raises(ConnectionLost, match="connection lost"):
+            dimmer.set_levels(*LEVELS)
+        dimmer.close()
+
+
+@pytest.mark.timeout(10)
+def test_tcp_no_reply_recovered_and_persistent_no_reply_times_out():
+    emulator, make = open_pair("tcp", "no-reply@read")
+    with emulator, make() as dimmer:
+        assert dimmer.set_levels(*LEVELS) == LEVELS
+    emulator, make = open_pair("tcp", ",".join(f"no-reply@read#{k}" for k in range(1, 4)))
+    with emulator, make() as dimmer, within(3 * TIMEOUT_S + 1):
+        with pytest.raises(DeviceTimeout, match="read levels.*3 attempt"):
+            dimmer.get_levels()
+
+
+@pytest.mark.timeout(10)
+def test_level_out_of_range_is_refused_before_sending():
+    emulator, make = open_pair("tcp")
+    with emulator, make() as dimmer:
+        with pytest.raises(ConfigError, match=r"level G=1001: allowed whole numbers 0..1000"):
+            dimmer.set_levels(0, 1001, 0, 0)
+    assert emulator.requests == []
+
+
+def test_bad_configuration_names_the_field():
+    with pytest.raises(ConfigError, match="HOST:PORT"):
+        parse_tcp("localhost:99999")
+    with pytest.raises(ConfigError, match="consecutive"):
+        RegisterMap(channels=(0, 1, 2, 5))
+    with pytest.raises(ConfigError, match="exactly one"):
+        Dimmer()

@@ -1,0 +1,146 @@
+"""specbos: reply parsing, the driver against its emulator on a pty, the fault matrix."""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+import pytest
+
+from drivers.errors import (
+    ConfigError,
+    ConnectionLost,
+    DeviceTimeout,
+    ProtocolError,
+    SpectrometerError,
+)
+from drivers.specbos import Spectroradiometer, parse_error_code, parse_spectrum, parse_xyz
+from drivers.specbos_emulator import SpecbosEmulator
+from tests.drivers.conftest import within
+
+TIMEOUT_S = 0.25
+
+
+def ramp(wavelength_nm: np.ndarray) -> np.ndarray:
+    return 1e-4 * (wavelength_nm - 370.0)
+
+
+def flat_xyz(wavelength_nm, values):
+    return (float(values.sum()), float(values.mean()), 1.0)
+
+
+def test_parse_replies():
+    assert parse_xyz(b" X: 1.5 Y: 2e-3 Z: 3 \r") == (1.5, 0.002, 3.0)
+    assert parse_error_code(b"Error Code: 12\r") == 12
+    header, values = parse_spectrum(b"h1\rh2\r1.0e-3\r2.5\r", 2)
+    assert header == ("h1", "h2") and values.tolist() == [0.001, 2.5]
+    with pytest.raises(ProtocolError, match="3 values, expected 2"):
+        parse_spectrum(b"h1\rh2\r1\r2\r3\r", 2)
+    with pytest.raises(ProtocolError, match="does not parse"):
+        parse_spectrum(b"h1\rh2\r1\r2#\r", 2)
+
+
+def serve(spec=None, tristimulus=flat_xyz):
+    emulator = SpecbosEmulator(ramp, SpecbosEmulator.parse_faults(spec), tristimulus)
+    return emulator, emulator.serve()
+
+
+def run(port, integration_ms=2.0):
+    with Spectroradiometer(port, timeout_s=TIMEOUT_S) as spectro:
+        identity = spectro.identify()
+        spectro.configure(start_nm=380, end_nm=780, step_nm=5, integration_ms=integration_ms,
+                          averages=2)
+        return identity, spectro.measure()
+
+
+def test_measure_against_emulator_on_pty():
+    emulator, server = serve()
+    with server:
+        identity, reading = run(server.port)
+    assert "JETI_SB1211" in identity and "EMULATED" in identity
+    assert reading.wavelength_nm.tolist() == list(range(380, 781, 5))
+    np.testing.assert_allclose(reading.values, ramp(reading.wavelength_nm), rtol=1e-6)
+    assert reading.XYZ[0] == pytest.approx(reading.values.sum(), rel=1e-5)
+    assert reading.integration_ms == 2.0 and reading.averages == 2
+    assert b"*conf:wran 380 780 5\r" in emulator.received
+
+
+def test_default_tristimulus_is_cie1931_with_y_in_lux():
+    emulator, server = serve(tristimulus=None)
+    with server:
+        _, reading = run(server.port)
+    step = 5.0
+    # ramp spectrum: Y = 683 * sum(E * ybar) * step; ybar peaks near 555 nm
+    assert reading.XYZ[1] == pytest.approx(683 * step * float(
+        np.interp(reading.wavelength_nm, [380, 555, 780], [0, 1, 0]) @ reading.values) * 0.53,
+        rel=0.25)
+
+
+def test_auto_integration_is_configured():
+    emulator, server = serve()
+    with server, Spectroradiometer(server.port, timeout_s=TIMEOUT_S) as spectro:
+        spectro.configure(integration_ms=None, max_integration_ms=50)
+        reading = spectro.measure()
+    assert reading.integration_ms is None and reading.values.size == 401
+    assert b"*para:expo 1\r" in emulator.received and b"*conf:maxtin 50\r" in emulator.received
+
+
+RECOVERED = ["no-reply@init", "no-reply@fetch:sprad", "bad-bcc@fetch:sprad",
+             "truncated@fetch:sprad", "extra-bytes@fetch:sprad", "extra-bytes@init",
+             "bad-bcc@conf:wran", "truncated@idn"]
+
+
+@pytest.mark.timeout(10)
+@pytest.mark.parametrize("spec", RECOVERED)
+def test_fault_recovered(spec, caplog):
+    emulator, server = serve(spec)
+    caplog.set_level(logging.WARNING, logger="drivers")
+    with server, within(12 * TIMEOUT_S + 1):
+        _, reading = run(server.port)
+    assert reading.values.size == 81
+    assert len(emulator.faults.log) == 1
+    if "extra-bytes" not in spec:  # ENQ is dropped without a retry
+        assert "retrying" in caplog.text
+
+
+@pytest.mark.timeout(10)
+@pytest.mark.parametrize("spec,code", [("nak@init", 4), ("error=12@conf:tint", 12)])
+def test_nak_queries_the_error_code(spec, code):
+    _, server = serve(spec)
+    with server, within(12 * TIMEOUT_S + 1), pytest.raises(SpectrometerError) as caught:
+        run(server.port)
+    assert caught.value.code == code and f"error code {code}" in str(caught.value)
+
+
+@pytest.mark.timeout(10)
+def test_persistent_garbled_fetch_gives_up_with_a_protocol_error():
+    _, server = serve("bad-bcc@fetch:sprad,bad-bcc@fetch:sprad#2,bad-bcc@fetch:sprad#3")
+    with server, within(12 * TIMEOUT_S + 1), pytest.raises(ProtocolError) as caught:
+        run(server.port)
+    assert "fetch:sprad" in str(caught.value) and "3 attempt" in str(caught.value)
+
+
+@pytest.mark.timeout(10)
+def test_persistent_no_reply_is_a_timeout():
+    _, server = serve("no-reply@idn,no-reply@idn#2,no-reply@idn#3")
+    with server, within(3 * 2 * TIMEOUT_S + 0.5), pytest.raises(DeviceTimeout, match="idn"):
+        run(server.port)
+
+
+@pytest.mark.timeout(10)
+def test_disconnect_is_connection_lost():
+    _, server = serve("disconnect@fetch:sprad")
+    with server, within(4 * TIMEOUT_S + 1), pytest.raises(ConnectionLost):
+        run(server.port)
+
+
+@pytest.mark.parametrize("kwargs,field", [
+    ({"step_nm": 0}, "step_nm"), ({"start_nm": 780, "end_nm": 380}, "start_nm"),
+    ({"averages": 0}, "averages"), ({"integration_ms": -1}, "integration_ms"),
+])
+def test_bad_settings_are_refused_before_sending(kwargs, field):
+    emulator, server = serve()
+    with server, Spectroradiometer(server.port, timeout_s=TIMEOUT_S) as spectro:
+        with pytest.raises(ConfigError, match=field):
+            spectro.configure(**kwargs)
+    assert emulator.received == []
