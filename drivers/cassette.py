@@ -179,4 +179,5 @@ class CassetteWriter:
             handle, temp = tempfile.mkstemp(dir=self.path.parent, suffix=".tmp")
             with os.fdopen(handle, "w", encoding="ascii") as out:
                 out.writelines(lines)
+            os.chmod(temp, 0o644)
             os.replace(temp, self.path)

@@ -12,6 +12,7 @@ import logging
 import os
 import pty
 import select
+import termios
 import threading
 import time
 import tty
@@ -44,6 +45,22 @@ class ByteEmulator(Protocol):
         """The reply to one request."""
 
 
+IDLE_SPEED = termios.B38400
+
+
+def _unpin_speed(slave: int) -> None:
+    """Put the pty's line speed back to IDLE_SPEED after a client set another.
+
+    A Linux pty keeps CS8 and no parity whatever a client asks, and then
+    refuses (EINVAL) a later tcsetattr that changes nothing else, so a second
+    client opening with 7E1 (the CL-200A) would fail. A speed change lets it pass.
+    """
+    attrs = termios.tcgetattr(slave)
+    if attrs[4] != IDLE_SPEED:
+        attrs[4] = attrs[5] = IDLE_SPEED
+        termios.tcsetattr(slave, termios.TCSANOW, attrs)
+
+
 def _open_raw_pty() -> tuple[int, int, str]:
     master, slave = pty.openpty()
     tty.setraw(slave)
@@ -68,9 +85,10 @@ class PtyServer:
             try:
                 ready, _, _ = select.select([self._master], [], [], POLL_S)
                 if not ready:
+                    _unpin_speed(self._slave)
                     continue
                 buffer.extend(os.read(self._master, 4096))
-            except (OSError, ValueError):  # closed by disconnect()/stop()
+            except (OSError, ValueError, termios.error):  # closed by disconnect()/stop()
                 return
             while (request := self.emulator.split_request(buffer)) is not None:
                 try:

@@ -7,6 +7,7 @@ names the device, the command and what came back (docs/reliability.md).
 from __future__ import annotations
 
 import logging
+import termios
 import time
 from collections.abc import Callable
 from typing import TypeVar
@@ -33,7 +34,7 @@ def open_port(url: str, device: str, **settings: object) -> serial.SerialBase:
             f"such as socket://HOST:PORT, rfc2217://HOST:PORT, record://URL?cassette=PATH, "
             f"replay://PATH"
         ) from error
-    except (serial.SerialException, OSError) as error:
+    except (serial.SerialException, OSError, termios.error) as error:
         raise ConnectionLost(
             f"{device}: cannot open port {url!r} ({error}); check the path and that the "
             f"device (or emulator) is running"

@@ -12,15 +12,16 @@ import argparse
 import importlib
 import sys
 
+from drivers.errors import DriverError
 from rig import __version__
 from rig.errors import InputError, RigError
 from sim.errors import SimError
 
-COMMAND_MODULES: tuple[str, ...] = ()
+COMMAND_MODULES: tuple[str, ...] = ("rig.commands.instruments",)
 
 INPUT_ERRORS = (InputError, SimError)
 """Errors in what the user gave: exit status 2."""
-RUN_ERRORS = (RigError,)
+RUN_ERRORS = (RigError, DriverError)
 """Errors while running (a device, a store): exit status 1."""
 
 

@@ -1,0 +1,263 @@
+"""``rig meter``, ``rig spectro``, ``rig dimmer`` and ``rig emulate``: the instrument drivers.
+
+Usage and the ``--json`` output of each command: docs/drivers.md. The
+emulators' physics here is a constant, documented source (CIE illuminant A
+for the meter, a 2856 K Planckian spectrum for the spectrometer), labelled as
+emulated; the virtual lab injects real physics later.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import functools
+import json
+import signal
+import sys
+import threading
+
+import numpy as np
+
+from drivers.cl200a import ColourMeter
+from drivers.cl200a_emulator import IDENTITY as METER_EMULATED
+from drivers.cl200a_emulator import CL200AEmulator
+from drivers.dimmer import CHANNELS, Dimmer
+from drivers.dimmer_emulator import IDENTITY as DIMMER_EMULATED
+from drivers.dimmer_emulator import DimmerEmulator
+from drivers.errors import ConfigError
+from drivers.specbos import Spectroradiometer
+from drivers.specbos_emulator import SpecbosEmulator
+from rig.errors import InputError
+
+ILLUMINANT_A_XYZ = (109.85, 100.0, 35.58)
+"""CIE illuminant A, 2 degree observer, normalised to Y = 100 (CIE 15:2004)."""
+PLANCK_C1 = 3.741771852e-16  # W m^2, first radiation constant (CODATA 2018)
+PLANCK_C2 = 1.438776877e-2  # m K, second radiation constant
+
+
+def planck_spectrum(wavelength_nm: np.ndarray, temperature_k: float = 2856.0,
+                    at_560nm: float = 0.01) -> np.ndarray:
+    """Planck's law, scaled so that the value at 560 nm is ``at_560nm`` W/(m^2 nm).
+
+    M(lambda, T) = c1 / lambda^5 / (exp(c2 / (lambda T)) - 1); shape as ``wavelength_nm``.
+    """
+    def planck(nm):
+        metres = np.asarray(nm, dtype=float) * 1e-9
+        return PLANCK_C1 / metres**5 / np.expm1(PLANCK_C2 / (metres * temperature_k))
+    return at_560nm * planck(wavelength_nm) / planck(560.0)
+
+
+def _recorded(port: str, cassette: str | None) -> str:
+    return f"record://{port}?cassette={cassette}" if cassette else port
+
+
+def _input_errors(func):
+    """Bad input the drivers refuse (ConfigError) exits 2, like other input errors."""
+    @functools.wraps(func)
+    def wrapper(args: argparse.Namespace) -> int:
+        try:
+            return func(args)
+        except ConfigError as error:
+            raise InputError(str(error)) from error
+    return wrapper
+
+
+def _positive(text: str) -> float:
+    value = float(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
+    return value
+
+
+def _common(parser: argparse.ArgumentParser, port_required: bool = True) -> None:
+    parser.add_argument("--timeout", type=_positive, default=2.0, metavar="S",
+                        help="read timeout per reply in seconds (default 2)")
+    parser.add_argument("--retries", type=int, default=2, help="retries per command (default 2)")
+    parser.add_argument("--record", metavar="CASSETTE",
+                        help="record the device traffic to this cassette (docs/cassettes.md)")
+    parser.add_argument("--json", action="store_true", help="print the result as JSON")
+
+
+# --- meter ---------------------------------------------------------------
+@_input_errors
+def meter_read(args: argparse.Namespace) -> int:
+    with ColourMeter(_recorded(args.port, args.record), timeout_s=args.timeout,
+                     retries=args.retries, identity=args.identity) as meter:
+        meter.connect()
+        reading = meter.measure()
+    if args.json:
+        print(json.dumps(reading.as_dict(), indent=2))
+    else:
+        flag = "  LOW LUMINANCE (chromaticity unreliable)" if reading.low_luminance else ""
+        print(f"Ev {reading.Ev:g} lx  x {reading.x:.4f}  y {reading.y:.4f}  "
+              f"X {reading.X:g}  Y {reading.Y:g}  Z {reading.Z:g}{flag}  [{reading.identity}]")
+    return 0
+
+
+# --- spectro -------------------------------------------------------------
+def _integration(text: str) -> float | None:
+    if text == "auto":
+        return None
+    return _positive(text)
+
+
+@_input_errors
+def spectro_read(args: argparse.Namespace) -> int:
+    with Spectroradiometer(_recorded(args.port, args.record), timeout_s=args.timeout,
+                           retries=args.retries, baudrate=args.baudrate) as spectro:
+        spectro.identify()
+        spectro.configure(start_nm=args.start, end_nm=args.end, step_nm=args.step,
+                          integration_ms=args.integration_ms, averages=args.averages)
+        reading = spectro.measure()
+    if args.out:
+        with open(args.out, "w", newline="") as handle:
+            writer = csv.writer(handle)
+            writer.writerow(["wavelength_nm", "spectral_irradiance_W_m2_nm"])
+            writer.writerows(zip(reading.wavelength_nm.tolist(), reading.values.tolist(),
+                                 strict=True))
+    if args.json:
+        print(json.dumps(reading.as_dict(), indent=2))
+    else:
+        X, Y, Z = reading.XYZ
+        peak = reading.wavelength_nm[int(np.argmax(reading.values))]
+        print(f"X {X:g}  Y {Y:g}  Z {Z:g}  {reading.values.size} values "
+              f"{reading.wavelength_nm[0]:g}-{reading.wavelength_nm[-1]:g} nm, "
+              f"peak at {peak:g} nm  [{reading.identity}]")
+    return 0
+
+
+# --- dimmer --------------------------------------------------------------
+def _dimmer(args: argparse.Namespace) -> Dimmer:
+    if args.record and args.tcp:
+        raise ConfigError("--record: records serial ports (Modbus RTU, --port) only; "
+                          "Modbus TCP does not go through pyserial")
+    port = _recorded(args.port, args.record) if args.port else None
+    return Dimmer(port, tcp=args.tcp, device_id=args.device_id, max_level=args.max_level,
+                  timeout_s=args.timeout, retries=args.retries, identity=args.identity)
+
+
+def _print_levels(args: argparse.Namespace, dimmer: Dimmer, levels: tuple[int, ...]) -> None:
+    if args.json:
+        print(json.dumps({"device": dimmer.identity, "max_level": dimmer.max_level,
+                          "levels": dict(zip(CHANNELS, levels, strict=True))}, indent=2))
+    else:
+        print("  ".join(f"{c} {v}" for c, v in zip(CHANNELS, levels, strict=True))
+              + f"  (of {dimmer.max_level})  [{dimmer.identity}]")
+
+
+@_input_errors
+def dimmer_set(args: argparse.Namespace) -> int:
+    with _dimmer(args) as dimmer:
+        _print_levels(args, dimmer, dimmer.set_levels(*args.levels))
+    return 0
+
+
+@_input_errors
+def dimmer_get(args: argparse.Namespace) -> int:
+    with _dimmer(args) as dimmer:
+        _print_levels(args, dimmer, dimmer.get_levels())
+    return 0
+
+
+# --- emulate -------------------------------------------------------------
+def _wait(duration_s: float | None) -> None:
+    done = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: done.set())
+    try:
+        done.wait(duration_s)
+    except KeyboardInterrupt:
+        pass
+
+
+@_input_errors
+def emulate(args: argparse.Namespace) -> int:
+    if args.device == "meter":
+        X, Y, Z = (v * args.lux / 100.0 for v in ILLUMINANT_A_XYZ)
+        emulator = CL200AEmulator(lambda: (X, Y, Z), CL200AEmulator.parse_faults(args.faults))
+        server = emulator.serve()
+        where, hint = server.port, (f"rig meter read --port {server.port} "
+                                    f"--identity '{METER_EMULATED}'")
+        note = f"EMULATED CL-200A: CIE illuminant A at {args.lux:g} lx"
+        stop = server.stop
+    elif args.device == "spectro":
+        emulator = SpecbosEmulator(planck_spectrum, SpecbosEmulator.parse_faults(args.faults))
+        server = emulator.serve()
+        where, hint = server.port, f"rig spectro read --port {server.port}"
+        note = "EMULATED specbos 1211: Planckian 2856 K, 0.01 W/(m^2 nm) at 560 nm"
+        stop = server.stop
+    else:
+        dimmer = DimmerEmulator(faults=DimmerEmulator.parse_faults(args.faults),
+                                on_levels=lambda levels: print(
+                                    f"levels {levels}", file=sys.stderr, flush=True))
+        where = dimmer.serve_rtu() if args.rtu else dimmer.serve_tcp(port=args.port)
+        option = f"--port {where}" if args.rtu else f"--tcp {where}"
+        hint = f"rig dimmer set {option} --identity '{DIMMER_EMULATED}' 100 200 300 400"
+        note = "EMULATED Modbus dimmer (" + ("RTU on a pty" if args.rtu else "TCP") + ")"
+        stop = dimmer.stop
+    print(where, flush=True)
+    print(f"{note}; faults: {args.faults or 'none'}\ntry: {hint}\nCtrl-C stops.",
+          file=sys.stderr, flush=True)
+    try:
+        _wait(args.duration)
+    finally:
+        stop()
+    return 0
+
+
+def register(subparsers) -> None:
+    meter = subparsers.add_parser("meter", help="CL-200A colour illuminance meter")
+    meter_sub = meter.add_subparsers(dest="action", required=True)
+    read = meter_sub.add_parser("read", help="one reading: X, Y, Z, Ev, x, y, error")
+    read.add_argument("--port", required=True, metavar="URL",
+                      help="device path or pyserial URL (socket://, rfc2217://, replay://)")
+    read.add_argument("--identity", default="Konica Minolta CL-200A",
+                      help="the meter's identity (the protocol has none to query)")
+    _common(read)
+    read.set_defaults(func=meter_read)
+
+    spectro = subparsers.add_parser("spectro", help="specbos 1211-style spectroradiometer")
+    spectro_sub = spectro.add_subparsers(dest="action", required=True)
+    read = spectro_sub.add_parser("read", help="one spectrum and its XYZ")
+    read.add_argument("--port", required=True, metavar="URL")
+    read.add_argument("--out", metavar="CSV", help="write wavelength_nm,value rows here")
+    read.add_argument("--start", type=int, default=380, help="first wavelength, nm (380)")
+    read.add_argument("--end", type=int, default=780, help="last wavelength, nm (780)")
+    read.add_argument("--step", type=int, default=1, help="wavelength step, nm (1)")
+    read.add_argument("--integration-ms", type=_integration, default=None, metavar="MS|auto",
+                      help="fixed integration time in ms, or auto (default)")
+    read.add_argument("--averages", type=int, default=1)
+    read.add_argument("--baudrate", type=int, default=921600)
+    _common(read)
+    read.set_defaults(func=spectro_read)
+
+    dimmer = subparsers.add_parser("dimmer", help="4-channel Modbus LED dimmer")
+    dimmer_sub = dimmer.add_subparsers(dest="action", required=True)
+    for name, func, helptext in (("set", dimmer_set, "set R G B Y, verified by read-back"),
+                                 ("get", dimmer_get, "read the four levels")):
+        action = dimmer_sub.add_parser(name, help=helptext)
+        target = action.add_mutually_exclusive_group(required=True)
+        target.add_argument("--port", metavar="URL", help="Modbus RTU serial port or URL")
+        target.add_argument("--tcp", metavar="HOST:PORT", help="Modbus TCP")
+        action.add_argument("--device-id", type=int, default=1)
+        action.add_argument("--max-level", type=int, default=1000)
+        action.add_argument("--identity", default="Modbus 4-channel LED dimmer")
+        _common(action)
+        if name == "set":
+            action.add_argument("levels", type=int, nargs=4, metavar="R G B Y")
+        action.set_defaults(func=func)
+
+    emulate_parser = subparsers.add_parser(
+        "emulate", help="serve an emulated instrument; prints the port to use")
+    emulate_parser.add_argument("device", choices=("meter", "spectro", "dimmer"))
+    emulate_parser.add_argument("--faults", metavar="SPEC",
+                                help="fault plan, e.g. no-reply@3,bad-bcc@xyz "
+                                     "(docs/reliability.md)")
+    emulate_parser.add_argument("--lux", type=_positive, default=1000.0,
+                                help="meter: illuminance of the emulated illuminant A (1000)")
+    emulate_parser.add_argument("--rtu", action="store_true",
+                                help="dimmer: Modbus RTU on a pty instead of TCP")
+    emulate_parser.add_argument("--port", type=int, default=0,
+                                help="dimmer TCP port (default: a free one)")
+    emulate_parser.add_argument("--duration", type=_positive, default=None, metavar="S",
+                                help="stop after S seconds (default: until Ctrl-C)")
+    emulate_parser.set_defaults(func=emulate)

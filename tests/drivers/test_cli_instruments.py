@@ -1,0 +1,84 @@
+"""The CLI: `rig emulate` in a subprocess, the read commands in-process against it."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from rig.cli import main
+from tests.drivers.conftest import CASSETTES
+
+
+@pytest.fixture
+def emulated(request):
+    device, *extra = request.param
+    process = subprocess.Popen(
+        [sys.executable, "-m", "rig.cli", "emulate", device, "--duration", "30", *extra],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    port = process.stdout.readline().strip()
+    yield port
+    process.terminate()
+    process.wait(5)
+
+
+@pytest.mark.timeout(30)
+@pytest.mark.parametrize("emulated", [("meter", "--lux", "500")], indirect=True)
+def test_meter_read_json_and_record(emulated, tmp_path, capsys):
+    cassette = tmp_path / "m.jsonl"
+    assert main(["meter", "read", "--port", emulated, "--json", "--record", str(cassette),
+                 "--identity", "CL-200A EMULATED"]) == 0
+    reading = json.loads(capsys.readouterr().out)
+    assert reading["Ev"] == 500.0 and reading["error"] is None
+    assert {"X", "Y", "Z", "Ev", "x", "y", "error", "device"} <= reading.keys()
+    assert reading["device"] == "CL-200A EMULATED"
+    assert main(["meter", "read", "--port", f"replay://{cassette}"]) == 0
+    assert "Ev 500 lx" in capsys.readouterr().out
+
+
+@pytest.mark.timeout(30)
+@pytest.mark.parametrize("emulated", [("spectro",)], indirect=True)
+def test_spectro_read_json_and_csv(emulated, tmp_path, capsys):
+    out = tmp_path / "s.csv"
+    assert main(["spectro", "read", "--port", emulated, "--json", "--step", "5",
+                 "--integration-ms", "5", "--out", str(out)]) == 0
+    reading = json.loads(capsys.readouterr().out)
+    assert "EMULATED" in reading["device"] and len(reading["values"]) == 81
+    assert reading["values"][-1] > reading["values"][0]  # 2856 K rises to the red
+    assert out.read_text().splitlines()[0] == "wavelength_nm,spectral_irradiance_W_m2_nm"
+
+
+@pytest.mark.timeout(30)
+@pytest.mark.parametrize("emulated", [("dimmer",)], indirect=True)
+def test_dimmer_set_then_get(emulated, capsys):
+    assert main(["dimmer", "set", "--tcp", emulated, "10", "20", "30", "40"]) == 0
+    assert main(["dimmer", "get", "--tcp", emulated, "--json"]) == 0
+    out = capsys.readouterr().out
+    assert json.loads(out[out.index("{"):])["levels"] == {"R": 10, "G": 20, "B": 30, "Y": 40}
+
+
+@pytest.mark.timeout(30)
+@pytest.mark.parametrize("emulated", [("dimmer",)], indirect=True)
+def test_level_out_of_range_exits_2_naming_the_field(emulated, capsys):
+    assert main(["dimmer", "set", "--tcp", emulated, "10", "20", "30", "4000"]) == 2
+    assert "level Y=4000: allowed whole numbers 0..1000" in capsys.readouterr().err
+
+
+def test_driver_errors_exit_1_in_one_line(capsys):
+    assert main(["meter", "read", "--port", "/dev/no-such-meter"]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "cannot open port" in err
+
+
+def test_unknown_fault_kind_exits_2(capsys):
+    assert main(["emulate", "meter", "--faults", "boom@1"]) == 2
+    assert "unknown fault kind 'boom'" in capsys.readouterr().err
+
+
+def test_replay_fixture_through_the_cli(capsys):
+    cassette = CASSETTES / "dimmer_rtu_set.jsonl"
+    # the fixture holds a set followed by a get: `dimmer get` alone leaves writes unused
+    assert main(["dimmer", "get", "--port", f"replay://{cassette}"]) == 1
+    assert "differs" in capsys.readouterr().err

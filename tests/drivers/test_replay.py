@@ -1,0 +1,79 @@
+"""The drivers against recorded traffic: the fixtures, and RTU record-then-replay."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from drivers.cl200a import ColourMeter
+from drivers.dimmer import Dimmer
+from drivers.dimmer_emulator import DimmerEmulator
+from drivers.errors import ReplayMismatch
+from drivers.specbos import Spectroradiometer
+from tests.drivers.conftest import CASSETTES
+from tests.drivers.record_cassettes import FAST, spectrum
+
+
+def replay(name: str) -> str:
+    return f"replay://{CASSETTES / name}"
+
+
+@pytest.mark.parametrize("name", ["cl200a_measure.jsonl", "specbos_measure.jsonl",
+                                  "dimmer_rtu_set.jsonl"])
+def test_fixture_headers_say_emulated(name):
+    header = json.loads((CASSETTES / name).read_text().splitlines()[0])
+    assert "EMULATED" in header["device"]
+
+
+def test_meter_replay_including_the_recorded_bcc_retry():
+    with ColourMeter(replay("cl200a_measure.jsonl"), timeout_s=0.3, **FAST) as meter:
+        meter.connect()
+        reading = meter.measure()
+    assert (reading.X, reading.Y, reading.Z, reading.Ev) == (1098.0, 1000.0, 355.8, 1000.0)
+    assert (reading.x, reading.y) == (0.4476, 0.4074)
+
+
+def test_specbos_replay_including_the_recorded_fetch_retry():
+    with Spectroradiometer(replay("specbos_measure.jsonl"), timeout_s=0.3) as spectro:
+        assert "EMULATED" in spectro.identify()
+        spectro.configure(start_nm=380, end_nm=780, step_nm=10, integration_ms=5)
+        reading = spectro.measure()
+    np.testing.assert_allclose(reading.values, spectrum(reading.wavelength_nm), rtol=1e-6)
+
+
+def test_dimmer_rtu_replay_including_the_reset():
+    with Dimmer(replay("dimmer_rtu_set.jsonl"), timeout_s=0.3) as dimmer:
+        assert dimmer.set_levels(100, 200, 300, 1000) == (100, 200, 300, 1000)
+        assert dimmer.get_levels() == (100, 200, 300, 1000)
+
+
+def test_a_different_command_is_a_mismatch_with_the_offset():
+    with pytest.raises(ReplayMismatch, match="differs at byte offset"):
+        with Spectroradiometer(replay("specbos_measure.jsonl"), timeout_s=0.3) as spectro:
+            spectro.identify()
+            spectro.configure(start_nm=380, end_nm=780, step_nm=5, integration_ms=5)
+
+
+def test_stopping_early_is_an_error_at_close():
+    dimmer = Dimmer(replay("dimmer_rtu_set.jsonl"), timeout_s=0.3)
+    dimmer.set_levels(100, 200, 300, 1000)
+    with pytest.raises(ReplayMismatch, match="unused"):
+        dimmer.close()
+
+
+@pytest.mark.timeout(20)
+def test_dimmer_rtu_recorded_on_a_pty_then_replayed(tmp_path):
+    cassette = tmp_path / "rtu.jsonl"
+    with DimmerEmulator() as emulator:
+        port = emulator.serve_rtu()
+        with Dimmer(f"record://{port}?cassette={cassette}", timeout_s=0.3) as dimmer:
+            dimmer.set_levels(1, 2, 3, 4)
+    events = cassette.read_text().splitlines()[1:]
+    assert len(events) == 4 and all('"hex"' in line for line in events)
+    with Dimmer(f"replay://{cassette}", timeout_s=0.3) as dimmer:
+        assert dimmer.set_levels(1, 2, 3, 4) == (1, 2, 3, 4)
+    with Dimmer(f"replay://{cassette}", timeout_s=0.3) as dimmer:
+        with pytest.raises(ReplayMismatch, match="expected"):
+            dimmer.set_levels(1, 2, 3, 5)
