@@ -12,6 +12,7 @@ import argparse
 import importlib
 import sys
 
+from drivers.errors import DriverError
 from rig import __version__
 from rig.errors import InputError, RigError
 from sim.errors import SimError
@@ -21,11 +22,12 @@ COMMAND_MODULES: tuple[str, ...] = (
     "rig.commands.compare",
     "rig.commands.bench",
     "rig.commands.demo",
+    "rig.commands.instruments",
 )
 
 INPUT_ERRORS = (InputError, SimError)
 """Errors in what the user gave: exit status 2."""
-RUN_ERRORS = (RigError,)
+RUN_ERRORS = (RigError, DriverError)
 """Errors while running (a device, a store): exit status 1."""
 
 

@@ -28,5 +28,6 @@ def test_bad_parameters_name_the_file_and_key(old, new, message):
 
 
 def test_negative_wavelength_offset_is_allowed():
-    text = default_config_text().replace("wavelength_offset_nm = 0.3", "wavelength_offset_nm = -0.4")
+    text = default_config_text().replace("wavelength_offset_nm = 0.3",
+                                         "wavelength_offset_nm = -0.4")
     assert virtual_lab_from_toml(text, "x.toml").spectrometer.wavelength_offset_nm == -0.4
