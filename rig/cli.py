@@ -23,6 +23,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "rig.commands.bench",
     "rig.commands.demo",
     "rig.commands.instruments",
+    "rig.commands.campaign",
 )
 
 INPUT_ERRORS = (InputError, SimError)

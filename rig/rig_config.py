@@ -28,6 +28,12 @@ VIRTUAL_PORT = "virtual"
 DIMMER_DRIVERS = ("modbus-rtu", "modbus-tcp")
 METER_DRIVERS = ("cl200a",)
 SPECTROMETER_DRIVERS = ("specbos",)
+DRIVER_TIMINGS = {
+    "cl200a": ("pc_mode_gap_s", "hold_settle_s", "integration_s"),
+    "specbos": (),
+}
+"""Per driver, the waits (s) a rig may set: a CL-200A waits between its PC-mode commands,
+after hold, and for the integration after a trigger (defaults 0.5 s each in the driver)."""
 CHANNELS = ("R", "G", "B", "Y")
 MODBUS_DEVICE_IDS = (1, 247)  # Modbus unit addresses: 0 is broadcast, 248..255 reserved
 REGISTER_ADDRESSES = (0, 65535)
@@ -178,6 +184,8 @@ class InstrumentConfig:
     """``None`` leaves the driver's default."""
     retries: int
     baudrate: int | None
+    timings: tuple[tuple[str, float], ...] = ()
+    """Driver timing overrides in s, from :data:`DRIVER_TIMINGS` (e.g. the meter's integration)."""
 
 
 @dataclass(frozen=True)
@@ -274,11 +282,14 @@ def _dimmer(section: TomlSection) -> DimmerConfig:
 
 
 def _instrument(section: TomlSection, drivers: tuple[str, ...]) -> InstrumentConfig:
-    section.only(("driver", "port", "timeout_s", "retries", "baudrate"))
     driver = section.choice("driver", drivers)
+    timing_keys = DRIVER_TIMINGS[driver]
+    section.only(("driver", "port", "timeout_s", "retries", "baudrate", *timing_keys))
     port = section.string("port")
     baudrate, timeout_s, retries = _serial_options(section)
-    return InstrumentConfig(driver, port, timeout_s, retries, baudrate)
+    timings = tuple((key, section.number(key, 0.0, unit="s")) for key in timing_keys
+                    if section.has(key))
+    return InstrumentConfig(driver, port, timeout_s, retries, baudrate, timings)
 
 
 def _check_host_port(section: TomlSection, port: str) -> None:

@@ -86,7 +86,7 @@ CREATE TABLE runs (
     software_version TEXT NOT NULL, device_identities TEXT NOT NULL,
     virtual INTEGER NOT NULL CHECK (virtual IN (0, 1)), plan_steps INTEGER,
     started_at TEXT NOT NULL, stopped_at TEXT,
-    status TEXT NOT NULL CHECK (status IN {STATUSES}), stop_reason TEXT);
+    status TEXT NOT NULL CHECK (status IN {STATUSES}), stop_reason TEXT, lab_toml TEXT);
 CREATE TABLE descriptors (
     run_id INTEGER NOT NULL REFERENCES runs(run_id),
     stream TEXT NOT NULL CHECK (stream IN {STREAMS}), data_keys TEXT NOT NULL,
@@ -163,6 +163,8 @@ class RunRecord:
     status: str
     stop_reason: str | None
     streams: tuple[str, ...]
+    lab_toml: str | None = None
+    """The virtual lab's physics parameters (TOML) for a virtual run; None for real ones."""
 
 
 def _timestamp(at: datetime | None = None) -> str:
@@ -240,7 +242,7 @@ class Store:
                   streams: Sequence[str], virtual: bool,
                   device_identities: Mapping[str, Any] | None = None,
                   plan_steps: int | None = None, spectral_unit: str = "W/(m^2 nm)",
-                  software_version: str = __version__) -> int:
+                  software_version: str = __version__, lab_toml: str | None = None) -> int:
         """Record the start of a run and a descriptor per stream; return its ``run_id``.
 
         ``streams`` are the campaign's instruments (``meter``, ``spectrometer``);
@@ -256,11 +258,11 @@ class Store:
         with self._transaction():
             cursor = self._db.execute(
                 "INSERT INTO runs (uid, campaign_name, campaign_toml, rig_toml, "
-                "software_version, device_identities, virtual, plan_steps, started_at, status) "
-                "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, 'running')",
+                "software_version, device_identities, virtual, plan_steps, started_at, status, "
+                "lab_toml) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, 'running', ?)",
                 (str(uuid.uuid4()), campaign_name, campaign_toml, rig_toml, software_version,
                  json.dumps(dict(device_identities or {}), sort_keys=True), int(virtual),
-                 plan_steps, now))
+                 plan_steps, now, lab_toml))
             run_id = int(cursor.lastrowid)
             self._db.executemany(
                 "INSERT INTO descriptors VALUES (?, ?, ?, ?)",
@@ -372,7 +374,7 @@ class Store:
         row = self._db.execute(
             "SELECT run_id, uid, campaign_name, campaign_toml, rig_toml, software_version, "
             "device_identities, virtual, plan_steps, started_at, stopped_at, status, "
-            "stop_reason FROM runs WHERE run_id = ?", (run_id,)).fetchone()
+            "stop_reason, lab_toml FROM runs WHERE run_id = ?", (run_id,)).fetchone()
         if row is None:
             ids = [r[0] for r in self._db.execute("SELECT run_id FROM runs ORDER BY run_id")]
             raise StoreError(f"{self.path}: no run {run_id} (runs here: "
@@ -382,7 +384,7 @@ class Store:
         return RunRecord(row[0], row[1], row[2], row[3], row[4], row[5], json.loads(row[6]),
                          bool(row[7]), row[8], datetime.fromisoformat(row[9]),
                          datetime.fromisoformat(row[10]) if row[10] else None, row[11],
-                         row[12], streams)
+                         row[12], streams, row[13])
 
     def descriptors(self, run_id: int) -> dict[str, dict[str, Any]]:
         """Per stream: column name -> {dtype, shape, units, ...}."""

@@ -97,10 +97,13 @@ class TristimulusMeter:
         """(N, 3) what the calibrated filters integrate, lx, before noise and rounding."""
         return np.atleast_2d(spectra) @ self.responsivities * (683.0 * self.grid.step_nm)
 
+    def noisy_XYZ(self, spectra, rng: np.random.Generator) -> np.ndarray:
+        """(N, 3) filtered XYZ plus the meter's noise, lx, before the display rounds it."""
+        XYZ = self.filtered_XYZ(spectra)
+        sigma = np.hypot(self.noise_floor_lx, self.relative_noise * XYZ)
+        return XYZ + rng.normal(0.0, 1.0, XYZ.shape) * sigma
+
     def read_XYZ(self, spectra, rng: np.random.Generator | None = None) -> np.ndarray:
         """(N, 3) XYZ in lx as displayed: noise (when ``rng`` is given) and four digits."""
-        XYZ = self.filtered_XYZ(spectra)
-        if rng is not None:
-            sigma = np.hypot(self.noise_floor_lx, self.relative_noise * XYZ)
-            XYZ = XYZ + rng.normal(0.0, 1.0, XYZ.shape) * sigma
+        XYZ = self.filtered_XYZ(spectra) if rng is None else self.noisy_XYZ(spectra, rng)
         return round_significant(XYZ, self.digits)

@@ -4,11 +4,14 @@ from __future__ import annotations
 
 import json
 import sys
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from rig.errors import InputError
+from rig.simulation import compare_run
+from rig.store import Store
 from rig.tables import match_patterns, read_xyz_csv, write_csv
 from sim.comparison import compare_XYZ, summarise
 from sim.tolerance import CLASS_NAMES, format_table
@@ -22,8 +25,13 @@ def register(subparsers) -> None:
         "and ΔE00 (CIEDE2000) per pattern, with the tolerance-class table scored on ΔE*ab. By "
         "default each colour is scaled to Y = 100 first, so ΔE is chromaticity alone.",
     )
-    parser.add_argument("a", metavar="A.csv")
-    parser.add_argument("b", metavar="B.csv")
+    parser.add_argument("a", metavar="A.csv", nargs="?")
+    parser.add_argument("b", metavar="B.csv", nargs="?")
+    parser.add_argument("--db", metavar="PATH",
+                        help="compare a stored grid run's meter readings (instead of A, B)")
+    parser.add_argument("--run", type=int, metavar="GRID_RUN")
+    parser.add_argument("--characterization", type=int, metavar="CHAR_RUN",
+                        help="the characterisation run the grid run was simulated from")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--white", default="D65", help="CIELAB reference white (default D65)")
     parser.add_argument(
@@ -36,15 +44,39 @@ def register(subparsers) -> None:
     parser.set_defaults(func=run)
 
 
+def compared(args):
+    """(pattern names, Comparison, extra summary fields) from two CSVs or a stored run."""
+    if args.db is None:
+        if args.a is None or args.b is None or args.run is not None:
+            raise InputError("give A.csv and B.csv, or --db PATH --run GRID_RUN "
+                             "--characterization CHAR_RUN")
+        a, b = match_patterns(args.a, read_xyz_csv(args.a), args.b, read_xyz_csv(args.b))
+        result = compare_XYZ(a.to_numpy(), b.to_numpy(), white=args.white,
+                             Y_n=args.absolute_white, names=list(a.index))
+        return list(a.index), result, {}
+    if args.a is not None or args.run is None or args.characterization is None:
+        raise InputError("with --db, give --run GRID_RUN and --characterization CHAR_RUN "
+                         "(and no CSV files)")
+    if not Path(args.db).exists():
+        raise InputError(f"--db {args.db}: no such store")
+    with Store(args.db) as store:
+        record = store.run(args.run)
+        found = compare_run(store, args.run, args.characterization, args.white,
+                            args.absolute_white)
+    levels = found.patterns[[f"level_{c}" for c in "RGBY"]].to_numpy()
+    names = [f"R{r}G{g}B{b}Y{y}#{k}" for (r, g, b, y), k in
+             zip(levels, found.patterns["repeat"], strict=True)]
+    extra = {"run": args.run, "characterization_run": args.characterization,
+             "measured_by": "VIRTUAL lab (simulated instruments)" if record.virtual else
+             "real instruments", "excluded": found.excluded}
+    return names, found.comparison, extra
+
+
 def run(args) -> int:
     if args.absolute_white is not None and not (args.absolute_white > 0):
         raise InputError(f"--absolute-white {args.absolute_white}: must be a positive luminance")
-    a, b = match_patterns(args.a, read_xyz_csv(args.a), args.b, read_xyz_csv(args.b))
-    names = list(a.index)
-    result = compare_XYZ(
-        a.to_numpy(), b.to_numpy(), white=args.white, Y_n=args.absolute_white, names=names
-    )
-    summary = summarise(result)
+    names, result, extra = compared(args)
+    summary = {**summarise(result), **extra}
     if args.out:
         per_pattern = pd.DataFrame(
             {
@@ -70,6 +102,10 @@ def format_summary(summary: dict, args) -> str:
         else f"relative (Y = 100), white {args.white}"
     )
     lines = [f"{summary['n']} patterns, {mode}"]
+    if "run" in summary:
+        lines.append(f"run {summary['run']} (meter, {summary['measured_by']}) against its "
+                     f"simulation from run {summary['characterization_run']}")
+        lines += [f"excluded: {n} {why}" for why, n in summary["excluded"].items() if n]
     for key, label in (("cie1976", "ΔE*ab"), ("ciede2000", "ΔE00 ")):
         s = summary["delta_e"][key]
         lines.append(

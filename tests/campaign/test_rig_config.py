@@ -40,9 +40,23 @@ def test_virtual_rig_is_built_in_and_every_port_is_virtual():
     assert rig.virtual
     assert rig.instruments() == ("meter", "spectrometer")
     dimmer = rig.dimmer
-    assert (dimmer.driver, dimmer.device_id, dimmer.max_level) == ("modbus-rtu", 1, 1000)
+    assert (dimmer.driver, dimmer.device_id, dimmer.max_level) == ("modbus-tcp", 1, 1000)
     assert {rig.dimmer.port, rig.meter.port, rig.spectrometer.port} == {"virtual"}
+    assert dict(rig.meter.timings) == {"pc_mode_gap_s": 0.0, "hold_settle_s": 0.0,
+                                       "integration_s": 0.0}
+    serial = load_rig("virtual-serial")
+    assert serial.virtual and serial.dimmer.driver == "modbus-rtu"
     assert 'driver = "specbos"' in rig.toml_text  # the text itself, for the run record
+
+
+def test_timings_are_per_driver(tmp_path):
+    text = load_rig("virtual").toml_text.replace("integration_s = 0.0", "integration_s = -1")
+    with pytest.raises(InputError, match="key 'meter.integration_s'.*>= 0"):
+        load_rig(write(tmp_path, text))
+    spectro = load_rig("virtual").toml_text.replace('driver = "specbos"',
+                                                    'driver = "specbos"\nintegration_s = 1')
+    with pytest.raises(InputError, match="unknown key 'spectrometer.integration_s'"):
+        load_rig(write(tmp_path, spectro))
 
 
 def test_a_real_rig_loads_with_its_overrides(tmp_path):
@@ -84,7 +98,8 @@ def test_a_mistake_names_file_key_and_what_is_allowed(tmp_path, old, new, names)
 
 
 def test_virtual_and_real_ports_do_not_mix(tmp_path):
-    text = load_rig("virtual").toml_text.replace('port = "virtual"', 'port = "/dev/ttyUSB0"', 1)
+    text = load_rig("virtual-serial").toml_text.replace('port = "virtual"', 'port = "/dev/ttyUSB0"',
+                                                        1)
     with pytest.raises(InputError, match="dimmer.port.*mixed with 'virtual'"):
         load_rig(write(tmp_path, text))
 
@@ -94,5 +109,5 @@ def test_missing_dimmer_file_or_bad_toml(tmp_path):
         load_rig(write(tmp_path, 'name = "x"\n'))
     with pytest.raises(InputError, match="not valid TOML"):
         load_rig(write(tmp_path, "name = \n"))
-    with pytest.raises(InputError, match="not a built-in rig .built-in: virtual"):
+    with pytest.raises(InputError, match="not a built-in rig .built-in: virtual, virtual-serial"):
         load_rig(tmp_path / "nowhere.toml")

@@ -1,0 +1,153 @@
+"""``rig run``, ``rig resume``, ``rig runs``, ``rig export``, ``rig simulate``."""
+
+from __future__ import annotations
+
+import json
+import logging
+import sys
+from pathlib import Path
+
+from rig import session
+from rig.campaign import load_campaign
+from rig.errors import InputError
+from rig.rig_config import load_rig
+from rig.simulation import simulate_run
+from rig.store import Store
+
+FAULT_DEVICES = ("dimmer", "meter", "spectrometer")
+
+
+def register(subparsers) -> None:
+    run = subparsers.add_parser("run", help="run a campaign on a rig, storing every reading",
+                                description="Take each step of CAMPAIGN in turn: set the levels "
+                                "(verified), settle, measure, store. Ctrl-C stops after the "
+                                "current step; `rig resume` continues.")
+    run.add_argument("campaign", metavar="CAMPAIGN.toml")
+    run.add_argument("--rig", default="virtual",
+                     help="rig config: a built-in (virtual, virtual-serial) or a TOML path")
+    run.add_argument("--db", required=True, metavar="PATH", help="the SQLite store")
+    run.add_argument("--lab", metavar="LAB.toml",
+                     help="virtual lab physics parameters (default: the built-in ones)")
+    run.add_argument("--record", metavar="DIR",
+                     help="record each serial device's traffic to DIR/<device>.jsonl")
+    _add_fault_option(run)
+    run.set_defaults(func=run_campaign)
+
+    resume = subparsers.add_parser("resume", help="continue an interrupted run")
+    resume.add_argument("--db", required=True, metavar="PATH")
+    resume.add_argument("run", nargs="?", type=int, metavar="RUN",
+                        help="run id (default: the latest run not completed)")
+    _add_fault_option(resume)
+    resume.set_defaults(func=resume_campaign)
+
+    runs = subparsers.add_parser("runs", help="list the runs in a store")
+    runs.add_argument("--db", required=True, metavar="PATH")
+    runs.add_argument("--json", action="store_true")
+    runs.set_defaults(func=list_runs)
+
+    export = subparsers.add_parser("export", help="export a run's readings (pandas)")
+    export.add_argument("--db", required=True, metavar="PATH")
+    export.add_argument("--run", required=True, type=int, metavar="RUN")
+    export.add_argument("--format", choices=("parquet", "csv"), default="parquet")
+    export.add_argument("--out", metavar="FILE", help="default: run<RUN>.<format>")
+    export.set_defaults(func=export_run)
+
+    simulate = subparsers.add_parser(
+        "simulate", help="simulate a grid run's patterns from a characterisation run")
+    simulate.add_argument("--db", required=True, metavar="PATH")
+    simulate.add_argument("--run", required=True, type=int, metavar="GRID_RUN")
+    simulate.add_argument("--characterization", required=True, type=int, metavar="CHAR_RUN")
+    simulate.set_defaults(func=simulate_grid)
+
+
+def _add_fault_option(parser) -> None:
+    parser.add_argument("--faults", action="append", default=[], metavar="DEVICE=SPEC",
+                        help="virtual lab only: inject faults into a device's emulator, e.g. "
+                             "meter=no-reply@5 (docs/reliability.md); repeatable")
+
+
+def parse_faults(items: list[str]) -> dict[str, str]:
+    faults = {}
+    for item in items:
+        device, sep, spec = item.partition("=")
+        if not sep or device not in FAULT_DEVICES or not spec:
+            raise InputError(f"--faults {item!r}: expected DEVICE=SPEC with DEVICE one of "
+                             f"{', '.join(FAULT_DEVICES)}")
+        faults[device] = spec
+    return faults
+
+
+def _report(outcome) -> int:
+    line = (f"run {outcome.run_id}: {outcome.status}; {outcome.measured} steps measured"
+            + (f", {outcome.skipped} skipped" if outcome.skipped else "")
+            + (f" ({outcome.reason})" if outcome.reason else ""))
+    print(line)
+    if outcome.status in ("failed", "interrupted"):
+        print(f"continue with: rig resume --db PATH {outcome.run_id}", file=sys.stderr)
+    return {"completed": 0, "interrupted": 130}.get(outcome.status, 1)
+
+
+def _logging() -> None:
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    logging.getLogger("pymodbus").setLevel(logging.CRITICAL)  # its timeouts are ours to report
+
+
+def run_campaign(args) -> int:
+    _logging()
+    campaign, rig = load_campaign(args.campaign), load_rig(args.rig)
+    faults = parse_faults(args.faults)
+    if faults and not rig.virtual:
+        raise InputError("--faults: only the virtual lab's emulators can inject faults")
+    outcome = session.start(args.db, campaign, rig, lab_path=args.lab,
+                            record_dir=Path(args.record) if args.record else None,
+                            faults=faults)
+    return _report(outcome)
+
+
+def resume_campaign(args) -> int:
+    _logging()
+    return _report(session.resume(args.db, args.run, faults=parse_faults(args.faults)))
+
+
+def _open(db: str) -> Store:
+    if not Path(db).exists():
+        raise InputError(f"--db {db}: no such store")
+    return Store(db)
+
+
+def list_runs(args) -> int:
+    with _open(args.db) as store:
+        rows = []
+        for r in store.runs():
+            counts = len(store.done_steps(r.run_id))
+            rows.append({"run": r.run_id, "campaign": r.campaign_name, "status": r.status,
+                         "steps": counts, "plan_steps": r.plan_steps, "virtual": r.virtual,
+                         "started_at": r.started_at.isoformat(),
+                         "stop_reason": r.stop_reason, "devices": r.device_identities})
+    if args.json:
+        json.dump(rows, sys.stdout, indent=2)
+        sys.stdout.write("\n")
+        return 0
+    for row in rows:
+        lab = "  VIRTUAL (simulated instruments)" if row["virtual"] else ""
+        reason = f"  ({row['stop_reason']})" if row["stop_reason"] else ""
+        print(f"run {row['run']}: {row['campaign']}  {row['status']}  "
+              f"{row['steps']}/{row['plan_steps']} steps  {row['started_at']}{lab}{reason}")
+    return 0
+
+
+def export_run(args) -> int:
+    out = Path(args.out or f"run{args.run}.{args.format}")
+    with _open(args.db) as store:
+        path = store.export(args.run, out, format=args.format)
+    print(f"run {args.run} -> {path}")
+    return 0
+
+
+def simulate_grid(args) -> int:
+    with _open(args.db) as store:
+        count = simulate_run(store, args.run, args.characterization)
+    print(f"run {args.run}: simulated XYZ of {count} steps from characterisation run "
+          f"{args.characterization}; compare with: rig compare --db {args.db} --run {args.run} "
+          f"--characterization {args.characterization}")
+    return 0

@@ -1,0 +1,124 @@
+"""Open a rig's drivers from its config: the one place that maps config onto drivers.
+
+Ports come from the rig config, except ``virtual`` ones, which the virtual lab
+supplies. ``record_dir`` wraps every serial port in ``record://`` so the
+traffic lands in ``<record_dir>/<device>.jsonl`` (docs/cassettes.md); a
+Modbus TCP dimmer does not go through pyserial and cannot be recorded.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from pathlib import Path
+from urllib.parse import quote
+
+from drivers.cl200a import ColourMeter
+from drivers.dimmer import DEFAULT_MAP, Dimmer, RegisterMap
+from drivers.errors import ConfigError
+from drivers.specbos import Spectroradiometer
+from rig.errors import InputError
+from rig.rig_config import VIRTUAL_PORT, RigConfig
+
+SPECTRAL_RANGE_NM = (380, 780, 1)
+
+
+@dataclass
+class Devices:
+    dimmer: Dimmer
+    meter: ColourMeter | None
+    spectrometer: Spectroradiometer | None
+
+    def identities(self) -> dict[str, str]:
+        found = {"dimmer": self.dimmer.identity}
+        if self.meter is not None:
+            found["meter"] = self.meter.identity
+        if self.spectrometer is not None:
+            found["spectrometer"] = self.spectrometer.identity
+        return found
+
+    def close(self) -> None:
+        for device in (self.spectrometer, self.meter, self.dimmer):
+            if device is not None:
+                device.close()
+
+
+def _port(rig: RigConfig, device: str, configured: str, ports: dict[str, str]) -> str:
+    if configured != VIRTUAL_PORT:
+        return configured
+    if device not in ports:
+        raise InputError(f"{rig.source}: key '{device}.port' is 'virtual' but no virtual lab "
+                         "serves it; run with the virtual lab (a built-in virtual rig)")
+    return ports[device]
+
+
+def recorded(url: str, record_dir: Path | None, device: str) -> str:
+    if record_dir is None:
+        return url
+    record_dir.mkdir(parents=True, exist_ok=True)
+    return f"record://{url}?cassette={quote(str(record_dir / f'{device}.jsonl'))}"
+
+
+def open_devices(rig: RigConfig, ports: dict[str, str] | None = None,
+                 record_dir: Path | None = None) -> Devices:
+    """Open and connect every device of ``rig``; on failure, close what was opened."""
+    ports = ports or {}
+    opened: list = []
+    try:
+        d = rig.dimmer
+        registers = register_map(rig)
+        options = {"device_id": d.device_id, "register_map": registers,
+                   "max_level": d.max_level, "retries": d.retries}
+        if d.timeout_s is not None:
+            options["timeout_s"] = d.timeout_s
+        port = _port(rig, "dimmer", d.port, ports)
+        if d.driver == "modbus-tcp":
+            if record_dir is not None:
+                raise InputError(f"{rig.source}: key 'dimmer.driver': a modbus-tcp dimmer "
+                                 "cannot be recorded; use a modbus-rtu rig (e.g. virtual-serial)")
+            dimmer = Dimmer(tcp=port, **options)
+        else:
+            if d.baudrate is not None:
+                options["baudrate"] = d.baudrate
+            dimmer = Dimmer(recorded(port, record_dir, "dimmer"), **options)
+        opened.append(dimmer)
+        meter = spectrometer = None
+        if rig.meter is not None:
+            m = rig.meter
+            meter = ColourMeter(recorded(_port(rig, "meter", m.port, ports), record_dir, "meter"),
+                                **_instrument_options(m), **dict(m.timings))
+            opened.append(meter)
+            meter.connect()
+        if rig.spectrometer is not None:
+            s = rig.spectrometer
+            options = _instrument_options(s)
+            if s.baudrate is not None:
+                options["baudrate"] = s.baudrate
+            spectrometer = Spectroradiometer(
+                recorded(_port(rig, "spectrometer", s.port, ports), record_dir, "spectrometer"),
+                **options)
+            opened.append(spectrometer)
+            spectrometer.identify()
+            start, end, step = SPECTRAL_RANGE_NM
+            spectrometer.configure(start_nm=start, end_nm=end, step_nm=step)
+        return Devices(dimmer, meter, spectrometer)
+    except BaseException:
+        for device in reversed(opened):
+            device.close()
+        raise
+
+
+def register_map(rig: RigConfig) -> RegisterMap:
+    overrides = dict(rig.dimmer.registers)
+    channels = tuple(overrides.get(name, default)
+                     for name, default in zip("RGBY", DEFAULT_MAP.channels, strict=True))
+    try:
+        return replace(DEFAULT_MAP, channels=channels)
+    except ConfigError as error:
+        raise InputError(f"{rig.source}: key 'dimmer.registers': {error}") from None
+
+
+def _instrument_options(config) -> dict:
+    options = {"retries": config.retries}
+    if config.timeout_s is not None:
+        options["timeout_s"] = config.timeout_s
+    return options

@@ -1,0 +1,196 @@
+"""The campaign runner: for each step, set the levels, settle, measure, store.
+
+- Steps already stored (``Store.done_steps``) are skipped, so a resume after
+  Ctrl-C, ``kill -9`` or a power cut measures each step exactly once.
+- Ctrl-C (SIGINT) asks for a stop: the step in progress is finished and
+  stored, then the run is marked ``interrupted``.
+- A device error follows the campaign's ``on_device_error`` policy:
+  ``retry`` the whole step up to ``retries`` times (then ``after_retries``),
+  ``skip`` (record the failure, go on) or ``stop`` (the run is marked
+  ``failed``, with a reason that names the device; it can be resumed).
+- Progress (count, rate, ETA) goes to ``progress``, at most once a second.
+"""
+
+from __future__ import annotations
+
+import logging
+import signal
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TextIO
+
+from drivers.errors import DriverError
+from rig.campaign import Campaign, Step
+from rig.devices import Devices
+from rig.store import Store
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class RunOutcome:
+    run_id: int
+    status: str
+    measured: int
+    skipped: int
+    reason: str
+
+
+class StepFailed(Exception):
+    def __init__(self, device: str, command: str, error: DriverError):
+        super().__init__(f"{device}: {command}: {error}")
+        self.device, self.command, self.error = device, command, error
+
+
+class Progress:
+    """``count/total  rate/s  ETA`` lines, at most one per ``every_s``."""
+
+    def __init__(self, total: int, already: int, out: TextIO | None, every_s: float = 1.0):
+        self.total, self.done, self.out, self.every_s = total, already, out, every_s
+        self.start = time.monotonic()
+        self.last = 0.0
+        self.new = 0
+
+    def step(self, force: bool = False) -> None:
+        self.done += 1
+        self.new += 1
+        self.show(force)
+
+    def show(self, force: bool = False) -> None:
+        now = time.monotonic()
+        if self.out is None or (not force and now - self.last < self.every_s):
+            return
+        self.last = now
+        rate = self.new / max(now - self.start, 1e-9)
+        left = (self.total - self.done) / rate if rate > 0 else float("inf")
+        eta = time.strftime("%H:%M:%S", time.gmtime(left)) if left < 86400 * 30 else "?"
+        self.out.write(f"  {self.done}/{self.total} steps  {rate:.1f}/s  ETA {eta}\n")
+        self.out.flush()
+
+
+class Runner:
+    def __init__(self, store: Store, run_id: int, campaign: Campaign, devices: Devices, *,
+                 sleep: Callable[[float], None] = time.sleep,
+                 begin_step: Callable[[Step], None] | None = None,
+                 progress: TextIO | None = None) -> None:
+        self.store, self.run_id, self.campaign, self.devices = store, run_id, campaign, devices
+        self.sleep = sleep
+        self.begin_step = begin_step or (lambda step: None)
+        self.progress_out = progress
+        self._stop_requested = threading.Event()
+
+    def request_stop(self) -> None:
+        """Finish the step in progress, then stop (what Ctrl-C does)."""
+        self._stop_requested.set()
+
+    def run(self) -> RunOutcome:
+        done = self.store.done_steps(self.run_id)
+        todo = [s for s in self.campaign.plan() if (s.index, s.repeat) not in done]
+        progress = Progress(self.campaign.step_count(), len(done), self.progress_out)
+        measured = skipped = 0
+        with _stop_on_sigint(self.request_stop):
+            self._warm_up()
+            for step in todo:
+                if self._stop_requested.is_set():
+                    return self._finish("interrupted", measured, skipped,
+                                        f"stopped by the user before step {step.index}")
+                try:
+                    self._measure_with_policy(step)
+                    measured += 1
+                except StepFailed as failure:
+                    if self._after_failure() == "stop":
+                        self.store.record_failure(self.run_id, step, device=failure.device,
+                                                  command=failure.command,
+                                                  message=str(failure.error))
+                        return self._finish("failed", measured, skipped,
+                                            f"step {step.index}: {failure}")
+                    self.store.record_failure(self.run_id, step, device=failure.device,
+                                              command=failure.command, message=str(failure.error))
+                    skipped += 1
+                progress.step()
+            progress.show(force=True)
+        return self._finish("completed", measured, skipped, "")
+
+    def _finish(self, status: str, measured: int, skipped: int, reason: str) -> RunOutcome:
+        self.store.finish_run(self.run_id, status, reason)
+        return RunOutcome(self.run_id, status, measured, skipped, reason)
+
+    def _after_failure(self) -> str:
+        policy = self.campaign.on_device_error
+        return self.campaign.after_retries if policy == "retry" else policy
+
+    def _warm_up(self) -> None:
+        if self.campaign.warmup_s > 0 and self.campaign.warmup_levels is not None:
+            self._call("dimmer", "set levels (warm-up)",
+                       lambda: self.devices.dimmer.set_levels(*self.campaign.warmup_levels))
+            self.store.log(self.run_id, f"warm-up at {self.campaign.warmup_levels} for "
+                                        f"{self.campaign.warmup_s:g} s")
+            self.sleep(self.campaign.warmup_s)
+
+    def _measure_with_policy(self, step: Step) -> None:
+        attempts = 1 + (self.campaign.retries if self.campaign.on_device_error == "retry" else 0)
+        for attempt in range(1, attempts + 1):
+            try:
+                self._measure(step)
+                return
+            except StepFailed as failure:
+                message = f"step {step.index}: attempt {attempt}/{attempts} failed: {failure}"
+                log.warning(message)
+                self.store.log(self.run_id, message)
+                if attempt == attempts:
+                    raise
+
+    def _measure(self, step: Step) -> None:
+        self.begin_step(step)
+        self._call("dimmer", "set levels", lambda: self.devices.dimmer.set_levels(*step.levels))
+        self.sleep(self.campaign.settle_s)
+        for instrument in self.campaign.instruments:
+            if instrument == "meter":
+                reading = self._call("meter", "measure", self.devices.meter.measure)
+                self.store.record_meter(
+                    self.run_id, step, X=reading.X, Y=reading.Y, Z=reading.Z, Ev_lx=reading.Ev,
+                    cie_x=reading.x, cie_y=reading.y, error_code=reading.error.strip() or None,
+                    low_luminance=reading.low_luminance,
+                    raw_frames="".join(f.decode("latin-1") for f in reading.raw))
+            else:
+                spectrum = self._call("spectrometer", "measure",
+                                      self.devices.spectrometer.measure)
+                wavelength_nm = spectrum.wavelength_nm
+                X, Y, Z = spectrum.XYZ
+                self.store.record_spectrum(
+                    self.run_id, step, spectral_values=spectrum.values,
+                    wavelength_start_nm=float(wavelength_nm[0]),
+                    wavelength_step_nm=float(wavelength_nm[1] - wavelength_nm[0]),
+                    integration_time_s=(None if spectrum.integration_ms is None
+                                        else spectrum.integration_ms / 1000),
+                    X=X, Y=Y, Z=Z, raw_header="\r".join(spectrum.header))
+
+    def _call(self, device: str, command: str, action):
+        try:
+            return action()
+        except DriverError as error:
+            raise StepFailed(device, command, error) from error
+
+
+class _stop_on_sigint:
+    """While running, Ctrl-C requests a stop after the current step instead of raising."""
+
+    def __init__(self, request_stop: Callable[[], None]):
+        self.request_stop = request_stop
+        self.previous = None
+
+    def __enter__(self):
+        if threading.current_thread() is threading.main_thread():
+            self.previous = signal.signal(signal.SIGINT, self._handle)
+        return self
+
+    def _handle(self, signum, frame) -> None:
+        log.warning("Ctrl-C: stopping after the current step (press again to abort at once)")
+        self.request_stop()
+        signal.signal(signal.SIGINT, self.previous or signal.default_int_handler)
+
+    def __exit__(self, *exc) -> None:
+        if self.previous is not None:
+            signal.signal(signal.SIGINT, self.previous)

@@ -1,0 +1,111 @@
+"""One campaign run end to end: virtual lab (if any), devices, store, runner.
+
+``start`` begins a new run; ``resume`` continues one from its stored record
+(the campaign, rig and lab text kept in the store, never the files, which
+may have changed since). A lock file beside the store, held with ``flock``
+for the life of the process, refuses a second runner on the same run; the
+kernel releases it when the process dies, even by ``kill -9``.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import sys
+from contextlib import contextmanager, nullcontext
+from pathlib import Path
+from typing import TextIO
+
+from rig.campaign import Campaign, campaign_from_toml
+from rig.devices import open_devices
+from rig.errors import RigError
+from rig.rig_config import RigConfig, rig_from_toml
+from rig.runner import Runner, RunOutcome
+from rig.store import Store
+from rig.virtual_lab import VirtualLab
+from rig.virtual_lab_config import VirtualLabConfig, load_virtual_lab, virtual_lab_from_toml
+
+
+class RunLocked(RigError):
+    """Another process is running this run."""
+
+
+@contextmanager
+def run_lock(db_path: Path, run_id: int):
+    lock_path = Path(f"{db_path}.run{run_id}.lock")
+    with open(lock_path, "w") as handle:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise RunLocked(f"{db_path}: run {run_id} is being measured by another process "
+                            f"(lock {lock_path}); wait for it or stop it first") from None
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+def _execute(db_path: Path, campaign: Campaign, rig: RigConfig, lab_config: VirtualLabConfig,
+             run_id: int | None, record_dir: Path | None, faults: dict[str, str] | None,
+             progress: TextIO | None) -> RunOutcome:
+    campaign.check_rig(rig)
+    lab = VirtualLab(lab_config, rig, faults) if rig.virtual else None
+    with lab if lab is not None else nullcontext():
+        devices = open_devices(rig, lab.ports if lab else None, record_dir)
+        try:
+            identities = devices.identities()
+            virtual = rig.virtual or any("EMULATED" in i for i in identities.values())
+            with Store(db_path) as store:
+                if run_id is None:
+                    run_id = store.start_run(
+                        campaign_name=campaign.name, campaign_toml=campaign.toml_text,
+                        rig_toml=rig.toml_text, streams=campaign.instruments, virtual=virtual,
+                        device_identities=identities, plan_steps=campaign.step_count(),
+                        lab_toml=lab_config.toml_text if lab else None)
+                    with run_lock(db_path, run_id):
+                        return _run(store, run_id, campaign, devices, lab, progress)
+                with run_lock(db_path, run_id):
+                    store.resume_run(run_id)
+                    return _run(store, run_id, campaign, devices, lab, progress)
+        finally:
+            devices.close()
+
+
+def _run(store, run_id, campaign, devices, lab, progress) -> RunOutcome:
+    if progress is not None:
+        label = " on the VIRTUAL lab (simulated instruments)" if lab else ""
+        progress.write(f"run {run_id}: {campaign.name}, {campaign.step_count()} steps{label}\n")
+    if lab is not None:
+        lab.begin_run(campaign.settle_s, campaign.warmup_s)
+        runner = Runner(store, run_id, campaign, devices, sleep=lab.sleep,
+                        begin_step=lab.begin_step, progress=progress)
+    else:
+        runner = Runner(store, run_id, campaign, devices, progress=progress)
+    return runner.run()
+
+
+def start(db_path, campaign: Campaign, rig: RigConfig, *, lab_path=None,
+          record_dir: Path | None = None, faults: dict[str, str] | None = None,
+          progress: TextIO | None = sys.stderr) -> RunOutcome:
+    return _execute(Path(db_path), campaign, rig, load_virtual_lab(lab_path), None, record_dir,
+                    faults, progress)
+
+
+def resume(db_path, run_id: int | None = None, *, faults: dict[str, str] | None = None,
+           progress: TextIO | None = sys.stderr) -> RunOutcome:
+    db_path = Path(db_path)
+    if not db_path.exists():
+        raise RigError(f"{db_path}: no such store")
+    with Store(db_path) as store:
+        if run_id is None:
+            unfinished = [r for r in store.runs() if r.status != "completed"]
+            if not unfinished:
+                raise RigError(f"{db_path}: every run is completed; nothing to resume")
+            run_id = unfinished[-1].run_id
+        record = store.run(run_id)
+    if record.status == "completed":
+        raise RigError(f"{db_path}: run {run_id} is completed; nothing to resume")
+    campaign = campaign_from_toml(record.campaign_toml, f"run {run_id} campaign")
+    rig = rig_from_toml(record.rig_toml, f"run {run_id} rig")
+    lab = (virtual_lab_from_toml(record.lab_toml, f"run {run_id} virtual lab")
+           if record.lab_toml else load_virtual_lab())
+    return _execute(db_path, campaign, rig, lab, run_id, None, faults, progress)

@@ -1,0 +1,134 @@
+"""The virtual lab: sim's physics behind the drivers' emulators, on real ptys and sockets.
+
+- The dimmer emulator (a pymodbus server: loopback TCP, or RTU on a pty pair)
+  reports each level change; the lab keeps the luminaire's current levels.
+- The colour meter emulator (CL-200A protocol on a pty) asks the lab for XYZ
+  at each trigger: the simulated luminaire's spectrum, read through the
+  meter model's mismatched filters, plus its noise. The emulator encodes four
+  significant digits and the low-luminance flag, as the protocol does.
+- The spectroradiometer emulator (specbos protocol on a pty) asks the lab for
+  a spectrum at each ``*init``: the luminaire's spectrum through the
+  spectroradiometer model (bandwidth, offset, auto integration, noise).
+
+Everything it produces is SIMULATED: the identities it reports say so and
+the store marks its runs virtual.
+
+Determinism: noise is drawn from ``(seed, step index, repeat, instrument)``
+and the time since switch-on is the step's place in the plan
+(``warmup_s + (index + 1) * (settle_s + step_duration_s)``), so a run that is
+killed and resumed stores exactly what an uninterrupted run stores. The lab
+keeps the luminaire on across a resume. Waits cost no real time: the
+runner's ``sleep`` is :meth:`VirtualLab.sleep`.
+"""
+
+from __future__ import annotations
+
+import itertools
+import logging
+
+import numpy as np
+
+from drivers.cl200a_emulator import IDENTITY as METER_IDENTITY
+from drivers.cl200a_emulator import CL200AEmulator
+from drivers.dimmer_emulator import IDENTITY as DIMMER_IDENTITY
+from drivers.dimmer_emulator import DimmerEmulator
+from drivers.specbos_emulator import SpecbosEmulator
+from rig.rig_config import RigConfig
+from rig.virtual_lab_config import VirtualLabConfig
+from sim.spectral_grid import CANONICAL_GRID
+
+log = logging.getLogger(__name__)
+INSTRUMENT_CODES = {"meter": 1, "spectrometer": 2}
+
+
+class VirtualLab:
+    """Start with :meth:`start`; its ports replace the rig's ``virtual`` ones."""
+
+    def __init__(self, config: VirtualLabConfig, rig: RigConfig,
+                 faults: dict[str, str] | None = None) -> None:
+        self.config, self.rig = config, rig
+        self.faults = faults or {}
+        self.levels = np.zeros(4, dtype=np.int64)
+        self.settle_s, self.warmup_s = 0.0, 0.0
+        self._step: tuple[int, int] | None = None
+        self._unplanned = itertools.count()
+        self._servers: list = []
+        self.ports: dict[str, str] = {}
+        self.identities = {"dimmer": DIMMER_IDENTITY, "meter": METER_IDENTITY}
+
+    # --- the physics, as the emulators ask for it --------------------------
+    def _on_levels(self, levels) -> None:
+        self.levels = np.asarray(levels, dtype=np.int64)
+
+    def _rng(self, instrument: str) -> np.random.Generator:
+        index, repeat = self._step if self._step is not None else (-1, next(self._unplanned))
+        return np.random.default_rng([self.config.seed, index + 1, repeat,
+                                      INSTRUMENT_CODES[instrument]])
+
+    def time_on_s(self) -> float:
+        index = self._step[0] if self._step is not None else 0
+        return self.warmup_s + (index + 1) * (self.settle_s + self.config.step_duration_s)
+
+    def true_spectrum(self) -> np.ndarray:
+        """(W,) spectral irradiance the luminaire gives now, W/(m^2 nm), 380-780 nm at 1 nm."""
+        return self.config.luminaire.spectra(self.levels[np.newaxis, :], self.time_on_s())[0]
+
+    def meter_xyz(self) -> tuple[float, float, float]:
+        meter = self.config.meter
+        XYZ = meter.noisy_XYZ(self.true_spectrum(), self._rng("meter"))[0]
+        return tuple(float(v) for v in XYZ)
+
+    def spectrum(self, wavelength_nm: np.ndarray) -> np.ndarray:
+        measured = self.config.spectrometer.measure(self.true_spectrum(),
+                                                    self._rng("spectrometer")).values
+        if np.array_equal(wavelength_nm, CANONICAL_GRID.wavelengths_nm):
+            return measured
+        # another configured range: the model's pixels, interpolated; none outside 380-780
+        return np.interp(wavelength_nm, CANONICAL_GRID.wavelengths_nm, measured, 0.0, 0.0)
+
+    # --- the runner's hooks --------------------------------------------------
+    def begin_run(self, settle_s: float, warmup_s: float) -> None:
+        self.settle_s, self.warmup_s = settle_s, warmup_s
+
+    def begin_step(self, step) -> None:
+        self._step = (step.index, step.repeat)
+
+    def sleep(self, seconds: float) -> None:
+        """Virtual time: waits are accounted in :meth:`time_on_s`, not slept."""
+
+    # --- serving ---------------------------------------------------------------
+    def start(self) -> dict[str, str]:
+        dimmer = DimmerEmulator(self._on_levels, DimmerEmulator.parse_faults(
+            self.faults.get("dimmer")), max_level=self.rig.dimmer.max_level,
+            device_id=self.rig.dimmer.device_id)
+        self._servers.append(dimmer)
+        if self.rig.dimmer.driver == "modbus-tcp":
+            self.ports["dimmer"] = dimmer.serve_tcp()
+        else:
+            self.ports["dimmer"] = dimmer.serve_rtu()
+        if self.rig.meter is not None:
+            emulator = CL200AEmulator(self.meter_xyz,
+                                      CL200AEmulator.parse_faults(self.faults.get("meter")))
+            server = emulator.serve()
+            self._servers.append(server)
+            self.ports["meter"] = server.port
+        if self.rig.spectrometer is not None:
+            emulator = SpecbosEmulator(self.spectrum, SpecbosEmulator.parse_faults(
+                self.faults.get("spectrometer")))
+            server = emulator.serve()
+            self._servers.append(server)
+            self.ports["spectrometer"] = server.port
+        log.info("virtual lab serving %s", self.ports)
+        return dict(self.ports)
+
+    def stop(self) -> None:
+        for server in reversed(self._servers):
+            server.stop()
+        self._servers.clear()
+
+    def __enter__(self) -> VirtualLab:
+        self.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
