@@ -34,6 +34,15 @@ TRIGGER = b"994021  "
 READ_XYZ = b"00011200"
 READ_EVXY = b"00021200"
 
+EMULATOR_SIGNATURE = b"EMU "
+"""The 4 free chars (offsets 4-7) of the emulator's reply to command 54 (PC mode).
+
+A real meter's reply to 54 is not publicly documented (public drivers discard
+it); ours carries this signature so the driver can tell the emulator apart.
+"""
+EMULATED_IDENTITY = "CL-200A EMULATED (spectral-rig drivers.cl200a_emulator)"
+"""The identity a meter takes when its PC-mode reply carries EMULATOR_SIGNATURE."""
+
 ERROR_MEANINGS = {
     " ": "none", "0": "none",
     "1": "needs power cycle", "2": "needs power cycle", "3": "needs power cycle",
@@ -133,6 +142,15 @@ def parse_measurement(body: bytes) -> MeasurementBody:
                            values)  # type: ignore[arg-type]
 
 
+def is_emulator_reply(body: bytes) -> bool:
+    """Whether a reply body to command 54 carries the emulator's signature.
+
+    >>> is_emulator_reply(b"0054" + EMULATOR_SIGNATURE), is_emulator_reply(b"0054    ")
+    (True, False)
+    """
+    return body[2:4] == b"54" and body[4:8] == EMULATOR_SIGNATURE
+
+
 def error_code(body: bytes) -> str:
     """The error char (offset 5) of a reply body, ``' '`` when the body is short."""
     return body[5:6].decode("ascii", errors="replace") or " "
@@ -173,7 +191,9 @@ class ColourMeter:
     """A CL-200A on ``url`` (anything ``serial.serial_for_url`` opens).
 
     The protocol has no identity query, so ``identity`` is what the caller
-    declares (``rig emulate meter`` prints the one its emulator should carry).
+    declares, except that :meth:`connect` renames an emulator (its PC-mode
+    reply carries EMULATOR_SIGNATURE) to EMULATED_IDENTITY, so emulated
+    readings always say so.
     """
 
     def __init__(
@@ -207,11 +227,23 @@ class ColourMeter:
         return with_retries(self.name, command, self.retries, attempt)
 
     def connect(self) -> None:
-        """PC mode (sent twice, as after power-on), hold, then EXT mode."""
-        self._ask(PC_MODE)
+        """PC mode (sent twice, as after power-on), hold, then EXT mode.
+
+        If a PC-mode reply carries the emulator's signature, the meter is
+        renamed EMULATED_IDENTITY (a real meter is not expected to send it).
+        """
+        first, _ = self._ask(PC_MODE)
         time.sleep(self.pc_mode_gap_s)
-        self._ask(PC_MODE)
+        second, _ = self._ask(PC_MODE)
+        if is_emulator_reply(first) or is_emulator_reply(second):
+            self._rename(EMULATED_IDENTITY)
         self._hold_and_ext()
+
+    def _rename(self, identity: str) -> None:
+        if identity != self.identity:
+            log.info("%s: the PC-mode reply is the emulator's: identity %r", self.name, identity)
+        self.identity, self.name = identity, f"{identity} on {self.url}"
+        declare_identity(self._port, identity)
 
     def _hold_and_ext(self) -> None:
         for attempt in range(1, self.retries + 2):

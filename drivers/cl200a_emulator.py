@@ -2,8 +2,10 @@
 
 The light comes from an injected callable ``xyz() -> (X, Y, Z)`` in lx
 (Y is the illuminance). Choices the public facts leave open, made here:
-the reply to command 54 is ``0054`` + 4 spaces; the EXT-mode reply is
-``0040`` + status ``1``, the error char, ``1``, ``0``; readings use the
+the reply to command 54 is ``0054`` + EMULATOR_SIGNATURE (``EMU ``, from
+drivers.cl200a), so the driver names it EMULATED_IDENTITY (a real meter's
+reply is undocumented; four letters there are not expected from one); the
+EXT-mode reply is ``0040`` + status ``1``, the error char, ``1``, ``0``; readings use the
 status chars ``1``/``1`` as in the verified example. The meter's range is
 modelled as 0.1 lx (below: code 6, low luminance) to 99 990 lx (above:
 code 5). Commands to all heads (``99...``) get no reply.
@@ -13,7 +15,15 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from drivers.cl200a import CRLF, ETX, STX, encode_value, frame
+from drivers.cl200a import (
+    CRLF,
+    EMULATED_IDENTITY,
+    EMULATOR_SIGNATURE,
+    ETX,
+    STX,
+    encode_value,
+    frame,
+)
 from drivers.faults import FaultPlan
 from drivers.pty_server import PtyServer, Reply
 
@@ -23,7 +33,8 @@ COMMANDS = ("pc-mode", "hold", "ext", "trigger", "xyz", "evxy", "evuv")
 FAULTS = ("no-reply", "bad-bcc", "truncated", "extra-bytes", "error", "nak", "disconnect")
 MIN_LX, MAX_LX = 0.1, 99990.0
 EXTRA = b"\x00\x7f"
-IDENTITY = "CL-200A EMULATED (spectral-rig drivers.cl200a_emulator)"
+IDENTITY = EMULATED_IDENTITY
+"""What ColourMeter names this emulator, from its PC-mode reply's signature."""
 
 
 def command_name(body: bytes) -> str:
@@ -84,7 +95,7 @@ class CL200AEmulator:
             return None
         code = b"4" if nak else (b"%d" % error if error is not None else b" ")
         if name == "pc-mode":
-            return frame(b"0054    ")
+            return frame(body[:4] + EMULATOR_SIGNATURE)
         if name == "ext":
             return frame(b"00401" + code + b"10")
         X, Y, Z = self._held

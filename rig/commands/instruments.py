@@ -19,7 +19,6 @@ import threading
 import numpy as np
 
 from drivers.cl200a import ColourMeter
-from drivers.cl200a_emulator import IDENTITY as METER_EMULATED
 from drivers.cl200a_emulator import CL200AEmulator
 from drivers.dimmer import CHANNELS, Dimmer
 from drivers.dimmer_emulator import IDENTITY as DIMMER_EMULATED
@@ -175,8 +174,7 @@ def emulate(args: argparse.Namespace) -> int:
         X, Y, Z = (v * args.lux / 100.0 for v in ILLUMINANT_A_XYZ)
         emulator = CL200AEmulator(lambda: (X, Y, Z), CL200AEmulator.parse_faults(args.faults))
         server = emulator.serve()
-        where, hint = server.port, (f"rig meter read --port {server.port} "
-                                    f"--identity '{METER_EMULATED}'")
+        where, hint = server.port, f"rig meter read --port {server.port}"
         note = f"EMULATED CL-200A: CIE illuminant A at {args.lux:g} lx"
         stop = server.stop
     elif args.device == "spectro":
@@ -211,7 +209,8 @@ def register(subparsers) -> None:
     read.add_argument("--port", required=True, metavar="URL",
                       help="device path or pyserial URL (socket://, rfc2217://, replay://)")
     read.add_argument("--identity", default="Konica Minolta CL-200A",
-                      help="the meter's identity (the protocol has none to query)")
+                      help="the meter's identity (the protocol has none to query; "
+                           "the emulator names itself EMULATED whatever is given)")
     _common(read)
     read.set_defaults(func=meter_read)
 

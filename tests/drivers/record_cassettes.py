@@ -8,7 +8,6 @@ from __future__ import annotations
 import numpy as np
 
 from drivers.cl200a import ColourMeter
-from drivers.cl200a_emulator import IDENTITY as METER_EMULATED
 from drivers.cl200a_emulator import CL200AEmulator
 from drivers.dimmer import Dimmer
 from drivers.dimmer_emulator import IDENTITY as DIMMER_EMULATED
@@ -39,8 +38,7 @@ def record_meter() -> None:
     emulator = CL200AEmulator(lambda: ILLUMINANT_A_XYZ_1000LX,
                               CL200AEmulator.parse_faults(METER_SPEC))
     with emulator.serve() as server, ColourMeter(
-            record(server.port, "cl200a_measure.jsonl"), timeout_s=0.3,
-            identity=METER_EMULATED, **FAST) as meter:
+            record(server.port, "cl200a_measure.jsonl"), timeout_s=0.3, **FAST) as meter:
         meter.connect()
         meter.measure()
 

@@ -2,11 +2,22 @@
 
 from __future__ import annotations
 
+import json
 import logging
 
 import pytest
 
+from drivers.cassette import bytes_to_field, make_header
 from drivers.cl200a import (
+    EMULATED_IDENTITY,
+    EMULATOR_SIGNATURE,
+    EXT_MODE,
+    HOLD,
+    PC_MODE,
+    READ_EVXY,
+    READ_XYZ,
+    SETTINGS,
+    TRIGGER,
     ColourMeter,
     bcc,
     decode_value,
@@ -93,6 +104,45 @@ def test_reading_against_emulator_on_pty():
         b"0054", b"0054", b"9955", b"0040", b"9940", b"0001", b"0002"]
 
 
+def test_emulator_is_named_emulated_whatever_identity_is_declared():
+    _, server = serve()
+    with server, ColourMeter(server.port, timeout_s=TIMEOUT_S,
+                             identity="Konica Minolta CL-200A", **FAST) as meter:
+        assert meter.identity == "Konica Minolta CL-200A"
+        meter.connect()
+        reading = meter.measure()
+    assert meter.identity == reading.identity == EMULATED_IDENTITY
+    assert reading.as_dict()["device"] == EMULATED_IDENTITY and "EMULATED" in meter.name
+
+
+def real_meter_cassette(path, pc_mode_reply: bytes) -> str:
+    """A hand-built replay of one connect + measure, PC-mode replies as given."""
+    xyz = b"".join(encode_value(v) for v in (29.8, 27.3, 10.5))
+    exchanges = [(PC_MODE, pc_mode_reply), (PC_MODE, pc_mode_reply), (HOLD, None),
+                 (EXT_MODE, b"00401 10"), (TRIGGER, None), (READ_XYZ, b"00011 10" + xyz),
+                 (READ_EVXY, b"00021 10+ 2733+45450+44990")]
+    lines = [make_header("/dev/ttyUSB0", SETTINGS, "Konica Minolta CL-200A")]
+    for request, reply in exchanges:
+        lines.append({"t": 0.0, "dir": "write", **bytes_to_field(frame(request))})
+        if reply is not None:
+            lines.append({"t": 0.0, "dir": "read", **bytes_to_field(frame(reply))})
+    path.write_text("".join(json.dumps(line) + "\n" for line in lines))
+    return f"replay://{path}"
+
+
+@pytest.mark.parametrize("free_chars,identity", [
+    (b"    ", "Konica Minolta CL-200A #7"), (b"1   ", "Konica Minolta CL-200A #7"),
+    (EMULATOR_SIGNATURE, EMULATED_IDENTITY),
+])
+def test_identity_follows_the_pc_mode_reply(tmp_path, free_chars, identity):
+    url = real_meter_cassette(tmp_path / "meter.jsonl", b"0054" + free_chars)
+    with ColourMeter(url, timeout_s=TIMEOUT_S, identity="Konica Minolta CL-200A #7",
+                     **FAST) as meter:
+        meter.connect()
+        reading = meter.measure()
+    assert reading.identity == identity and (reading.Ev, reading.x) == (27.3, 0.4545)
+
+
 # The fault matrix (docs/reliability.md): each fault through a real pty.
 RECOVERED = ["no-reply@xyz", "bad-bcc@xyz", "truncated@evxy", "extra-bytes@xyz", "nak@xyz",
              "no-reply@ext", "bad-bcc@pc-mode"]
@@ -151,7 +201,7 @@ def test_persistent_no_reply_is_a_timeout_naming_device_and_command():
         with within(3 * 2 * TIMEOUT_S + 0.5), pytest.raises(DeviceTimeout) as caught:
             meter.measure()
     message = str(caught.value)
-    assert "CL-200A" in message and "command 01" in message and "3 attempt" in message
+    assert EMULATED_IDENTITY in message and "command 01" in message and "3 attempt" in message
 
 
 @pytest.mark.timeout(10)

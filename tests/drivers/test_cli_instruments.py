@@ -8,6 +8,7 @@ import sys
 
 import pytest
 
+from drivers.cl200a import EMULATED_IDENTITY
 from rig.cli import main
 from tests.drivers.conftest import CASSETTES
 
@@ -28,14 +29,14 @@ def emulated(request):
 @pytest.mark.parametrize("emulated", [("meter", "--lux", "500")], indirect=True)
 def test_meter_read_json_and_record(emulated, tmp_path, capsys):
     cassette = tmp_path / "m.jsonl"
-    assert main(["meter", "read", "--port", emulated, "--json", "--record", str(cassette),
-                 "--identity", "CL-200A EMULATED"]) == 0
+    assert main(["meter", "read", "--port", emulated, "--json", "--record", str(cassette)]) == 0
     reading = json.loads(capsys.readouterr().out)
     assert reading["Ev"] == 500.0 and reading["error"] is None
     assert {"X", "Y", "Z", "Ev", "x", "y", "error", "device"} <= reading.keys()
-    assert reading["device"] == "CL-200A EMULATED"
+    assert reading["device"] == EMULATED_IDENTITY  # no --identity needed
+    assert EMULATED_IDENTITY in json.loads(cassette.read_text().splitlines()[0])["device"]
     assert main(["meter", "read", "--port", f"replay://{cassette}"]) == 0
-    assert "Ev 500 lx" in capsys.readouterr().out
+    assert "Ev 500 lx" in (out := capsys.readouterr().out) and f"[{EMULATED_IDENTITY}]" in out
 
 
 @pytest.mark.timeout(30)
