@@ -2,7 +2,9 @@
 
 Register map: configurable, default as in ../shared/protocols.md section 3.
 ``set_levels`` writes the four channels in one request (function 16), reads
-them back (function 3) and applies them again if the device reset.
+them back (function 3) and applies them again if the device reset. After
+connecting, the dimmer is asked once for its identification (function 43 /
+MEI 14); a dimmer without it keeps the declared identity.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ from dataclasses import dataclass
 
 from pymodbus import FramerType
 from pymodbus.client import ModbusSerialClient, ModbusTcpClient
+from pymodbus.constants import DeviceInformation
 from pymodbus.exceptions import ConnectionException, ModbusException, ModbusIOException
 
 from drivers.errors import (
@@ -26,6 +29,8 @@ from drivers.transport import declare_identity
 
 log = logging.getLogger("drivers.dimmer")
 CHANNELS = ("R", "G", "B", "Y")
+VENDOR_NAME, PRODUCT_CODE, PRODUCT_NAME = 0x00, 0x01, 0x04
+"""Object ids of Read Device Identification (function 43 / MEI 14) answers."""
 
 
 @dataclass(frozen=True)
@@ -56,8 +61,32 @@ def parse_tcp(target: str) -> tuple[str, int]:
     return host, int(port)
 
 
+def identity_from(information: dict[int, bytes | list[bytes]]) -> str | None:
+    """Vendor name + product name (else product code) from a function 43 answer.
+
+    >>> identity_from({0: b"Acme", 1: b"D4", 4: b"LED dimmer"})
+    'Acme LED dimmer'
+    >>> identity_from({0: b"Acme", 1: b"D4"})
+    'Acme D4'
+    >>> identity_from({2: b"1.0"}) is None
+    True
+    """
+    def text(object_id: int) -> str:
+        value = information.get(object_id, b"")
+        value = b" ".join(value) if isinstance(value, list) else value
+        return value.decode("latin-1").strip()
+
+    parts = (text(VENDOR_NAME), text(PRODUCT_NAME) or text(PRODUCT_CODE))
+    return " ".join(part for part in parts if part) or None
+
+
 class Dimmer:
-    """A Modbus dimmer on a serial ``port`` URL (RTU) or a ``tcp`` HOST:PORT."""
+    """A Modbus dimmer on a serial ``port`` URL (RTU) or a ``tcp`` HOST:PORT.
+
+    ``identity`` is the declared one until the dimmer names itself: if it
+    answers Read Device Identification, ``identity`` becomes its vendor and
+    product name (the emulator's says EMULATED).
+    """
 
     def __init__(self, port: str | None = None, *, tcp: str | None = None, device_id: int = 1,
                  register_map: RegisterMap = DEFAULT_MAP, max_level: int = DEFAULT_MAX_LEVEL,
@@ -71,8 +100,8 @@ class Dimmer:
             raise ConfigError(f"max_level={max_level}: allowed 1..65535")
         self.map, self.max_level, self.device_id = register_map, max_level, device_id
         self.retries, self.identity = retries, identity
-        where = port if port is not None else f"tcp://{tcp}"
-        self.name = f"{identity} (id {device_id}) on {where}"
+        self._where = port if port is not None else f"tcp://{tcp}"
+        self.name = f"{identity} (id {device_id}) on {self._where}"
         if port is not None:
             self._client = ModbusSerialClient(port, framer=FramerType.RTU, baudrate=baudrate,
                                               timeout=timeout_s, retries=0)
@@ -82,9 +111,45 @@ class Dimmer:
         if not self._client.connect():
             raise ConnectionLost(f"{self.name}: cannot connect; check the port or address and "
                                  f"that the dimmer (or emulator) is running")
+        self._rename(identity)
+        self._identify()
+
+    def _rename(self, identity: str) -> None:
+        self.identity = identity
+        self.name = f"{identity} (id {self.device_id}) on {self._where}"
         socket = getattr(self._client, "socket", None)
         if socket is not None:
             declare_identity(socket, identity)
+
+    def _identify(self) -> None:
+        """Ask function 43 / MEI 14 once, no retry: many cheap dimmers lack it.
+
+        An answer renames the dimmer; an exception reply, a garbled reply or
+        none within one timeout keeps the declared identity (logged at debug).
+        """
+        command = "identify (function 43 / MEI 14)"
+        try:
+            response = self._client.read_device_information(
+                read_code=DeviceInformation.REGULAR, device_id=self.device_id)
+        except ConnectionException as error:
+            self._client.close()
+            raise ConnectionLost(f"{self.name}: connection lost during {command} ({error}); "
+                                 f"reconnect the dimmer and run again") from error
+        except ModbusException as error:
+            log.debug("%s: no answer to %s (%s): keeping the declared identity",
+                      self.name, command, error)
+            return
+        if response.isError():
+            log.debug("%s: %s answered Modbus exception %s: keeping the declared identity",
+                      self.name, command, getattr(response, "exception_code", None))
+            return
+        identity = identity_from(response.information)
+        if identity is None:
+            log.debug("%s: %s named neither vendor nor product: keeping the declared identity",
+                      self.name, command)
+            return
+        log.info("%s: identifies itself as %r", self.name, identity)
+        self._rename(identity)
 
     def _call(self, command: str, request):
         """One Modbus request with bounded, logged retries on timeouts and garbled frames."""

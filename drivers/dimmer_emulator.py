@@ -6,7 +6,10 @@ at 1000-1002). Level changes go to the ``on_levels`` callback. Faults are
 applied through pymodbus's ``trace_pdu`` / ``trace_packet`` hooks: ``error``
 answers Modbus exception VALUE (default 4, device failure), ``nak`` exception
 7, ``reset`` puts the channels back to their power-on levels before the
-request is served.
+request is served. It answers Read Device Identification (function 43 /
+MEI 14, fault-plan name ``identify``) with VENDOR, PRODUCT_CODE,
+PRODUCT_NAME (which says EMULATED) and REVISION; ``error`` and ``nak`` on
+``identify`` answer its exception as a dimmer without function 43 would.
 """
 
 from __future__ import annotations
@@ -16,8 +19,9 @@ import logging
 import threading
 from collections.abc import Callable
 
+from pymodbus import ModbusDeviceIdentification
 from pymodbus.constants import ExcCodes
-from pymodbus.pdu import ModbusPDU
+from pymodbus.pdu import ExceptionResponse, ModbusPDU
 from pymodbus.server import ModbusSerialServer, ModbusTcpServer
 from pymodbus.simulator import DataType, SimData, SimDevice
 
@@ -26,12 +30,30 @@ from drivers.faults import Fault, FaultPlan
 from drivers.pty_server import PtyBridge
 
 log = logging.getLogger("drivers.dimmer_emulator")
-COMMAND_NAMES = {3: "read", 6: "write1", 16: "write"}
+COMMAND_NAMES = {3: "read", 6: "write1", 16: "write", 43: "identify"}
 COMMANDS = tuple(COMMAND_NAMES.values())
 FAULTS = ("no-reply", "bad-bcc", "truncated", "extra-bytes", "error", "nak", "disconnect",
           "reset")
 REGISTER_COUNT = 1003
-IDENTITY = "Modbus 4-channel LED dimmer EMULATED (spectral-rig drivers.dimmer_emulator)"
+IDENTIFY = 43
+VENDOR, PRODUCT_CODE, REVISION = "spectral-rig", "RGBY-4x1000-EMU", "1.0"
+PRODUCT_NAME = "Modbus 4-channel LED dimmer EMULATED (drivers.dimmer_emulator)"
+IDENTITY = f"{VENDOR} {PRODUCT_NAME}"
+"""What Dimmer names this emulator, from its answer to function 43."""
+
+
+def device_identification() -> ModbusDeviceIdentification:
+    """The emulator's answer to Read Device Identification."""
+    return ModbusDeviceIdentification(info_name={
+        "VendorName": VENDOR, "ProductCode": PRODUCT_CODE, "ProductName": PRODUCT_NAME,
+        "MajorMinorRevision": REVISION})
+
+
+def exception_code(fault: Fault) -> ExcCodes:
+    """The Modbus exception an ``error`` (VALUE, default 4) or ``nak`` (7) fault answers."""
+    if fault.kind == "nak":
+        return ExcCodes.NEGATIVE_ACKNOWLEDGE
+    return ExcCodes(fault.value or ExcCodes.DEVICE_FAILURE)
 
 
 class DimmerEmulator:
@@ -52,6 +74,7 @@ class DimmerEmulator:
             0, values=values, datatype=DataType.REGISTERS)], action=self._action)
         self._registers: list[int] | None = None
         self._pending: Fault | None = None
+        self._identify_fault: Fault | None = None
         self._loop: asyncio.AbstractEventLoop | None = None
         self._server = None
         self._bridge: PtyBridge | None = None
@@ -67,9 +90,11 @@ class DimmerEmulator:
             return self.power_on
         return tuple(self._registers[r] for r in self.map.channels)
 
-    def _reset(self, registers: list[int]) -> None:
+    def _reset(self, registers: list[int] | None) -> None:
+        """Channels back to power-on levels (``None``: no register served yet, already there)."""
         for register, level in zip(self.map.channels, self.power_on, strict=True):
-            registers[register] = level
+            if registers is not None:
+                registers[register] = level
         log.info("dimmer emulator: reset to power-on levels %s", self.power_on)
         self.on_levels(self.power_on)
 
@@ -81,9 +106,7 @@ class DimmerEmulator:
         if fault and fault.kind == "reset":
             self._reset(registers)
         if fault and fault.kind in ("error", "nak"):
-            code = ExcCodes.NEGATIVE_ACKNOWLEDGE if fault.kind == "nak" else \
-                ExcCodes(fault.value or ExcCodes.DEVICE_FAILURE)
-            return code
+            return exception_code(fault)
         if set_values:
             written = dict(zip(range(address, address + count), set_values, strict=False))
             if written.get(self.map.reset) == 1:
@@ -97,11 +120,21 @@ class DimmerEmulator:
 
     def _trace_pdu(self, sending: bool, pdu: ModbusPDU) -> ModbusPDU:
         if sending:
-            return pdu
-        fault = self.faults.on_command(COMMAND_NAMES.get(pdu.function_code,
-                                                         str(pdu.function_code)))
-        self.requests.append(COMMAND_NAMES.get(pdu.function_code, str(pdu.function_code)))
+            fault, self._identify_fault = self._identify_fault, None
+            if fault is None or pdu.function_code != IDENTIFY:
+                return pdu
+            return ExceptionResponse(IDENTIFY, exception_code(fault), device_id=pdu.dev_id,
+                                     transaction=pdu.transaction_id)
+        name = COMMAND_NAMES.get(pdu.function_code, str(pdu.function_code))
+        fault = self.faults.on_command(name)
+        self.requests.append(name)
         self._pending = fault
+        if pdu.function_code == IDENTIFY and fault and fault.kind in ("error", "nak", "reset"):
+            self._pending = None  # no register access follows to apply it: do it here
+            if fault.kind == "reset":
+                self._reset(self._registers)
+            else:
+                self._identify_fault = fault
         if fault and fault.kind == "disconnect":
             self._pending = None
             self._loop.call_soon(self._disconnect)  # type: ignore[union-attr]
@@ -157,6 +190,7 @@ class DimmerEmulator:
     def serve_tcp(self, host: str = "127.0.0.1", port: int = 0) -> str:
         """Serve Modbus TCP; return ``HOST:PORT`` (port 0 picks a free one)."""
         self._start(lambda: ModbusTcpServer(self._device, address=(host, port),
+                                            identity=device_identification(),
                                             trace_pdu=self._trace_pdu,
                                             trace_packet=self._trace_packet))
         bound = self._server.transport.sockets[0].getsockname()  # type: ignore[union-attr]
@@ -166,7 +200,9 @@ class DimmerEmulator:
         """Serve Modbus RTU on one end of a pty pair; return the other end's path."""
         self._bridge = PtyBridge()
         self._start(lambda: ModbusSerialServer(self._device, port=self._bridge.port_b,
-                                               baudrate=baudrate, trace_pdu=self._trace_pdu,
+                                               baudrate=baudrate,
+                                               identity=device_identification(),
+                                               trace_pdu=self._trace_pdu,
                                                trace_packet=self._trace_packet))
         return self._bridge.port_a
 

@@ -21,7 +21,6 @@ import numpy as np
 from drivers.cl200a import ColourMeter
 from drivers.cl200a_emulator import CL200AEmulator
 from drivers.dimmer import CHANNELS, Dimmer
-from drivers.dimmer_emulator import IDENTITY as DIMMER_EMULATED
 from drivers.dimmer_emulator import DimmerEmulator
 from drivers.errors import ConfigError
 from drivers.specbos import Spectroradiometer
@@ -189,7 +188,7 @@ def emulate(args: argparse.Namespace) -> int:
                                     f"levels {levels}", file=sys.stderr, flush=True))
         where = dimmer.serve_rtu() if args.rtu else dimmer.serve_tcp(port=args.port)
         option = f"--port {where}" if args.rtu else f"--tcp {where}"
-        hint = f"rig dimmer set {option} --identity '{DIMMER_EMULATED}' 100 200 300 400"
+        hint = f"rig dimmer set {option} 100 200 300 400"
         note = "EMULATED Modbus dimmer (" + ("RTU on a pty" if args.rtu else "TCP") + ")"
         stop = dimmer.stop
     print(where, flush=True)
@@ -239,7 +238,9 @@ def register(subparsers) -> None:
         target.add_argument("--tcp", metavar="HOST:PORT", help="Modbus TCP")
         action.add_argument("--device-id", type=int, default=1)
         action.add_argument("--max-level", type=int, default=1000)
-        action.add_argument("--identity", default="Modbus 4-channel LED dimmer")
+        action.add_argument("--identity", default="Modbus 4-channel LED dimmer",
+                            help="the dimmer's identity if it does not answer Modbus "
+                                 "function 43 (device identification) itself")
         _common(action)
         if name == "set":
             action.add_argument("levels", type=int, nargs=4, metavar="R G B Y")

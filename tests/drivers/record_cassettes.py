@@ -1,6 +1,7 @@
 """Record the replay fixtures from the emulators: ``python -m tests.drivers.record_cassettes``.
 
-Each cassette's header names its device as EMULATED. Rerun after a protocol change.
+Each cassette's header names its device as EMULATED, as each driver learns it from
+its emulator (no declared identity). Rerun after a protocol change.
 """
 
 from __future__ import annotations
@@ -10,7 +11,6 @@ import numpy as np
 from drivers.cl200a import ColourMeter
 from drivers.cl200a_emulator import CL200AEmulator
 from drivers.dimmer import Dimmer
-from drivers.dimmer_emulator import IDENTITY as DIMMER_EMULATED
 from drivers.dimmer_emulator import DimmerEmulator
 from drivers.specbos import Spectroradiometer
 from drivers.specbos_emulator import SpecbosEmulator
@@ -55,8 +55,7 @@ def record_spectro() -> None:
 def record_dimmer() -> None:
     with DimmerEmulator(faults=DimmerEmulator.parse_faults(DIMMER_SPEC)) as emulator:
         port = emulator.serve_rtu()
-        with Dimmer(record(port, "dimmer_rtu_set.jsonl"), timeout_s=0.3,
-                    identity=DIMMER_EMULATED) as dimmer:
+        with Dimmer(record(port, "dimmer_rtu_set.jsonl"), timeout_s=0.3) as dimmer:
             dimmer.set_levels(100, 200, 300, 1000)
             dimmer.get_levels()
 

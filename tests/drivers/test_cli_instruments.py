@@ -9,6 +9,7 @@ import sys
 import pytest
 
 from drivers.cl200a import EMULATED_IDENTITY
+from drivers.dimmer_emulator import IDENTITY as DIMMER_EMULATED
 from rig.cli import main
 from tests.drivers.conftest import CASSETTES
 
@@ -20,6 +21,8 @@ def emulated(request):
         [sys.executable, "-m", "rig.cli", "emulate", device, "--duration", "30", *extra],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     port = process.stdout.readline().strip()
+    note_and_hint = process.stderr.readline() + process.stderr.readline()
+    assert "try: rig" in note_and_hint and "--identity" not in note_and_hint  # self-labelled
     yield port
     process.terminate()
     process.wait(5)
@@ -57,7 +60,10 @@ def test_dimmer_set_then_get(emulated, capsys):
     assert main(["dimmer", "set", "--tcp", emulated, "10", "20", "30", "40"]) == 0
     assert main(["dimmer", "get", "--tcp", emulated, "--json"]) == 0
     out = capsys.readouterr().out
-    assert json.loads(out[out.index("{"):])["levels"] == {"R": 10, "G": 20, "B": 30, "Y": 40}
+    assert f"[{DIMMER_EMULATED}]" in out.splitlines()[0]  # from function 43: no --identity
+    got = json.loads(out[out.index("{"):])
+    assert got["levels"] == {"R": 10, "G": 20, "B": 30, "Y": 40}
+    assert got["device"] == DIMMER_EMULATED
 
 
 @pytest.mark.timeout(30)

@@ -7,7 +7,7 @@ import logging
 import pytest
 
 from drivers.dimmer import Dimmer, RegisterMap, parse_tcp
-from drivers.dimmer_emulator import DimmerEmulator
+from drivers.dimmer_emulator import IDENTITY, DimmerEmulator
 from drivers.errors import ConfigError, ConnectionLost, DeviceTimeout, DimmerError
 from tests.drivers.conftest import within
 
@@ -15,13 +15,18 @@ TIMEOUT_S = 0.3
 LEVELS = (100, 200, 300, 1000)
 
 
+DECLARED = "Acme DM-4 dimmer"
+
+
 def open_pair(mode, spec=None, seen=None):
     emulator = DimmerEmulator(seen.append if seen is not None else None,
                               DimmerEmulator.parse_faults(spec))
     if mode == "tcp":
-        dimmer = lambda: Dimmer(tcp=emulator.serve_tcp(), timeout_s=TIMEOUT_S)  # noqa: E731
+        dimmer = lambda: Dimmer(tcp=emulator.serve_tcp(), timeout_s=TIMEOUT_S,  # noqa: E731
+                                identity=DECLARED)
     else:
-        dimmer = lambda: Dimmer(emulator.serve_rtu(), timeout_s=TIMEOUT_S)  # noqa: E731
+        dimmer = lambda: Dimmer(emulator.serve_rtu(), timeout_s=TIMEOUT_S,  # noqa: E731
+                                identity=DECLARED)
     return emulator, dimmer
 
 
@@ -34,7 +39,49 @@ def test_set_and_get_levels(mode):
         assert dimmer.set_levels(*LEVELS) == LEVELS
         assert dimmer.get_levels() == LEVELS
     assert emulator.levels == LEVELS and seen == [LEVELS]
-    assert emulator.requests == ["write", "read", "read"]
+    assert emulator.requests == ["identify", "write", "read", "read"]
+
+
+@pytest.mark.timeout(10)
+@pytest.mark.parametrize("mode", ["tcp", "rtu"])
+def test_emulator_names_itself_emulated_by_function_43(mode):
+    emulator, make = open_pair(mode)
+    with emulator, make() as dimmer:
+        assert dimmer.identity == IDENTITY and "EMULATED" in dimmer.name
+    assert emulator.requests == ["identify"]
+
+
+# A dimmer without function 43: exception 1 (illegal function), a refusal, no reply, or
+# a garbled one (RTU: bad CRC; TCP has no checksum to fail). Each costs at most one
+# timeout, keeps the declared identity, and the dimmer still works.
+NO_IDENTIFICATION = [(mode, spec) for mode in ("tcp", "rtu") for spec in (
+    "error=1@identify", "nak@identify", "no-reply@identify", "truncated@identify")] + [
+    ("rtu", "bad-bcc@identify")]
+
+
+@pytest.mark.timeout(10)
+@pytest.mark.parametrize("mode,spec", NO_IDENTIFICATION)
+def test_without_identification_the_declared_identity_is_kept(mode, spec, caplog):
+    caplog.set_level(logging.DEBUG, logger="drivers.dimmer")
+    emulator, make = open_pair(mode, spec)
+    with emulator:
+        with within(TIMEOUT_S + 0.5):
+            dimmer = make()
+        with dimmer:
+            assert dimmer.identity == DECLARED and len(emulator.faults.log) == 1
+            assert "keeping the declared identity" in caplog.text
+            assert "retrying" not in caplog.text
+            assert dimmer.set_levels(*LEVELS) == LEVELS
+    assert emulator.requests == ["identify", "write", "read"]
+
+
+@pytest.mark.timeout(10)
+def test_reset_during_identification_is_a_reset():
+    seen = []
+    emulator, make = open_pair("rtu", "reset@identify", seen)
+    with emulator, make() as dimmer:
+        assert dimmer.identity == IDENTITY
+    assert seen == [(0, 0, 0, 0)]
 
 
 RECOVERED = ["no-reply@write", "no-reply@read", "bad-bcc@read", "truncated@read",
@@ -51,7 +98,7 @@ def test_rtu_fault_recovered(spec, caplog):
     assert emulator.levels == LEVELS and len(emulator.faults.log) == 1
     if spec == "reset@read":
         assert "applying the levels again" in caplog.text
-        assert emulator.requests == ["write", "read", "write", "read"]
+        assert emulator.requests == ["identify", "write", "read", "write", "read"]
     elif spec != "extra-bytes@read":
         assert "retrying" in caplog.text
 
@@ -79,6 +126,15 @@ def test_disconnect_is_connection_lost(mode):
 
 
 @pytest.mark.timeout(10)
+@pytest.mark.parametrize("mode", ["tcp", "rtu"])
+def test_disconnect_during_identification_is_connection_lost(mode):
+    emulator, make = open_pair(mode, "disconnect@identify")
+    with emulator, within(TIMEOUT_S + 1):
+        with pytest.raises(ConnectionLost, match="connection lost during identify"):
+            make()
+
+
+@pytest.mark.timeout(10)
 def test_tcp_no_reply_recovered_and_persistent_no_reply_times_out():
     emulator, make = open_pair("tcp", "no-reply@read")
     with emulator, make() as dimmer:
@@ -95,7 +151,7 @@ def test_level_out_of_range_is_refused_before_sending():
     with emulator, make() as dimmer:
         with pytest.raises(ConfigError, match=r"level G=1001: allowed whole numbers 0..1000"):
             dimmer.set_levels(0, 1001, 0, 0)
-    assert emulator.requests == []
+    assert emulator.requests == ["identify"]  # at connect; no write, no read
 
 
 def test_bad_configuration_names_the_field():

@@ -9,10 +9,10 @@ import pytest
 
 from drivers.cl200a import EMULATED_IDENTITY, ColourMeter
 from drivers.dimmer import Dimmer
-from drivers.dimmer_emulator import DimmerEmulator
+from drivers.dimmer_emulator import IDENTITY, DimmerEmulator
 from drivers.errors import ReplayMismatch
 from drivers.specbos import Spectroradiometer
-from tests.drivers.conftest import CASSETTES
+from tests.drivers.conftest import CASSETTES, within
 from tests.drivers.record_cassettes import FAST, spectrum
 
 
@@ -46,6 +46,7 @@ def test_specbos_replay_including_the_recorded_fetch_retry():
 
 def test_dimmer_rtu_replay_including_the_reset():
     with Dimmer(replay("dimmer_rtu_set.jsonl"), timeout_s=0.3) as dimmer:
+        assert dimmer.identity == IDENTITY  # from the recorded function 43 answer
         assert dimmer.set_levels(100, 200, 300, 1000) == (100, 200, 300, 1000)
         assert dimmer.get_levels() == (100, 200, 300, 1000)
 
@@ -71,10 +72,30 @@ def test_dimmer_rtu_recorded_on_a_pty_then_replayed(tmp_path):
         port = emulator.serve_rtu()
         with Dimmer(f"record://{port}?cassette={cassette}", timeout_s=0.3) as dimmer:
             dimmer.set_levels(1, 2, 3, 4)
-    events = cassette.read_text().splitlines()[1:]
-    assert len(events) == 4 and all('"hex"' in line for line in events)
+    header, *events = cassette.read_text().splitlines()
+    assert json.loads(header)["device"] == IDENTITY
+    # function 43 (0x2b) and its answer, mostly printable so stored as text; then 16 and 3
+    assert len(events) == 6 and '"hex": "01 2b 0e' in events[0] and "EMULATED" in events[1]
+    assert all('"hex"' in line for line in events[2:])
     with Dimmer(f"replay://{cassette}", timeout_s=0.3) as dimmer:
+        assert dimmer.identity == IDENTITY
         assert dimmer.set_levels(1, 2, 3, 4) == (1, 2, 3, 4)
     with Dimmer(f"replay://{cassette}", timeout_s=0.3) as dimmer:
         with pytest.raises(ReplayMismatch, match="expected"):
             dimmer.set_levels(1, 2, 3, 5)
+
+
+@pytest.mark.timeout(20)
+@pytest.mark.parametrize("spec", ["no-reply@identify", "error=1@identify"])
+def test_dimmer_without_identification_recorded_then_replayed(tmp_path, spec):
+    cassette = tmp_path / "rtu.jsonl"
+    with DimmerEmulator(faults=DimmerEmulator.parse_faults(spec)) as emulator:
+        with Dimmer(f"record://{emulator.serve_rtu()}?cassette={cassette}", timeout_s=0.3,
+                    identity="Acme DM-4 dimmer") as dimmer:
+            dimmer.set_levels(1, 2, 3, 4)
+    events = cassette.read_text().splitlines()[1:]
+    assert '"hex": "01 2b 0e' in events[0] and len(events) == (5 if "no-reply" in spec else 6)
+    with within(0.3 + 1), Dimmer(f"replay://{cassette}", timeout_s=0.3,
+                                 identity="Acme DM-4 dimmer") as dimmer:
+        assert dimmer.identity == "Acme DM-4 dimmer"
+        assert dimmer.set_levels(1, 2, 3, 4) == (1, 2, 3, 4)
