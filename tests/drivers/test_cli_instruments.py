@@ -8,6 +8,8 @@ import sys
 
 import pytest
 
+from drivers.cl200a import EMULATED_IDENTITY
+from drivers.dimmer_emulator import IDENTITY as DIMMER_EMULATED
 from rig.cli import main
 from tests.drivers.conftest import CASSETTES
 
@@ -19,6 +21,8 @@ def emulated(request):
         [sys.executable, "-m", "rig.cli", "emulate", device, "--duration", "30", *extra],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     port = process.stdout.readline().strip()
+    note_and_hint = process.stderr.readline() + process.stderr.readline()
+    assert "try: rig" in note_and_hint and "--identity" not in note_and_hint  # self-labelled
     yield port
     process.terminate()
     process.wait(5)
@@ -28,14 +32,14 @@ def emulated(request):
 @pytest.mark.parametrize("emulated", [("meter", "--lux", "500")], indirect=True)
 def test_meter_read_json_and_record(emulated, tmp_path, capsys):
     cassette = tmp_path / "m.jsonl"
-    assert main(["meter", "read", "--port", emulated, "--json", "--record", str(cassette),
-                 "--identity", "CL-200A EMULATED"]) == 0
+    assert main(["meter", "read", "--port", emulated, "--json", "--record", str(cassette)]) == 0
     reading = json.loads(capsys.readouterr().out)
     assert reading["Ev"] == 500.0 and reading["error"] is None
     assert {"X", "Y", "Z", "Ev", "x", "y", "error", "device"} <= reading.keys()
-    assert reading["device"] == "CL-200A EMULATED"
+    assert reading["device"] == EMULATED_IDENTITY  # no --identity needed
+    assert EMULATED_IDENTITY in json.loads(cassette.read_text().splitlines()[0])["device"]
     assert main(["meter", "read", "--port", f"replay://{cassette}"]) == 0
-    assert "Ev 500 lx" in capsys.readouterr().out
+    assert "Ev 500 lx" in (out := capsys.readouterr().out) and f"[{EMULATED_IDENTITY}]" in out
 
 
 @pytest.mark.timeout(30)
@@ -56,7 +60,10 @@ def test_dimmer_set_then_get(emulated, capsys):
     assert main(["dimmer", "set", "--tcp", emulated, "10", "20", "30", "40"]) == 0
     assert main(["dimmer", "get", "--tcp", emulated, "--json"]) == 0
     out = capsys.readouterr().out
-    assert json.loads(out[out.index("{"):])["levels"] == {"R": 10, "G": 20, "B": 30, "Y": 40}
+    assert f"[{DIMMER_EMULATED}]" in out.splitlines()[0]  # from function 43: no --identity
+    got = json.loads(out[out.index("{"):])
+    assert got["levels"] == {"R": 10, "G": 20, "B": 30, "Y": 40}
+    assert got["device"] == DIMMER_EMULATED
 
 
 @pytest.mark.timeout(30)
