@@ -199,7 +199,9 @@ class Dimmer:
     def set_levels(self, r: int, g: int, b: int, y: int) -> tuple[int, int, int, int]:
         """Write all four levels in one request, verify by reading back; return them."""
         levels = self.check_levels((r, g, b, y))
-        for attempt in range(1, self.retries + 2):
+        # a reset is always applied again at least once: that is recovery, not a retry
+        attempts = 1 + max(self.retries, 1)
+        for attempt in range(1, attempts + 1):
             self._call("write levels (function 16)", lambda: self._client.write_registers(
                 self.map.channels[0], list(levels), device_id=self.device_id))
             back = self.get_levels()
@@ -209,7 +211,7 @@ class Dimmer:
                         "levels again (%d)", self.name, back, levels, attempt)
         raise DimmerVerifyError(
             f"{self.name}: levels read back {back} after writing {levels}, "
-            f"{self.retries + 1} times; check the power supply and the register map")
+            f"{attempts} times; check the power supply and the register map")
 
     def close(self) -> None:
         self._client.close()
