@@ -8,18 +8,20 @@ Modbus TCP dimmer does not go through pyserial and cannot be recorded.
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, replace
 from pathlib import Path
 from urllib.parse import quote
 
 from drivers.cl200a import ColourMeter
 from drivers.dimmer import DEFAULT_MAP, Dimmer, RegisterMap
-from drivers.errors import ConfigError
+from drivers.errors import ConfigError, DriverError
 from drivers.specbos import Spectroradiometer
 from rig.errors import InputError
 from rig.rig_config import VIRTUAL_PORT, RigConfig
 
 SPECTRAL_RANGE_NM = (380, 780, 1)
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -36,10 +38,20 @@ class Devices:
             found["spectrometer"] = self.spectrometer.identity
         return found
 
-    def close(self) -> None:
+    def close(self, strict: bool = True) -> None:
+        """Close every device. ``strict=False`` (after a run that did not complete) logs a
+        device's complaint at close, e.g. a replay's unused exchanges, instead of raising."""
+        first_error = None
         for device in (self.spectrometer, self.meter, self.dimmer):
-            if device is not None:
+            if device is None:
+                continue
+            try:
                 device.close()
+            except DriverError as error:
+                log.warning("closing %s: %s", getattr(device, "name", device), error)
+                first_error = first_error or error
+        if strict and first_error is not None:
+            raise first_error
 
 
 def _port(rig: RigConfig, device: str, configured: str, ports: dict[str, str]) -> str:

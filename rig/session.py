@@ -51,6 +51,7 @@ def _execute(db_path: Path, campaign: Campaign, rig: RigConfig, lab_config: Virt
     lab = VirtualLab(lab_config, rig, faults) if rig.virtual else None
     with lab if lab is not None else nullcontext():
         devices = open_devices(rig, lab.ports if lab else None, record_dir)
+        outcome = None
         try:
             identities = devices.identities()
             virtual = rig.virtual or any("EMULATED" in i for i in identities.values())
@@ -62,12 +63,14 @@ def _execute(db_path: Path, campaign: Campaign, rig: RigConfig, lab_config: Virt
                         device_identities=identities, plan_steps=campaign.step_count(),
                         lab_toml=lab_config.toml_text if lab else None)
                     with run_lock(db_path, run_id):
-                        return _run(store, run_id, campaign, devices, lab, progress)
-                with run_lock(db_path, run_id):
-                    store.resume_run(run_id)
-                    return _run(store, run_id, campaign, devices, lab, progress)
+                        outcome = _run(store, run_id, campaign, devices, lab, progress)
+                else:
+                    with run_lock(db_path, run_id):
+                        store.resume_run(run_id)
+                        outcome = _run(store, run_id, campaign, devices, lab, progress)
         finally:
-            devices.close()
+            devices.close(strict=outcome is not None and outcome.status == "completed")
+        return outcome
 
 
 def _run(store, run_id, campaign, devices, lab, progress) -> RunOutcome:

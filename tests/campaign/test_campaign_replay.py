@@ -1,0 +1,39 @@
+"""Replay-driven CI: a campaign run from recorded traffic alone stores what the recorded
+run stored. No emulator runs here: the rig's ports are ``replay://`` cassettes."""
+
+import pandas as pd
+
+from rig import session
+from rig.campaign import load_campaign
+from rig.rig_config import load_rig
+from rig.store import Store
+from tests.campaign.record_campaign_cassettes import CAMPAIGN, CASSETTES, ROOT, export_results
+
+
+def test_the_campaign_replays_to_exactly_the_recorded_results(tmp_path, monkeypatch):
+    monkeypatch.chdir(ROOT)  # the rig's replay:// paths are relative to the repository
+    db = tmp_path / "replayed.sqlite"
+    campaign = load_campaign(CAMPAIGN)
+    outcome = session.start(db, campaign, load_rig(CASSETTES / "rig.toml"), progress=None)
+    assert outcome.status == "completed" and outcome.measured == campaign.step_count() == 19
+    with Store(db) as store:
+        record = store.run(outcome.run_id)
+    assert record.virtual  # the cassettes hold emulated devices' traffic
+    assert all("EMULATED" in identity for identity in record.device_identities.values())
+    export_results(db, outcome.run_id, tmp_path)
+    for stream in ("meter", "spectrometer"):
+        replayed = pd.read_csv(tmp_path / f"expected-{stream}.csv", dtype=str)
+        recorded = pd.read_csv(CASSETTES / f"expected-{stream}.csv", dtype=str)
+        pd.testing.assert_frame_equal(replayed, recorded)
+
+
+def test_a_changed_campaign_no_longer_matches_the_cassettes(tmp_path, monkeypatch):
+    monkeypatch.chdir(ROOT)
+    changed = load_campaign(CAMPAIGN).toml_text.replace("levels = [100, 1000]",
+                                                        "levels = [100, 900]")
+    from rig.campaign import campaign_from_toml
+
+    outcome = session.start(tmp_path / "x.sqlite", campaign_from_toml(changed, "changed.toml"),
+                            load_rig(CASSETTES / "rig.toml"), progress=None)
+    assert outcome.status == "failed"
+    assert "ReplayMismatch" in outcome.reason or "differs at byte offset" in outcome.reason
