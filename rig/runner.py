@@ -36,6 +36,10 @@ class RunOutcome:
     measured: int
     skipped: int
     reason: str
+    wall_s: float = 0.0
+    """Seconds this process spent running the steps."""
+    device_s: float = 0.0
+    """Of which in device calls (set levels, measure): the rest is the runner's own time."""
 
 
 class StepFailed(Exception):
@@ -80,12 +84,15 @@ class Runner:
         self.begin_step = begin_step or (lambda step: None)
         self.progress_out = progress
         self._stop_requested = threading.Event()
+        self._device_s = 0.0
+        self._started = time.perf_counter()
 
     def request_stop(self) -> None:
         """Finish the step in progress, then stop (what Ctrl-C does)."""
         self._stop_requested.set()
 
     def run(self) -> RunOutcome:
+        self._started = time.perf_counter()
         done = self.store.done_steps(self.run_id)
         todo = [s for s in self.campaign.plan() if (s.index, s.repeat) not in done]
         progress = Progress(self.campaign.step_count(), len(done), self.progress_out)
@@ -115,7 +122,8 @@ class Runner:
 
     def _finish(self, status: str, measured: int, skipped: int, reason: str) -> RunOutcome:
         self.store.finish_run(self.run_id, status, reason)
-        return RunOutcome(self.run_id, status, measured, skipped, reason)
+        return RunOutcome(self.run_id, status, measured, skipped, reason,
+                          time.perf_counter() - self._started, self._device_s)
 
     def _after_failure(self) -> str:
         policy = self.campaign.on_device_error
@@ -168,10 +176,13 @@ class Runner:
                     X=X, Y=Y, Z=Z, raw_header="\r".join(spectrum.header))
 
     def _call(self, device: str, command: str, action):
+        start = time.perf_counter()
         try:
             return action()
         except DriverError as error:
             raise StepFailed(device, command, error) from error
+        finally:
+            self._device_s += time.perf_counter() - start
 
 
 class _stop_on_sigint:

@@ -20,6 +20,14 @@ def register(subparsers) -> None:
     colour_parser.add_argument("--reference-patterns", type=int, default=None,
                                help="patterns for the slow reference loop (default all)")
     colour_parser.set_defaults(func=run_colour)
+    campaign_parser = which.add_parser(
+        "campaign", help="the runner's throughput and overhead on the virtual lab")
+    campaign_parser.add_argument("--campaign", metavar="CAMPAIGN.toml",
+                                 help="default: campaigns/rgby-grid.toml (10^4 patterns)")
+    campaign_parser.add_argument("--rig", default="virtual",
+                                 help="a built-in virtual rig (virtual, virtual-serial)")
+    campaign_parser.add_argument("--json", action="store_true")
+    campaign_parser.set_defaults(func=run_campaign)
 
 
 def cpu_model() -> str:
@@ -48,4 +56,22 @@ def run_colour(args) -> int:
     else:
         print(f"machine: {machine_description()}  (synthetic LED channels, simulated meter)")
         print(format_rows(rows))
+    return 0
+
+
+def run_campaign(args) -> int:
+    from rig.bench_campaign import DEFAULT_CAMPAIGN, format_result, run_benchmark
+    from rig.errors import InputError
+    from rig.rig_config import load_rig
+
+    if not load_rig(args.rig).virtual:
+        raise InputError(f"--rig {args.rig}: the benchmark runs on a virtual rig only")
+    result = run_benchmark(args.campaign or DEFAULT_CAMPAIGN, args.rig)
+    result["machine"] = machine_description()
+    if args.json:
+        json.dump(result, sys.stdout, indent=2)
+        sys.stdout.write("\n")
+    else:
+        print(f"machine: {result['machine']}  (virtual lab: simulated instruments)")
+        print(format_result(result))
     return 0

@@ -1,7 +1,5 @@
 import json
 
-import pandas as pd
-
 
 def test_bench_colour_prints_every_row_with_its_error(rig):
     status, out, _ = rig("bench", "colour", "--json", "--repeats", "1",
@@ -22,13 +20,25 @@ def test_bench_colour_prints_every_row_with_its_error(rig):
     assert by_method["vectorised, 10 nm, float64"]["max_dE00"] > exact["max_dE00"]
 
 
-def test_demo_prints_the_tolerance_table_and_writes_results(rig, tmp_path):
-    status, out, _ = rig("demo", "--out", tmp_path)
+def test_demo_runs_the_study_on_the_virtual_lab(rig, tmp_path):
+    status, out, _ = rig("demo", "--out", tmp_path,
+                         "--characterization", "fixtures/campaigns/characterize-small.toml",
+                         "--grid", "campaigns/quick.toml")
     assert status == 0
-    assert "SIMULATED tristimulus meter" in out
+    assert "VIRTUAL lab" in out and "41 steps" in out and "81 steps" in out
     assert "indiscernible" in out and "beyond D" in out
-    per = pd.read_csv(tmp_path / "per-pattern.csv")
-    assert len(per) == 10_000
-    status, out, _ = rig("compare", tmp_path / "simulated.csv",
-                         tmp_path / "measured-simulated-meter.csv", "--json")
-    assert json.loads(out)["delta_e"]["cie1976"]["max"] == per["delta_e_cie1976"].max()
+    assert "simulated 81 patterns of run 2" in out
+    status, out, _ = rig("compare", "--db", tmp_path / "lab.sqlite", "--run", 2,
+                         "--characterization", 1, "--json")
+    summary = json.loads(out)
+    assert status == 0 and summary["n"] == 81
+    assert summary["measured_by"] == "VIRTUAL lab (simulated instruments)"
+    assert 0 < summary["delta_e"]["cie1976"]["median"] < 13
+
+
+def test_bench_campaign_reports_overhead_and_throughput(rig):
+    status, out, _ = rig("bench", "campaign", "--campaign", "campaigns/quick.toml", "--json")
+    result = json.loads(out)
+    assert status == 0 and result["status"] == "completed" and result["steps"] == 81
+    assert 0 < result["device_s"] < result["run_s"] <= result["total_s"]
+    assert result["runner_overhead_ms_per_step"] > 0
