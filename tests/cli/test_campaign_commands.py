@@ -1,0 +1,71 @@
+import json
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+QUICK = str(Path(__file__).resolve().parents[2] / "campaigns" / "quick.toml")
+
+
+@pytest.fixture(scope="module")
+def lab_db(tmp_path_factory):
+    from rig.cli import main
+
+    db = tmp_path_factory.mktemp("cli") / "lab.sqlite"
+    assert main(["run", "fixtures/campaigns/characterize-small.toml", "--db", str(db)]) == 0
+    assert main(["run", "campaigns/quick.toml", "--rig", "virtual", "--db", str(db)]) == 0
+    return db
+
+
+def test_runs_lists_both_runs_as_virtual(lab_db, rig):
+    status, out, _ = rig("runs", "--db", lab_db, "--json")
+    runs = json.loads(out)
+    assert status == 0 and [r["campaign"] for r in runs] == ["characterize-small", "quick"]
+    assert all(r["virtual"] and r["status"] == "completed" for r in runs)
+    assert runs[1]["steps"] == runs[1]["plan_steps"] == 81
+    assert "EMULATED" in runs[1]["devices"]["meter"]
+    status, out, _ = rig("runs", "--db", lab_db)
+    assert "VIRTUAL (simulated instruments)" in out
+
+
+@pytest.mark.parametrize("fmt", ["csv", "parquet"])
+def test_export_writes_the_run(lab_db, rig, tmp_path, fmt):
+    out = tmp_path / f"run2.{fmt}"
+    status, text, _ = rig("export", "--db", lab_db, "--run", 2, "--format", fmt, "--out", out)
+    assert status == 0 and str(out) in text
+    frame = pd.read_csv(out) if fmt == "csv" else pd.read_parquet(out)
+    assert len(frame) == 81 and frame["virtual"].all()
+
+
+def test_simulate_then_compare(lab_db, rig):
+    status, out, _ = rig("simulate", "--db", lab_db, "--run", 2, "--characterization", 1)
+    assert status == 0 and "simulated XYZ of 81 steps" in out
+    status, out, _ = rig("compare", "--db", lab_db, "--run", 2, "--characterization", 1)
+    assert status == 0 and "81 patterns" in out and "VIRTUAL lab" in out
+
+
+@pytest.mark.parametrize("args, message", [
+    (["run", QUICK, "--db", "x.sqlite", "--faults", "lamp=no-reply@1"],
+     "DEVICE one of dimmer, meter, spectrometer"),
+    (["run", QUICK, "--db", "x.sqlite", "--rig", "nowhere.toml"],
+     "not a built-in rig"),
+    (["run", "nowhere.toml", "--db", "x.sqlite"], "nowhere.toml: no such file"),
+    (["simulate", "--db", "none.sqlite", "--run", "2", "--characterization", "1"],
+     "no such store"),
+    (["compare", "--db", "none.sqlite", "--run", "2"], "--characterization CHAR_RUN"),
+])
+def test_bad_arguments_exit_2_with_one_line(rig, tmp_path, monkeypatch, args, message):
+    monkeypatch.chdir(tmp_path)
+    status, _, err = rig(*args)
+    assert status == 2 and message in err
+    assert len(err.strip().splitlines()) == 1
+
+
+def test_a_characterisation_run_cannot_be_compared_without_simulation(lab_db, rig):
+    status, _, err = rig("compare", "--db", lab_db, "--run", 1, "--characterization", 1)
+    assert status == 2
+
+
+def test_resume_of_a_completed_store_says_so(lab_db, rig):
+    status, _, err = rig("resume", "--db", lab_db)
+    assert status == 1 and "nothing to resume" in err
