@@ -86,15 +86,23 @@ def _run(store, run_id, campaign, devices, lab, progress) -> RunOutcome:
     return runner.run()
 
 
+STDERR = "stderr"
+"""``progress`` default: the process's stderr at call time (tests swap it)."""
+
+
+def _progress_stream(progress):
+    return sys.stderr if progress is STDERR else progress
+
+
 def start(db_path, campaign: Campaign, rig: RigConfig, *, lab_path=None,
           record_dir: Path | None = None, faults: dict[str, str] | None = None,
-          progress: TextIO | None = sys.stderr) -> RunOutcome:
+          progress: TextIO | None = STDERR) -> RunOutcome:
     return _execute(Path(db_path), campaign, rig, load_virtual_lab(lab_path), None, record_dir,
-                    faults, progress)
+                    faults, _progress_stream(progress))
 
 
 def resume(db_path, run_id: int | None = None, *, faults: dict[str, str] | None = None,
-           progress: TextIO | None = sys.stderr) -> RunOutcome:
+           progress: TextIO | None = STDERR) -> RunOutcome:
     db_path = Path(db_path)
     if not db_path.exists():
         raise RigError(f"{db_path}: no such store")
@@ -111,4 +119,5 @@ def resume(db_path, run_id: int | None = None, *, faults: dict[str, str] | None 
     rig = rig_from_toml(record.rig_toml, f"run {run_id} rig")
     lab = (virtual_lab_from_toml(record.lab_toml, f"run {run_id} virtual lab")
            if record.lab_toml else load_virtual_lab())
-    return _execute(db_path, campaign, rig, lab, run_id, None, faults, progress)
+    return _execute(db_path, campaign, rig, lab, run_id, None, faults,
+                    _progress_stream(progress))

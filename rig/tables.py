@@ -19,6 +19,8 @@ import numpy as np
 import pandas as pd
 
 from rig.errors import InputError
+from sim.errors import WavelengthError
+from sim.spectral_grid import check_wavelengths
 
 WAVELENGTH_COLUMN = "wavelength_nm"
 XYZ_COLUMNS = ("pattern", "X", "Y", "Z")
@@ -75,17 +77,11 @@ def read_spectra_csv(path) -> tuple[list[str], np.ndarray, np.ndarray]:
     if len(frame) < 2:
         raise InputError(f"{path}: need at least two wavelength rows, found {len(frame)}")
     values = _numeric(path, frame, columns)
-    wavelength_nm = values[:, 0]
-    if not np.all(np.isfinite(wavelength_nm)):
-        row = int(np.flatnonzero(~np.isfinite(wavelength_nm))[0])
-        raise InputError(f"{path}: line {row + 2}, column {WAVELENGTH_COLUMN!r}: not finite")
-    steps = np.diff(wavelength_nm)
-    if np.any(steps <= 0):
-        row = int(np.flatnonzero(steps <= 0)[0]) + 1
-        raise InputError(
-            f"{path}: line {row + 2}, column {WAVELENGTH_COLUMN!r}: {wavelength_nm[row]:g} nm "
-            f"after {wavelength_nm[row - 1]:g} nm; wavelengths must increase strictly"
-        )
+    try:
+        wavelength_nm = check_wavelengths(values[:, 0])
+    except WavelengthError as error:
+        raise InputError(f"{path}: line {error.index + 2}, column {WAVELENGTH_COLUMN!r}: "
+                         f"{error.detail}") from None
     return names, wavelength_nm, values[:, 1:].T.copy()
 
 

@@ -9,6 +9,14 @@ class SpectrumError(SimError, ValueError):
     """Spectral input that cannot be used: wrong shape, NaN/inf, bad grid."""
 
 
+class WavelengthError(SpectrumError):
+    """Wavelengths that are not finite and strictly increasing; ``index`` is the first bad one."""
+
+    def __init__(self, detail: str, index: int):
+        super().__init__(f"wavelengths: value #{index}: {detail}")
+        self.detail, self.index = detail, index
+
+
 class UndefinedColourError(SimError, ValueError):
     """Relative colour asked for a stimulus whose luminance integral is not positive.
 

@@ -26,7 +26,7 @@ from typing import NamedTuple
 import colour
 import numpy as np
 
-from sim.errors import SpectrumError
+from sim.errors import SpectrumError, WavelengthError
 
 
 @dataclass(frozen=True)
@@ -93,13 +93,13 @@ def check_wavelengths(wavelength_nm: np.ndarray) -> np.ndarray:
         raise SpectrumError("wavelengths: need a 1-D list of at least two values")
     if not np.all(np.isfinite(wavelength_nm)):
         bad = int(np.flatnonzero(~np.isfinite(wavelength_nm))[0])
-        raise SpectrumError(f"wavelengths: value #{bad} is not finite")
+        raise WavelengthError("not finite", bad)
     steps = np.diff(wavelength_nm)
     if np.any(steps <= 0):
         bad = int(np.flatnonzero(steps <= 0)[0]) + 1
-        raise SpectrumError(
-            f"wavelengths: must increase strictly; {wavelength_nm[bad]:g} nm (#{bad}) follows "
-            f"{wavelength_nm[bad - 1]:g} nm"
+        raise WavelengthError(
+            f"{wavelength_nm[bad]:g} nm after {wavelength_nm[bad - 1]:g} nm; wavelengths must "
+            "increase strictly", bad
         )
     return wavelength_nm
 
