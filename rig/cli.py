@@ -24,6 +24,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "rig.commands.demo",
     "rig.commands.instruments",
     "rig.commands.campaign",
+    "rig.commands.report",
 )
 
 INPUT_ERRORS = (InputError, SimError)

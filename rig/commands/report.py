@@ -1,0 +1,28 @@
+"""``rig report --db PATH --run GRID_RUN --out DIR``: the tolerance report of a grid run."""
+
+from __future__ import annotations
+
+from rig.report import write_report
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "report",
+        help="tolerance report of a simulated grid run: summary.json, figures, report.html",
+        description="Compare a grid run's meter readings with their simulation and write "
+        "summary.json (schema: docs/report.md), one PNG per figure and a self-contained "
+        "report.html into DIR.",
+    )
+    parser.add_argument("--db", required=True, metavar="PATH", help="the measurement store")
+    parser.add_argument("--run", required=True, type=int, metavar="GRID_RUN")
+    parser.add_argument("--characterization", type=int, metavar="CHAR_RUN",
+                        help="the characterisation run of the simulation (default: the only "
+                        "one the grid run was simulated from)")
+    parser.add_argument("--out", required=True, metavar="DIR", help="folder to write into")
+    parser.set_defaults(func=run)
+
+
+def run(args) -> int:
+    page = write_report(args.db, args.run, args.characterization, args.out)
+    print(f"run {args.run}: report written to {page}")
+    return 0

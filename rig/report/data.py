@@ -1,0 +1,107 @@
+"""What a tolerance report reads from the store: the runs, the comparison, the references.
+
+Every failure a user can act on (no such store, unknown run, a run that was
+never simulated, a characterisation run that is ambiguous) is an
+:class:`rig.errors.InputError` with a one-line message saying what to do.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from rig.errors import InputError
+from rig.simulation import CHANNELS, RunComparison, compare_run
+from rig.store import RunRecord, Store, StoreError
+
+LEVEL_COLUMNS = tuple(f"level_{c}" for c in CHANNELS)
+WHITE = "D65"
+"""CIELAB reference white of the report; colours are compared at Y = 100 (relative)."""
+
+
+@dataclass(frozen=True)
+class ReportData:
+    """Everything the summary, the figures and the page are made from."""
+
+    store_path: Path
+    grid: RunRecord
+    characterization: RunRecord
+    compared: RunComparison
+    references: pd.DataFrame
+    """The grid run's kind == 'reference' meter readings, by step (may be empty)."""
+    simulation_software_version: str
+
+    @property
+    def virtual(self) -> bool:
+        """True when any of the data came from the virtual (simulated) lab."""
+        return self.grid.virtual or self.characterization.virtual
+
+    @property
+    def levels(self) -> np.ndarray:
+        """(N, 4) int64 dimmer levels R, G, B, Y of each compared reading."""
+        return self.compared.patterns[list(LEVEL_COLUMNS)].to_numpy(dtype=np.int64)
+
+    @property
+    def delta_E_1976(self) -> np.ndarray:
+        return self.compared.comparison.delta_E_1976
+
+    @property
+    def delta_E_2000(self) -> np.ndarray:
+        return self.compared.comparison.delta_E_2000
+
+
+def lab_label(record: RunRecord) -> str:
+    """How a run's data was measured, as the page and the summary say it."""
+    return "VIRTUAL lab (simulated instruments)" if record.virtual else "real instruments"
+
+
+def _record(store: Store, run_id: int, role: str) -> RunRecord:
+    try:
+        return store.run(run_id)
+    except StoreError as error:
+        raise InputError(f"{role} run {run_id}: {error}") from None
+
+
+def simulated_from(store: Store, grid_run_id: int) -> list[int]:
+    """Ids of the characterisation runs the grid run has a stored simulation from."""
+    return [r.run_id for r in store.runs() if r.run_id != grid_run_id
+            and not store.simulated_frame(grid_run_id, r.run_id).empty]
+
+
+def resolve_characterization(store: Store, grid_run_id: int, char_run_id: int | None) -> int:
+    """The given characterisation run, or the only one the grid run was simulated from."""
+    if char_run_id is not None:
+        return char_run_id
+    found = simulated_from(store, grid_run_id)
+    if len(found) == 1:
+        return found[0]
+    if not found:
+        raise InputError(f"run {grid_run_id}: not simulated yet; run rig simulate --db "
+                         f"{store.path} --run {grid_run_id} --characterization CHAR_RUN")
+    raise InputError(f"run {grid_run_id} was simulated from runs "
+                     f"{', '.join(map(str, found))}; choose one with --characterization")
+
+
+def load_report_data(store_path: str | Path, grid_run_id: int,
+                     char_run_id: int | None = None) -> ReportData:
+    """Read a grid run, its simulation from ``char_run_id`` (or the only one), and compare."""
+    store_path = Path(store_path)
+    if not store_path.is_file():
+        raise InputError(f"--db {store_path}: no such store")
+    with Store(store_path) as store:
+        grid = _record(store, grid_run_id, "grid")
+        if "meter" not in grid.streams:
+            raise InputError(f"run {grid_run_id} ({grid.campaign_name}) has no meter readings; "
+                             "a report needs a grid run measured with the colour meter")
+        char_run_id = resolve_characterization(store, grid_run_id, char_run_id)
+        characterization = _record(store, char_run_id, "characterisation")
+        compared = compare_run(store, grid_run_id, char_run_id, white=WHITE)
+        readings = store.meter_frame(grid_run_id)
+        simulated = store.simulated_frame(grid_run_id, char_run_id)
+    references = readings[readings["kind"] == "reference"].reset_index(drop=True)
+    versions = sorted(set(simulated["software_version"]))
+    return ReportData(store_path, grid, characterization, compared, references,
+                      ", ".join(versions))
