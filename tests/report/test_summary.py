@@ -1,0 +1,65 @@
+import json
+
+import numpy as np
+import pytest
+
+from rig.report import write_report
+from rig.report.data import load_report_data
+from rig.report.summary import fixed_floats, summary_json
+from rig.simulation import compare_run
+from rig.store import Store
+from sim.tolerance import classify
+
+
+def test_summary_json_is_byte_for_byte_the_same_on_a_rerun(lab_store, tmp_path):
+    path, grid, char = lab_store
+    first = write_report(path, grid, char, tmp_path / "a").with_name("summary.json")
+    second = write_report(path, grid, None, tmp_path / "b").with_name("summary.json")
+    assert first.read_bytes() == second.read_bytes()
+    assert json.loads(first.read_text())["virtual"] is True
+
+
+def test_counts_and_breakdown_agree_with_an_independent_comparison(written_report):
+    page, (path, grid, char) = written_report
+    summary = json.loads(page.with_name("summary.json").read_text())
+    with Store(path) as store:
+        found = compare_run(store, grid, char)
+    dE = found.comparison.delta_E_1976
+    assert summary["n"] == dE.size == 81
+    assert summary["excluded"]["reference readings"] == 6
+    counts = np.bincount(classify(dE), minlength=9)
+    assert [c["count"] for c in summary["classes"]["cie1976"]] == counts.tolist()
+    assert sum(c["count"] for c in summary["classes"]["ciede2000"]) == 81
+    assert summary["delta_e"]["cie1976"]["max"] == pytest.approx(dE.max(), rel=1e-5)
+    assert summary["delta_e"]["ciede2000"]["median"] == pytest.approx(
+        np.median(found.comparison.delta_E_2000), rel=1e-5)
+    for channel in "RGBY":
+        rows = summary["by_channel_level"][channel]
+        assert [r["level"] for r in rows] == [100, 550, 1000]
+        assert [r["n"] for r in rows] == [27, 27, 27]
+        at_1000 = found.patterns[f"level_{channel}"].to_numpy() == 1000
+        assert rows[2]["cie1976"]["mean"] == pytest.approx(dE[at_1000].mean(), rel=1e-5)
+    drift = summary["reference_drift"]
+    assert drift["n"] == 6 and drift["levels"] == [550, 550, 550, 550]
+    assert summary["grid_run"]["campaign_name"] == "grid-small"
+    assert summary["grid_run"]["measured_by"].startswith("VIRTUAL")
+    assert summary["characterization_run"]["run_id"] == char
+
+
+def test_region_in_the_summary_holds_on_the_data(written_report):
+    page, (path, grid, char) = written_report
+    found = json.loads(page.with_name("summary.json").read_text())["region_within_B"]["found"]
+    data = load_report_data(path, grid, char)
+    inside = np.ones(len(data.levels), dtype=bool)
+    for c in found["constraints"]:
+        column = data.levels[:, "RGBY".index(c["channel"])]
+        inside &= (column >= (c["min"] or 0)) & (column <= (c["max"] or 10**6))
+    assert inside.sum() == found["patterns"]
+    assert np.mean(data.delta_E_1976[inside] <= 6.5) >= 0.99
+
+
+def test_fixed_float_formatting():
+    assert fixed_floats({"a": 0.123456789, "b": float("nan"), "c": np.float64(2.0),
+                         "d": [np.int64(3), True]}) == {"a": 0.123457, "b": None, "c": 2.0,
+                                                        "d": [3, True]}
+    assert summary_json({"b": 1.0, "a": 1e-9}) == '{\n  "a": 1e-09,\n  "b": 1.0\n}\n'
