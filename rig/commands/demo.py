@@ -5,7 +5,8 @@
 2. sweep the 10^4-pattern RGBY grid with the colour meter
    (``campaigns/rgby-grid.toml``);
 3. simulate the same patterns from the characterisation;
-4. compare simulated with measured colour and print the tolerance table.
+4. compare simulated with measured colour and print the tolerance table;
+5. write the tolerance report (``rig report``) and print where it is.
 
 Every reading comes from the virtual lab's simulated instruments, and the
 output says so. The store is written afresh in ``--out``.
@@ -20,6 +21,7 @@ from pathlib import Path
 from rig import session
 from rig.campaign import load_campaign
 from rig.errors import RigError
+from rig.report import write_report
 from rig.rig_config import load_rig
 from rig.simulation import compare_run, simulate_run
 from rig.store import Store
@@ -73,6 +75,8 @@ def run(args) -> int:
     print(f"ΔE*ab mean {s['mean']:.2f}  median {s['median']:.2f}  p95 {s['p95']:.2f}  "
           f"max {s['max']:.2f}\n")
     print(format_table(summary["classes"]))
-    print(f"\nstore: {db}  (rig runs --db {db})")
+    report = write_report(db, grid_run, char_run, out / "report")
+    print(f"\nreport: {report}")
+    print(f"store: {db}  (rig runs --db {db})")
     print(f"compare again: rig compare --db {db} --run {grid_run} --characterization {char_run}")
     return 0

@@ -28,6 +28,8 @@ def test_demo_runs_the_study_on_the_virtual_lab(rig, tmp_path):
     assert "VIRTUAL lab" in out and "41 steps" in out and "81 steps" in out
     assert "indiscernible" in out and "beyond D" in out
     assert "simulated 81 patterns of run 2" in out
+    assert f"report: {tmp_path / 'report' / 'report.html'}" in out
+    assert (tmp_path / "report" / "summary.json").exists()
     status, out, _ = rig("compare", "--db", tmp_path / "lab.sqlite", "--run", 2,
                          "--characterization", 1, "--json")
     summary = json.loads(out)
