@@ -22,7 +22,8 @@ from pathlib import Path
 from typing import Literal
 
 from rig.errors import InputError
-from rig.rig_config import CHANNELS, RigConfig, TomlSection, parse_toml, read_toml
+from rig.rig_config import CHANNELS, RigConfig
+from rig.toml_reader import TomlSection, parse_toml, read_toml
 
 INSTRUMENTS = ("meter", "spectrometer")
 ORDERS = ("as-listed", "serpentine", "random")

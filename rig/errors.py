@@ -11,3 +11,11 @@ class InputError(RigError, ValueError):
     The message names the file, the row or column (or key) and what was
     expected; the CLI prints it as one line and exits with status 2.
     """
+
+
+class StoreError(RigError):
+    """The store cannot be opened or used as asked (unknown schema, a changed plan, ...)."""
+
+
+class UnknownRunError(StoreError, InputError):
+    """A run id that is not in the store: the user's input, so exit status 2."""

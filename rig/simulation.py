@@ -49,6 +49,8 @@ def channel_model_from_run(store: Store, char_run_id: int) -> ChannelModel:
 
 def simulate_run(store: Store, grid_run_id: int, char_run_id: int) -> int:
     """Store the simulated XYZ of every meter reading's pattern; return how many."""
+    for run_id in (grid_run_id, char_run_id):
+        store.run(run_id)  # an unknown run is refused by name, not as "no readings"
     readings = store.meter_frame(grid_run_id)
     if readings.empty:
         raise InputError(f"run {grid_run_id}: no meter readings to simulate")
@@ -72,6 +74,8 @@ class RunComparison:
 
 def compare_run(store: Store, grid_run_id: int, char_run_id: int, white="D65",
                 Y_n: float | None = None) -> RunComparison:
+    for run_id in (grid_run_id, char_run_id):
+        store.run(run_id)
     readings = store.meter_frame(grid_run_id)
     simulated = store.simulated_frame(grid_run_id, char_run_id)
     if simulated.empty:

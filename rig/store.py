@@ -32,7 +32,7 @@ import numpy as np
 import pandas as pd
 
 from rig import __version__
-from rig.errors import RigError
+from rig.errors import StoreError, UnknownRunError
 from rig.tables import write_csv
 
 SCHEMA_VERSION = 1
@@ -131,10 +131,6 @@ SPECTRA_COLUMNS = {"step_index": "int64", "repeat": "int64", "kind": "object",
                    "level_Y": "int64", "integration_time_s": "float64", "X": "float64",
                    "Y": "float64", "Z": "float64", "raw_header": "object",
                    "measured_at": "object"}
-
-
-class StoreError(RigError):
-    """The store cannot be opened or used as asked (unknown schema, unknown run, ...)."""
 
 
 class StepLike(Protocol):
@@ -377,7 +373,7 @@ class Store:
             "stop_reason, lab_toml FROM runs WHERE run_id = ?", (run_id,)).fetchone()
         if row is None:
             ids = [r[0] for r in self._db.execute("SELECT run_id FROM runs ORDER BY run_id")]
-            raise StoreError(f"{self.path}: no run {run_id} (runs here: "
+            raise UnknownRunError(f"{self.path}: no run {run_id} (runs here: "
                              f"{', '.join(map(str, ids)) or 'none'})")
         streams = tuple(r[0] for r in self._db.execute(
             "SELECT stream FROM descriptors WHERE run_id = ? ORDER BY stream", (run_id,)))

@@ -10,7 +10,7 @@ from dataclasses import dataclass, fields
 from importlib.resources import files
 from pathlib import Path
 
-from rig.rig_config import TomlSection, parse_toml, read_toml
+from rig.toml_reader import TomlSection, parse_toml, read_toml
 from sim.led import LedChannel, Luminaire
 from sim.meter_model import FilterMismatch, TristimulusMeter
 from sim.spectroradiometer_model import SpectroradiometerModel

@@ -13,9 +13,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from rig.errors import InputError
+from rig.errors import InputError, StoreError
 from rig.simulation import CHANNELS, RunComparison, compare_run
-from rig.store import RunRecord, Store, StoreError
+from rig.store import RunRecord, Store
 
 LEVEL_COLUMNS = tuple(f"level_{c}" for c in CHANNELS)
 WHITE = "D65"

@@ -9,7 +9,8 @@ import pyarrow.parquet as pq
 import pytest
 
 from rig.campaign import Step
-from rig.store import SCHEMA_VERSION, Store, StoreError
+from rig.errors import StoreError
+from rig.store import SCHEMA_VERSION, Store
 
 
 def new_run(store: Store, streams=("meter",), virtual=True) -> int:

@@ -61,6 +61,16 @@ def test_bad_arguments_exit_2_with_one_line(rig, tmp_path, monkeypatch, args, me
     assert len(err.strip().splitlines()) == 1
 
 
+@pytest.mark.parametrize("command", [
+    ["simulate", "--run", "9", "--characterization", "1"],
+    ["compare", "--run", "9", "--characterization", "1"],
+    ["export", "--run", "9"],
+])
+def test_an_unknown_run_is_bad_input(lab_db, rig, command):
+    status, _, err = rig(command[0], "--db", lab_db, *command[1:])
+    assert status == 2 and "no run 9 (runs here: 1, 2)" in err
+
+
 def test_a_characterisation_run_cannot_be_compared_without_simulation(lab_db, rig):
     status, _, err = rig("compare", "--db", lab_db, "--run", 1, "--characterization", 1)
     assert status == 2
