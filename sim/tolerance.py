@@ -34,6 +34,8 @@ TOLERANCE_CLASSES = (
     ToleranceClass("beyond D", 25.0, float("inf"), "a different colour"),
 )
 CLASS_NAMES = tuple(c.name for c in TOLERANCE_CLASSES)
+CLASS_B_LIMIT = TOLERANCE_CLASSES[CLASS_NAMES.index("B")].hi
+"""ΔE*ab at the upper edge of class B: "within class B" is ΔE*ab <= 6.5, as the study says."""
 UPPER_EDGES = np.array([c.hi for c in TOLERANCE_CLASSES[:-1]])
 
 

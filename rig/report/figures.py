@@ -19,12 +19,14 @@ from matplotlib.figure import Figure  # noqa: E402
 
 from rig.report.data import ReportData  # noqa: E402
 from rig.simulation import CHANNELS  # noqa: E402
-from sim.tolerance import TOLERANCE_CLASSES  # noqa: E402
+from sim.tolerance import (
+    CLASS_B_LIMIT,
+    TOLERANCE_CLASSES,  # noqa: E402
+)
 
 OKABE_ITO = {"R": "#D55E00", "G": "#009E73", "B": "#0072B2", "Y": "#E69F00"}
 """Okabe & Ito (2008) colours for the channels: vermillion, bluish green, blue, orange."""
 MARKERS = {"R": "o", "G": "s", "B": "^", "Y": "D"}
-CLASS_B_LIMIT = 6.5
 FIXED_LEVEL_POSITIONS = (1, 6, 10)
 """1-based level indices at which the two other channels are held in the small multiples."""
 DPI = 100
@@ -74,7 +76,8 @@ def distribution_figure(data: ReportData) -> Figure:
     cumulative.axhline(99, color="0.4", lw=0.8, ls=":")
     cumulative.set_ylim(0, 101)
     cumulative.set_ylabel("patterns with ΔE at most x (%)")
-    cumulative.set_title(f"Cumulative: {within_B:.1f} % within class B (ΔE*ab <= 6.5, dashed)")
+    cumulative.set_title(f"Cumulative: {within_B:.1f} % within class B "
+                         f"(ΔE*ab <= {CLASS_B_LIMIT:g}, dashed)")
     for ax in (hist, cumulative):
         ax.legend(loc="center left", fontsize=8, framealpha=0.9)
     fig.suptitle("Simulated against measured colour" + virtual_tag(data), fontsize=11)
@@ -137,7 +140,7 @@ def small_multiples_figure(data: ReportData) -> Figure:
             held_text = ", ".join(f"{CHANNELS[c]} = {v}" for c, v in held.items())
             ax.set_title(f"{CHANNELS[a]} x {CHANNELS[b]}; {held_text}", fontsize=8)
     colorbar = fig.colorbar(image, ax=axes, shrink=0.4, location="right", extend="max")
-    colorbar.set_label("mean ΔE*ab per cell (x: mean above 6.5, outside class B)")
+    colorbar.set_label(f"mean ΔE*ab per cell (x: mean above {CLASS_B_LIMIT:g}, outside class B)")
     colorbar.ax.yaxis.set_label_position("left")
     for c in TOLERANCE_CLASSES:
         if c.hi < vmax:

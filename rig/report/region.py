@@ -21,8 +21,8 @@ from itertools import combinations
 import numpy as np
 
 from rig.simulation import CHANNELS
+from sim.tolerance import CLASS_B_LIMIT
 
-CLASS_B_LIMIT = 6.5
 REQUIRED_PERCENT = 99
 
 

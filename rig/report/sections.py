@@ -5,7 +5,7 @@ from __future__ import annotations
 from html import escape
 
 from rig.report.html import Image, image_html, table_html
-from sim.tolerance import TOLERANCE_CLASSES
+from sim.tolerance import CLASS_B_LIMIT, TOLERANCE_CLASSES
 
 
 def _pct(fraction: float) -> str:
@@ -22,7 +22,8 @@ def glance_section(summary: dict) -> str:
               if found else "<p>No rule on one or two channels holds 99 % within class B.</p>")
     excluded = "; ".join(f"{n} {why}" for why, n in summary["excluded"].items() if n)
     return (f"<p><b>{summary['n']}</b> patterns compared; <b>"
-            f"{_pct(within_B['cumulative_fraction'])}</b> within class B (ΔE*ab ≤ 6.5)."
+            f"{_pct(within_B['cumulative_fraction'])}</b> within class B "
+            f"(ΔE*ab ≤ {CLASS_B_LIMIT:g})."
             f"{' Left out: ' + escape(excluded) + '.' if excluded else ''}</p>"
             + table_html(["formula", "mean", "median", "95th percentile", "max"], [
                 [name, *(f"{s[k]:.3f}" for k in ("mean", "median", "p95", "max"))]
@@ -38,7 +39,7 @@ def tolerance_section(summary: dict) -> str:
         rows.append([escape(c.name), span, escape(c.meaning), str(a["count"]),
                      _pct(a["fraction"]), _pct(a["cumulative_fraction"]), str(b["count"]),
                      _pct(b["fraction"]), _pct(b["cumulative_fraction"])])
-        classes.append("within-b" if c.hi <= 6.5 else "")
+        classes.append("within-b" if c.hi <= CLASS_B_LIMIT else "")
     return ("<p>Classes of the study, closed on the right (lo &lt; ΔE ≤ hi). They are scored "
             "on ΔE*ab; the ΔE00 columns apply the same limits to CIEDE2000 for comparison. "
             "Shaded rows are within class B.</p>"
@@ -52,7 +53,7 @@ def region_section(summary: dict) -> str:
     how = ("<p>Searched: every rule <i>lo ≤ level ≤ hi</i> on one or two channels (either "
            "bound may be absent), bounds among the grid levels. Chosen: the rule covering the "
            "most patterns among those with at least 99 % of their patterns within class B "
-           "(ΔE*ab ≤ 6.5); ties go to fewer bounds.</p>")
+           f"(ΔE*ab ≤ {CLASS_B_LIMIT:g}); ties go to fewer bounds.</p>")
     if not found:
         return how + "<p>No such rule: no region of the grid reaches 99 % within class B.</p>"
     return (how + f'<p class="rule">{escape(found["rule"])}</p><p>Coverage: '

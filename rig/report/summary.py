@@ -19,12 +19,10 @@ from rig.report.region import Region, region_within_class_B
 from rig.simulation import CHANNELS
 from rig.store import RunRecord
 from sim.comparison import summarise
-from sim.tolerance import summary_statistics, tolerance_table
+from sim.tolerance import CLASS_B_LIMIT, summary_statistics, tolerance_table
 
 SCHEMA = "spectral-rig/report-summary/1"
 SIGNIFICANT_DIGITS = 6
-CLASS_B_LIMIT = 6.5
-"""ΔE*ab at the upper edge of class B: "within B" is ΔE*ab <= 6.5."""
 
 
 def run_metadata(record: RunRecord) -> dict:
