@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from rig.errors import InputError
+from rig.errors import InputError, StoreError
 from rig.store import Store
 from sim.comparison import Comparison, compare_XYZ
 from sim.luminaire import ChannelModel
@@ -25,7 +25,11 @@ CHANNELS = ("R", "G", "B", "Y")
 
 
 def channel_model_from_run(store: Store, char_run_id: int) -> ChannelModel:
-    levels, wavelength_nm, values = store.spectra_array(char_run_id, kinds=("pattern", "dark"))
+    try:
+        levels, wavelength_nm, values = store.spectra_array(char_run_id,
+                                                            kinds=("pattern", "dark"))
+    except StoreError as error:
+        raise InputError(f"run {char_run_id} is no characterisation: {error}") from None
     values = resample_spectra(wavelength_nm, values).values
     on = levels > 0
     if np.any(on.sum(axis=1) > 1):

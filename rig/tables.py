@@ -13,6 +13,7 @@ Every problem raises :class:`rig.errors.InputError` naming the file, the line
 
 from __future__ import annotations
 
+import csv
 from pathlib import Path
 
 import numpy as np
@@ -27,13 +28,31 @@ XYZ_COLUMNS = ("pattern", "X", "Y", "Z")
 
 
 def _read_text_table(path: Path) -> pd.DataFrame:
+    """Every cell as text. The csv module, not pandas, checks the shape, so that a row with
+    a field too many or too few is named as such (pandas shifts it into other columns)."""
     try:
-        return pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True)
+        with open(path, newline="", encoding="utf-8") as handle:
+            rows = [(number, [cell.strip() for cell in row])
+                    for number, row in enumerate(csv.reader(handle), start=1) if row]
     except FileNotFoundError:
         raise InputError(f"{path}: no such file") from None
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as error:
-        first_line = str(error).splitlines()[0] if str(error) else type(error).__name__
-        raise InputError(f"{path}: not a readable CSV table ({first_line})") from None
+    except (OSError, UnicodeDecodeError, csv.Error) as error:
+        raise InputError(f"{path}: not a readable CSV table ({error})") from None
+    if not rows:
+        raise InputError(f"{path}: empty; expected a header line and data rows")
+    _, header = rows[0]
+    if "" in header:
+        raise InputError(f"{path}: line 1: column {header.index('') + 1} has no name")
+    repeated = sorted({name for name in header if header.count(name) > 1})
+    if repeated:
+        raise InputError(f"{path}: line 1: column name(s) {', '.join(map(repr, repeated))} "
+                         "appear more than once; every column needs its own name")
+    for number, row in rows[1:]:
+        if len(row) != len(header):
+            raise InputError(f"{path}: line {number}: {len(row)} fields, but the header has "
+                             f"{len(header)}")
+    return pd.DataFrame([row for _, row in rows[1:]], columns=header, dtype=str,
+                        index=pd.Index([number for number, _ in rows[1:]], name="line"))
 
 
 def _numeric(path: Path, frame: pd.DataFrame, columns) -> np.ndarray:
@@ -47,8 +66,8 @@ def _numeric(path: Path, frame: pd.DataFrame, columns) -> np.ndarray:
         if bad.size:
             row = int(bad[0])
             raise InputError(
-                f"{path}: line {row + 2}, column {column!r}: {frame[column].iloc[row]!r} is not "
-                "a number"
+                f"{path}: line {frame.index[row]}, column {column!r}: "
+                f"{frame[column].iloc[row]!r} is not a number"
             )
         # numpy parses strings with Python's float(), which rounds correctly; pandas'
         # fast parser can be off by an ulp, and the instruments' digits must survive.
@@ -80,8 +99,8 @@ def read_spectra_csv(path) -> tuple[list[str], np.ndarray, np.ndarray]:
     try:
         wavelength_nm = check_wavelengths(values[:, 0])
     except WavelengthError as error:
-        raise InputError(f"{path}: line {error.index + 2}, column {WAVELENGTH_COLUMN!r}: "
-                         f"{error.detail}") from None
+        raise InputError(f"{path}: line {frame.index[error.index]}, column "
+                         f"{WAVELENGTH_COLUMN!r}: {error.detail}") from None
     return names, wavelength_nm, values[:, 1:].T.copy()
 
 
@@ -96,25 +115,37 @@ def read_xyz_csv(path) -> pd.DataFrame:
             f"{path}: missing column(s) {', '.join(map(repr, missing))}; expected columns "
             f"{', '.join(XYZ_COLUMNS)}"
         )
+    if frame.empty:
+        raise InputError(f"{path}: no rows after the header; expected one row per pattern")
     patterns = frame["pattern"].str.strip()
     empty = np.flatnonzero((patterns == "").to_numpy())
     if empty.size:
-        raise InputError(f"{path}: line {empty[0] + 2}, column 'pattern': empty pattern id")
+        raise InputError(f"{path}: line {frame.index[empty[0]]}, column 'pattern': empty "
+                         "pattern id")
     duplicated = np.flatnonzero(patterns.duplicated().to_numpy())
     if duplicated.size:
         row = int(duplicated[0])
         raise InputError(
-            f"{path}: line {row + 2}, column 'pattern': {patterns.iloc[row]!r} appears twice; "
-            "pattern ids must be unique"
+            f"{path}: line {frame.index[row]}, column 'pattern': {patterns.iloc[row]!r} appears "
+            "twice; pattern ids must be unique"
         )
     values = _numeric(path, frame, XYZ_COLUMNS[1:])
     bad = np.argwhere(~np.isfinite(values))
     if bad.size:
         row, col = bad[0]
         raise InputError(
-            f"{path}: line {row + 2}, column {XYZ_COLUMNS[1 + col]!r}: not a finite number"
+            f"{path}: line {frame.index[row]}, column {XYZ_COLUMNS[1 + col]!r}: not a finite "
+            "number"
         )
     return pd.DataFrame(values, index=pd.Index(patterns, name="pattern"), columns=["X", "Y", "Z"])
+
+
+def refuse_non_positive_Y(path, frame: pd.DataFrame) -> None:
+    """Relative colour scales each row to Y = 100: a row with Y <= 0 has no such scale."""
+    bad = frame.index[~(frame["Y"] > 0)]
+    if len(bad):
+        raise InputError(f"{path}: pattern {bad[0]!r}: Y = {frame.loc[bad[0], 'Y']:g}; relative "
+                         "colour needs Y > 0 (or compare absolutely with --absolute-white YN)")
 
 
 def match_patterns(path_a, a: pd.DataFrame, path_b, b: pd.DataFrame):

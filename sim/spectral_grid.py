@@ -126,6 +126,7 @@ def resample_spectra(
     *,
     method: str = "auto",
     outside: str = "nearest",
+    names=None,
 ) -> Resampled:
     """Resample spectra measured at ``wavelength_nm`` onto ``grid``.
 
@@ -136,6 +137,7 @@ def resample_spectra(
     grid : the target grid.
     method : ``auto`` or one of :data:`RESAMPLE_METHODS`.
     outside : one of :data:`OUTSIDE_POLICIES`.
+    names : optional N names, for error messages.
 
     Returns
     -------
@@ -153,6 +155,12 @@ def resample_spectra(
         raise SpectrumError(
             f"spectra have {values.shape[-1]} samples but {wavelength_nm.size} wavelengths"
         )
+    finite = np.isfinite(values)
+    if not finite.all():  # before interpolation spreads it, at the measured wavelength
+        row, col = np.argwhere(~finite)[0]
+        name = repr(names[row]) if names is not None else f"#{row}"
+        raise SpectrumError(f"spectrum {name} has {values[row, col]} at "
+                            f"{wavelength_nm[col]:g} nm: every sample must be finite")
     if method == "auto":
         method = choose_method(wavelength_nm, grid)
     if method not in RESAMPLE_METHODS:
@@ -162,6 +170,11 @@ def resample_spectra(
 
     target = grid.wavelengths_nm
     lo_nm, hi_nm = wavelength_nm[0], wavelength_nm[-1]
+    if hi_nm < grid.start_nm or lo_nm > grid.end_nm:
+        raise SpectrumError(
+            f"measured range {lo_nm:g}-{hi_nm:g} nm lies wholly outside the grid "
+            f"{grid.start_nm:g}-{grid.end_nm:g} nm: there is nothing to resample"
+        )
     held = []
     if target[0] < lo_nm - 1e-9:
         held.append((float(target[0]), float(target[target < lo_nm - 1e-9][-1])))

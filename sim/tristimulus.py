@@ -111,8 +111,8 @@ def spectra_to_XYZ_relative(
     if bad.size:
         raise UndefinedColourError(
             f"relative colour is undefined for {describe_rows(bad, names)}: sum(S * ybar) is "
-            f"{float(white_Y[bad[0]]):.3g}, not positive (a dark or all-zero spectrum); use "
-            "absolute colour for it",
+            f"{float(white_Y[bad[0]]):.3g}, not positive (a dark, all-zero or negative "
+            "spectrum); use absolute colour for it",
             bad,
         )
     return (100.0 / white_Y)[:, np.newaxis] * T

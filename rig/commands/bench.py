@@ -55,6 +55,7 @@ def run_colour(args) -> int:
         sys.stdout.write("\n")
     else:
         print(f"machine: {machine_description()}  (synthetic LED channels, simulated meter)")
+        print(f"errors against the reference loop, on its {rows[0].patterns} patterns")
         print(format_rows(rows))
     return 0
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import logging
 import sys
 from pathlib import Path
 
@@ -77,23 +76,17 @@ def parse_faults(items: list[str]) -> dict[str, str]:
     return faults
 
 
-def _report(outcome) -> int:
+def _report(outcome, db) -> int:
     line = (f"run {outcome.run_id}: {outcome.status}; {outcome.measured} steps measured"
             + (f", {outcome.skipped} skipped" if outcome.skipped else "")
             + (f" ({outcome.reason})" if outcome.reason else ""))
     print(line)
     if outcome.status in ("failed", "interrupted"):
-        print(f"continue with: rig resume --db PATH {outcome.run_id}", file=sys.stderr)
+        print(f"continue with: rig resume --db {db} {outcome.run_id}", file=sys.stderr)
     return {"completed": 0, "interrupted": 130}.get(outcome.status, 1)
 
 
-def _logging() -> None:
-    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
-    logging.getLogger("pymodbus").setLevel(logging.CRITICAL)  # its timeouts are ours to report
-
-
 def run_campaign(args) -> int:
-    _logging()
     campaign, rig = load_campaign(args.campaign), load_rig(args.rig)
     faults = parse_faults(args.faults)
     if faults and not rig.virtual:
@@ -101,12 +94,13 @@ def run_campaign(args) -> int:
     outcome = session.start(args.db, campaign, rig, lab_path=args.lab,
                             record_dir=Path(args.record) if args.record else None,
                             faults=faults)
-    return _report(outcome)
+    return _report(outcome, args.db)
 
 
 def resume_campaign(args) -> int:
-    _logging()
-    return _report(session.resume(args.db, args.run, faults=parse_faults(args.faults)))
+    if not Path(args.db).exists():
+        raise InputError(f"--db {args.db}: no such store")
+    return _report(session.resume(args.db, args.run, faults=parse_faults(args.faults)), args.db)
 
 
 def _open(db: str) -> Store:

@@ -7,8 +7,10 @@ import sys
 import numpy as np
 import pandas as pd
 
+from rig.errors import InputError
 from rig.tables import read_spectra_csv, write_csv
 from sim.colour_difference import XYZ_to_Lab
+from sim.errors import SimError
 from sim.spectral_grid import CANONICAL_GRID, resample_spectra
 from sim.tristimulus import XYZ_to_xy, spectra_to_XYZ_absolute, spectra_to_XYZ_relative
 
@@ -33,8 +35,15 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
+    try:
+        return colour_of_file(args)
+    except SimError as error:  # name the file: the user acts on it
+        raise InputError(f"{args.spectra}: {error}") from None
+
+
+def colour_of_file(args) -> int:
     names, wavelength_nm, values = read_spectra_csv(args.spectra)
-    resampled = resample_spectra(wavelength_nm, values, CANONICAL_GRID)
+    resampled = resample_spectra(wavelength_nm, values, CANONICAL_GRID, names=names)
     for lo, hi in resampled.held_nm:
         print(
             f"rig colour: {args.spectra}: {lo:g}-{hi:g} nm lies outside the measured range; "

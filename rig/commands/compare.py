@@ -12,7 +12,7 @@ import pandas as pd
 from rig.errors import InputError
 from rig.simulation import compare_run
 from rig.store import Store
-from rig.tables import match_patterns, read_xyz_csv, write_csv
+from rig.tables import match_patterns, read_xyz_csv, refuse_non_positive_Y, write_csv
 from sim.comparison import compare_XYZ, summarise
 from sim.tolerance import CLASS_NAMES, format_table
 
@@ -51,6 +51,9 @@ def compared(args):
             raise InputError("give A.csv and B.csv, or --db PATH --run GRID_RUN "
                              "--characterization CHAR_RUN")
         a, b = match_patterns(args.a, read_xyz_csv(args.a), args.b, read_xyz_csv(args.b))
+        if args.absolute_white is None:
+            refuse_non_positive_Y(args.a, a)
+            refuse_non_positive_Y(args.b, b)
         result = compare_XYZ(a.to_numpy(), b.to_numpy(), white=args.white,
                              Y_n=args.absolute_white, names=list(a.index))
         return list(a.index), result, {}

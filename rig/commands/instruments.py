@@ -110,7 +110,9 @@ def spectro_read(args: argparse.Namespace) -> int:
     if args.out:
         with open(args.out, "w", newline="") as handle:
             writer = csv.writer(handle)
-            writer.writerow(["wavelength_nm", "spectral_irradiance_W_m2_nm"])
+            # the column is named after the device, so an emulated spectrum says EMULATED
+            # wherever it goes (rig colour names each spectrum after its column)
+            writer.writerow(["wavelength_nm", f"{reading.identity} W/(m^2 nm)"])
             writer.writerows(zip(reading.wavelength_nm.tolist(), reading.values.tolist(),
                                  strict=True))
     if args.json:
@@ -146,7 +148,8 @@ def _print_levels(args: argparse.Namespace, dimmer: Dimmer, levels: tuple[int, .
 @_input_errors
 def dimmer_set(args: argparse.Namespace) -> int:
     with _dimmer(args) as dimmer:
-        _print_levels(args, dimmer, dimmer.set_levels(*args.levels))
+        levels = [getattr(args, channel) for channel in CHANNELS]
+        _print_levels(args, dimmer, dimmer.set_levels(*levels))
     return 0
 
 
@@ -243,7 +246,8 @@ def register(subparsers) -> None:
                                  "function 43 (device identification) itself")
         _common(action)
         if name == "set":
-            action.add_argument("levels", type=int, nargs=4, metavar="R G B Y")
+            for channel in CHANNELS:  # one positional each: argparse can't name nargs=4 parts
+                action.add_argument(channel, type=int, help=f"level of channel {channel}")
         action.set_defaults(func=func)
 
     emulate_parser = subparsers.add_parser(

@@ -43,9 +43,9 @@ def stored(db: Path, run_id: int = 1) -> tuple[pd.DataFrame, np.ndarray]:
     """What a run stored, without the wall-clock columns: meter rows and spectra."""
     with Store(db) as store:
         meter = store.meter_frame(run_id).drop(columns=["measured_at"])
-        try:
+        if "spectrometer" in store.run(run_id).streams:
             _, _, spectra = store.spectra_array(run_id)
-        except Exception:  # a meter-only run
+        else:
             spectra = np.empty((0, 0))
     return meter, spectra
 

@@ -67,7 +67,13 @@ def test_white_option_changes_lab(tmp_path, rig):
     ("wavelength_nm,s1\n380,1\n390,abc\n", "line 3, column 's1': 'abc' is not a number"),
     ("wavelength_nm,s1\n380,1\n390,\n", "line 3, column 's1': '' is not a number"),
     ("wavelength_nm,s1\n380,0\n780,0\n", "relative colour is undefined for 's1'"),
-    ("wavelength_nm,s1\n380,1\n780,nan\n", "'s1' has nan at"),
+    ("wavelength_nm,s1\n380,-1\n780,-2\n", "negative spectrum"),
+    ("wavelength_nm,s1\n380,0\n390,0\n400,nan\n410,0\n", "'s1' has nan at 400 nm"),
+    ("wavelength_nm,s1\n380,1\n385,1\n390,1\n395,1\n400,inf\n405,1\n410,1\n",
+     "'s1' has inf at 400 nm"),
+    ("wavelength_nm,s1\n800,1\n850,1\n900,1\n", "wholly outside the grid"),
+    ("wavelength_nm,a,a\n380,1,1\n780,1,1\n", "column name(s) 'a' appear more than once"),
+    ("wavelength_nm,a\n380,1\n780,1,1\n", "line 3: 3 fields, but the header has 2"),
 ])
 def test_bad_input_exits_2_with_one_line_naming_file_and_field(tmp_path, rig, content, message):
     path = tmp_path / "bad.csv"
@@ -75,7 +81,7 @@ def test_bad_input_exits_2_with_one_line_naming_file_and_field(tmp_path, rig, co
     status, out, err = rig("colour", path)
     assert status == 2
     assert message in err
-    assert str(path) in err or "undefined" in err or "has nan" in err
+    assert str(path) in err
     assert len(err.strip().splitlines()) == 1
 
 

@@ -85,11 +85,16 @@ def test_pattern_ids_that_do_not_match(tmp_path, rig):
     ("pattern,X,Y\np1,1,2\n", "missing column(s) 'Z'"),
     ("pattern,X,Y,Z\np1,1,2,x\n", "line 2, column 'Z': 'x' is not a number"),
     ("pattern,X,Y,Z\np1,1,2,3\np1,1,2,3\n", "line 3, column 'pattern': 'p1' appears twice"),
-    ("pattern,X,Y,Z\np1,1,0,3\n", "Y is not positive for 'p1'"),
+    ("pattern,X,Y,Z\np1,1,0,3\n", "pattern 'p1': Y = 0; relative colour needs Y > 0"),
+    ("pattern,X,Y,Z\n", "no rows after the header"),
+    ("pattern,X,Y,Z\np1,95,100,108,5\n", "line 2: 5 fields, but the header has 4"),
+    ("pattern,X,Y,Z\n\np1,95,100\n", "line 3: 3 fields, but the header has 4"),
+    ("pattern,X,Y,Y\np1,1,2,3\n", "column name(s) 'Y' appear more than once"),
 ])
 def test_bad_colour_tables(tmp_path, rig, content, message):
     bad = tmp_path / "bad.csv"
     bad.write_text(content)
     status, _, err = rig("compare", bad, bad)
     assert status == 2
-    assert message in err
+    assert message in err and str(bad) in err
+    assert len(err.strip().splitlines()) == 1

@@ -51,7 +51,8 @@ def test_spectro_read_json_and_csv(emulated, tmp_path, capsys):
     reading = json.loads(capsys.readouterr().out)
     assert "EMULATED" in reading["device"] and len(reading["values"]) == 81
     assert reading["values"][-1] > reading["values"][0]  # 2856 K rises to the red
-    assert out.read_text().splitlines()[0] == "wavelength_nm,spectral_irradiance_W_m2_nm"
+    header = out.read_text().splitlines()[0]
+    assert header.startswith("wavelength_nm,") and "EMULATED" in header and "W/(m^2 nm)" in header
 
 
 @pytest.mark.timeout(30)
