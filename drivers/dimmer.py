@@ -25,7 +25,7 @@ from drivers.errors import (
     DimmerVerifyError,
     ProtocolError,
 )
-from drivers.transport import declare_identity
+from drivers.transport import declare_identity, with_retries
 
 log = logging.getLogger("drivers.dimmer")
 CHANNELS = ("R", "G", "B", "Y")
@@ -153,31 +153,29 @@ class Dimmer:
 
     def _call(self, command: str, request):
         """One Modbus request with bounded, logged retries on timeouts and garbled frames."""
-        for attempt in range(1, self.retries + 2):
-            try:
-                response = request()
-            except ConnectionException as error:
-                raise ConnectionLost(f"{self.name}: connection lost during {command} ({error}); "
-                                     f"reconnect the dimmer and run again") from error
-            except ModbusIOException as error:
-                failure: Exception = DeviceTimeout(
-                    f"{self.name}: no valid reply to {command} ({error})")
-            except ModbusException as error:
-                failure = ProtocolError(f"{self.name}: bad reply to {command} ({error})")
-            else:
-                if response.isError():
-                    code = getattr(response, "exception_code", None)
-                    raise DimmerError(f"{self.name}: {command} answered Modbus exception {code}; "
-                                      f"check the register map and device id", code=code)
-                return response
-            if attempt > self.retries:
-                raise type(failure)(f"{failure} (gave up after {attempt} attempt(s); check the "
-                                    f"cable/network and the device id)")
-            log.warning("%s: attempt %d of %s failed, retrying: %s",
-                        self.name, attempt, command, failure)
-            if not self._client.connected:
+        def attempt():
+            if not self._client.connected:  # pymodbus closes the link after some failures
                 self._client.connect()
-        raise AssertionError("unreachable")
+            return self._request_once(command, request)
+        return with_retries(self.name, command, self.retries, attempt)
+
+    def _request_once(self, command: str, request):
+        """Map pymodbus's outcomes onto the driver errors: library failures apart from the
+        device's own exception replies (``isError()``)."""
+        try:
+            response = request()
+        except ConnectionException as error:
+            raise ConnectionLost(f"{self.name}: connection lost during {command} ({error}); "
+                                 f"reconnect the dimmer and run again") from error
+        except ModbusIOException as error:
+            raise DeviceTimeout(f"{self.name}: no valid reply to {command} ({error})") from error
+        except ModbusException as error:
+            raise ProtocolError(f"{self.name}: bad reply to {command} ({error})") from error
+        if response.isError():
+            code = getattr(response, "exception_code", None)
+            raise DimmerError(f"{self.name}: {command} answered Modbus exception {code}; "
+                              f"check the register map and device id", code=code)
+        return response
 
     def check_levels(self, levels: tuple[int, ...]) -> tuple[int, int, int, int]:
         if len(levels) != 4:
