@@ -10,7 +10,8 @@ import pytest
 
 from rig.campaign import Step
 from rig.errors import StoreError
-from rig.store import SCHEMA_VERSION, Store
+from rig.store import Store
+from rig.store_schema import SCHEMA_VERSION
 
 
 def new_run(store: Store, streams=("meter",), virtual=True) -> int:
