@@ -151,7 +151,7 @@ def _dimmer(section: TomlSection) -> DimmerConfig:
         table = section.table("registers")
         table.only(CHANNELS)
         registers = [(c, table.integer(c, *REGISTER_ADDRESSES)) for c in CHANNELS if table.has(c)]
-    return DimmerConfig(driver, port, section.integer("device_id", *MODBUS_DEVICE_IDS),
+    return DimmerConfig(driver, port, section.integer("device_id", *MODBUS_DEVICE_IDS, default=1),
                         section.integer("max_level", 1, default=1000), baudrate, timeout_s,
                         retries, tuple(registers))
 

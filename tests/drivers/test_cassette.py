@@ -89,7 +89,9 @@ def test_recorded_timing_can_be_kept(tmp_path):
     time.sleep(0.2)
     port.read(len(FRAME))
     port.close()
-    for timing, low, high in (("recorded", 0.15, 0.6), ("none", 0.0, 0.1)):
+    # the recorded reply came 0.2 s after its write: kept, it waits about that long; not
+    # kept, it comes at once (bounds loose enough for a loaded 2-core machine)
+    for timing, low, high in (("recorded", 0.15, 1.0), ("none", 0.0, 0.15)):
         replay = serial.serial_for_url(f"replay://{path}?timing={timing}", timeout=1)
         start = time.monotonic()
         replay.write(FRAME)
