@@ -25,7 +25,7 @@ from drivers.cl200a import (
     frame,
 )
 from drivers.faults import FaultPlan
-from drivers.pty_server import PtyServer, Reply
+from drivers.pty_server import PtyServer, Reply, take_through
 
 COMMAND_NAMES = {"54": "pc-mode", "55": "hold", "01": "xyz", "02": "evxy", "03": "evuv"}
 """Fault-plan names of the commands (40 is ``ext`` to head 00, ``trigger`` to 99)."""
@@ -59,12 +59,7 @@ class CL200AEmulator:
         return FaultPlan.parse(spec, FAULTS, COMMANDS)
 
     def split_request(self, buffer: bytearray) -> bytes | None:
-        end = buffer.find(CRLF)
-        if end < 0:
-            return None
-        request = bytes(buffer[: end + 2])
-        del buffer[: end + 2]
-        return request
+        return take_through(buffer, CRLF)
 
     def handle(self, request: bytes) -> Reply:
         start, end = request.find(STX), request.find(ETX)

@@ -48,6 +48,17 @@ class ByteEmulator(Protocol):
 IDLE_SPEED = termios.B38400
 
 
+def take_through(buffer: bytearray, terminator: bytes) -> bytes | None:
+    """Remove and return ``buffer`` up to and including the first ``terminator``, if any:
+    the framing of a line protocol's requests (CL-200A: CR LF; specbos: CR)."""
+    end = buffer.find(terminator)
+    if end < 0:
+        return None
+    request = bytes(buffer[: end + len(terminator)])
+    del buffer[: end + len(terminator)]
+    return request
+
+
 def _unpin_speed(slave: int) -> None:
     """Put the pty's line speed back to IDLE_SPEED after a client set another.
 

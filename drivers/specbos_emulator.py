@@ -17,7 +17,7 @@ from collections.abc import Callable
 import numpy as np
 
 from drivers.faults import FaultPlan
-from drivers.pty_server import PtyServer, Reply
+from drivers.pty_server import PtyServer, Reply, take_through
 from drivers.specbos import ACK, BEL, CR, ENQ, NAK, wavelength_grid
 
 MODEL = "JETI_SB1211"
@@ -79,12 +79,7 @@ class SpecbosEmulator:
         self.last: np.ndarray | None = None
 
     def split_request(self, buffer: bytearray) -> bytes | None:
-        end = buffer.find(CR)
-        if end < 0:
-            return None
-        request = bytes(buffer[: end + 1])
-        del buffer[: end + 1]
-        return request
+        return take_through(buffer, CR)
 
     def handle(self, request: bytes) -> Reply:
         self.received.append(request)
