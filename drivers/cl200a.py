@@ -200,12 +200,14 @@ class ColourMeter:
         self, url: str, *, timeout_s: float = 2.0, retries: int = 2,
         identity: str = "Konica Minolta CL-200A", pc_mode_gap_s: float = 0.5,
         hold_settle_s: float = 0.5, integration_s: float = 0.5,
+        baudrate: int = SETTINGS["baudrate"],
     ) -> None:
         self.url, self.timeout_s, self.retries, self.identity = url, timeout_s, retries, identity
         self.pc_mode_gap_s, self.hold_settle_s = pc_mode_gap_s, hold_settle_s
         self.integration_s = integration_s
         self.name = f"{identity} on {url}"
-        self._port = open_port(url, self.name, timeout=timeout_s, **SETTINGS)
+        self._port = open_port(url, self.name, timeout=timeout_s,
+                               **{**SETTINGS, "baudrate": baudrate})
         declare_identity(self._port, identity)
 
     def _send(self, body: bytes) -> None:

@@ -29,7 +29,7 @@ from dataclasses import asdict, dataclass
 import colour
 import numpy as np
 
-from sim.colour_difference import XYZ_to_Lab, delta_E, normalise_to_Y100
+from sim.colour_difference import delta_E, normalise_to_Y100
 from sim.comparison import compare_XYZ
 from sim.datasets import OBSERVER
 from sim.led import DEFAULT_LUMINAIRE
@@ -148,5 +148,3 @@ def format_rows(rows: list[BenchRow]) -> str:
 def rows_as_dicts(rows: list[BenchRow]) -> list[dict]:
     return [asdict(r) for r in rows]
 
-
-__all__ = ["run_benchmark", "format_rows", "rows_as_dicts", "grid_patterns", "XYZ_to_Lab"]

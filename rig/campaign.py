@@ -22,8 +22,9 @@ from pathlib import Path
 from typing import Literal
 
 from rig.errors import InputError
-from rig.rig_config import CHANNELS, RigConfig
+from rig.rig_config import RigConfig
 from rig.toml_reader import TomlSection, parse_toml, read_toml
+from sim.luminaire import CHANNELS
 
 INSTRUMENTS = ("meter", "spectrometer")
 ORDERS = ("as-listed", "serpentine", "random")

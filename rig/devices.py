@@ -19,6 +19,7 @@ from drivers.errors import ConfigError, DriverError
 from drivers.specbos import Spectroradiometer
 from rig.errors import InputError
 from rig.rig_config import VIRTUAL_PORT, RigConfig
+from sim.luminaire import CHANNELS
 
 SPECTRAL_RANGE_NM = (380, 780, 1)
 log = logging.getLogger(__name__)
@@ -63,11 +64,16 @@ def _port(rig: RigConfig, device: str, configured: str, ports: dict[str, str]) -
     return ports[device]
 
 
+def record_url(url: str, cassette) -> str:
+    """``url`` wrapped to record into the cassette file ``cassette`` (docs/cassettes.md)."""
+    return f"record://{url}?cassette={quote(str(cassette))}"
+
+
 def recorded(url: str, record_dir: Path | None, device: str) -> str:
     if record_dir is None:
         return url
     record_dir.mkdir(parents=True, exist_ok=True)
-    return f"record://{url}?cassette={quote(str(record_dir / f'{device}.jsonl'))}"
+    return record_url(url, record_dir / f"{device}.jsonl")
 
 
 def open_devices(rig: RigConfig, ports: dict[str, str] | None = None,
@@ -89,9 +95,8 @@ def open_devices(rig: RigConfig, ports: dict[str, str] | None = None,
                                  "cannot be recorded; use a modbus-rtu rig (e.g. virtual-serial)")
             dimmer = Dimmer(tcp=port, **options)
         else:
-            if d.baudrate is not None:
-                options["baudrate"] = d.baudrate
-            dimmer = Dimmer(recorded(port, record_dir, "dimmer"), **options)
+            dimmer = Dimmer(recorded(port, record_dir, "dimmer"), **options,
+                            **_baudrate(d.baudrate))
         opened.append(dimmer)
         meter = spectrometer = None
         if rig.meter is not None:
@@ -102,12 +107,9 @@ def open_devices(rig: RigConfig, ports: dict[str, str] | None = None,
             meter.connect()
         if rig.spectrometer is not None:
             s = rig.spectrometer
-            options = _instrument_options(s)
-            if s.baudrate is not None:
-                options["baudrate"] = s.baudrate
             spectrometer = Spectroradiometer(
                 recorded(_port(rig, "spectrometer", s.port, ports), record_dir, "spectrometer"),
-                **options)
+                **_instrument_options(s))
             opened.append(spectrometer)
             spectrometer.identify()
             start, end, step = SPECTRAL_RANGE_NM
@@ -122,15 +124,20 @@ def open_devices(rig: RigConfig, ports: dict[str, str] | None = None,
 def register_map(rig: RigConfig) -> RegisterMap:
     overrides = dict(rig.dimmer.registers)
     channels = tuple(overrides.get(name, default)
-                     for name, default in zip("RGBY", DEFAULT_MAP.channels, strict=True))
+                     for name, default in zip(CHANNELS, DEFAULT_MAP.channels, strict=True))
     try:
         return replace(DEFAULT_MAP, channels=channels)
     except ConfigError as error:
         raise InputError(f"{rig.source}: key 'dimmer.registers': {error}") from None
 
 
+def _baudrate(baudrate: int | None) -> dict:
+    return {} if baudrate is None else {"baudrate": baudrate}
+
+
 def _instrument_options(config) -> dict:
-    options = {"retries": config.retries}
+    """Options every serial instrument driver takes; unset ones keep the driver's default."""
+    options = {"retries": config.retries, **_baudrate(config.baudrate)}
     if config.timeout_s is not None:
         options["timeout_s"] = config.timeout_s
     return options

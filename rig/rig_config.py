@@ -18,6 +18,7 @@ from pathlib import Path
 
 from rig.errors import InputError
 from rig.toml_reader import TomlSection, parse_toml, read_toml
+from sim.luminaire import CHANNELS
 
 VIRTUAL_PORT = "virtual"
 """The port value meaning "made by the virtual lab at run time"."""
@@ -31,7 +32,6 @@ DRIVER_TIMINGS = {
 }
 """Per driver, the waits (s) a rig may set: a CL-200A waits between its PC-mode commands,
 after hold, and for the integration after a trigger (defaults 0.5 s each in the driver)."""
-CHANNELS = ("R", "G", "B", "Y")
 MODBUS_DEVICE_IDS = (1, 247)  # Modbus unit addresses: 0 is broadcast, 248..255 reserved
 REGISTER_ADDRESSES = (0, 65535)
 

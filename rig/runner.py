@@ -107,14 +107,11 @@ class Runner:
                     self._measure_with_policy(step)
                     measured += 1
                 except StepFailed as failure:
-                    if self._after_failure() == "stop":
-                        self.store.record_failure(self.run_id, step, device=failure.device,
-                                                  command=failure.command,
-                                                  message=str(failure.error))
-                        return self._finish("failed", measured, skipped,
-                                            f"step {step.index}: {failure}")
                     self.store.record_failure(self.run_id, step, device=failure.device,
                                               command=failure.command, message=str(failure.error))
+                    if self._after_failure() == "stop":
+                        return self._finish("failed", measured, skipped,
+                                            f"step {step.index}: {failure}")
                     skipped += 1
                 progress.step()
             progress.show(force=True)

@@ -17,11 +17,10 @@ import pandas as pd
 
 from rig.errors import InputError, StoreError
 from rig.store import Store
+from rig.store_schema import LEVEL_COLUMNS
 from sim.comparison import Comparison, compare_XYZ
-from sim.luminaire import ChannelModel
+from sim.luminaire import CHANNELS, ChannelModel
 from sim.spectral_grid import resample_spectra
-
-CHANNELS = ("R", "G", "B", "Y")
 
 
 def channel_model_from_run(store: Store, char_run_id: int) -> ChannelModel:
@@ -53,14 +52,12 @@ def channel_model_from_run(store: Store, char_run_id: int) -> ChannelModel:
 
 def simulate_run(store: Store, grid_run_id: int, char_run_id: int) -> int:
     """Store the simulated XYZ of every meter reading's pattern; return how many."""
-    for run_id in (grid_run_id, char_run_id):
-        store.run(run_id)  # an unknown run is refused by name, not as "no readings"
     readings = store.meter_frame(grid_run_id)
     if readings.empty:
         raise InputError(f"run {grid_run_id}: no meter readings to simulate")
     steps = readings.drop_duplicates("step_index")
     model = channel_model_from_run(store, char_run_id)
-    levels = steps[[f"level_{c}" for c in CHANNELS]].to_numpy()
+    levels = steps[list(LEVEL_COLUMNS)].to_numpy()
     return store.store_simulated(grid_run_id, char_run_id, steps["step_index"].to_numpy(),
                                  model.pattern_XYZ(levels))
 
@@ -78,8 +75,6 @@ class RunComparison:
 
 def compare_run(store: Store, grid_run_id: int, char_run_id: int, white="D65",
                 Y_n: float | None = None) -> RunComparison:
-    for run_id in (grid_run_id, char_run_id):
-        store.run(run_id)
     readings = store.meter_frame(grid_run_id)
     simulated = store.simulated_frame(grid_run_id, char_run_id)
     if simulated.empty:

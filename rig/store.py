@@ -78,6 +78,11 @@ class RunRecord:
     lab_toml: str | None = None
     """The virtual lab's physics parameters (TOML) for a virtual run; None for real ones."""
 
+    @property
+    def measured_by(self) -> str:
+        """How the run's data was measured, as every output says it."""
+        return "VIRTUAL lab (simulated instruments)" if self.virtual else "real instruments"
+
 
 def _timestamp(at: datetime | None = None) -> str:
     at = at or datetime.now(UTC)
@@ -288,9 +293,7 @@ class Store:
             "device_identities, virtual, plan_steps, started_at, stopped_at, status, "
             "stop_reason, lab_toml FROM runs WHERE run_id = ?", (run_id,)).fetchone()
         if row is None:
-            ids = [r[0] for r in self._db.execute("SELECT run_id FROM runs ORDER BY run_id")]
-            raise UnknownRunError(f"{self.path}: no run {run_id} (runs here: "
-                             f"{', '.join(map(str, ids)) or 'none'})")
+            self._require_runs(run_id)
         streams = tuple(r[0] for r in self._db.execute(
             "SELECT stream FROM descriptors WHERE run_id = ? ORDER BY stream", (run_id,)))
         return RunRecord(row[0], row[1], row[2], row[3], row[4], row[5], json.loads(row[6]),
@@ -316,6 +319,7 @@ class Store:
                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(levels (N, 4) int64, wavelength_nm (W,) float64, values (N, W) float64) of the
         run's spectra of ``kinds`` (default all), ordered by (step_index, repeat)."""
+        self._require_runs(run_id)
         kinds = tuple(kinds or KINDS)
         rows = self._db.execute(
             f"SELECT level_R, level_G, level_B, level_Y, wavelength_start_nm, "
@@ -356,8 +360,7 @@ class Store:
         if XYZ.shape != (step_index.size, 3) or step_index.ndim != 1:
             raise StoreError(f"step_index {step_index.shape} and XYZ {XYZ.shape}: expected "
                              "(N,) and (N, 3)")
-        for run_id in (grid_run_id, char_run_id):
-            self.run(run_id)
+        self._require_runs(grid_run_id, char_run_id)
         now = _timestamp()
         rows = [(grid_run_id, char_run_id, int(i), *map(float, xyz), software_version, now)
                 for i, xyz in zip(step_index, XYZ, strict=True)]
@@ -370,6 +373,7 @@ class Store:
 
     def simulated_frame(self, grid_run_id: int, char_run_id: int) -> pd.DataFrame:
         """step_index, X, Y, Z (lx), software_version, computed_at; by step_index."""
+        self._require_runs(grid_run_id, char_run_id)
         frame = pd.read_sql_query(
             "SELECT step_index, X, Y, Z, software_version, computed_at FROM simulated_xyz "
             "WHERE grid_run_id = ? AND char_run_id = ? ORDER BY step_index", self._db,
@@ -480,7 +484,16 @@ class Store:
             )
         return False
 
+    def _require_runs(self, *run_ids: int) -> None:
+        """Refuse a run id that is not here, so a reader never mistakes it for an empty run."""
+        ids = [r[0] for r in self._db.execute("SELECT run_id FROM runs ORDER BY run_id")]
+        for run_id in run_ids:
+            if run_id not in ids:
+                raise UnknownRunError(f"{self.path}: no run {run_id} (runs here: "
+                                      f"{', '.join(map(str, ids)) or 'none'})")
+
     def _frame(self, table: str, columns: Mapping[str, str], run_id: int) -> pd.DataFrame:
+        self._require_runs(run_id)
         frame = pd.read_sql_query(
             f"SELECT {', '.join(columns)} FROM {table} WHERE run_id = ? "
             "ORDER BY step_index, repeat", self._db, params=(run_id,))

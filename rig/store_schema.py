@@ -8,6 +8,10 @@ from __future__ import annotations
 
 from typing import Any
 
+from sim.luminaire import CHANNELS
+
+LEVEL_COLUMNS = tuple(f"level_{c}" for c in CHANNELS)
+"""The columns of a reading that hold its pattern, in channel order."""
 SCHEMA_VERSION = 1
 STATUSES = ("running", "completed", "interrupted", "failed", "stopped")
 FINAL_STATUSES = STATUSES[1:]

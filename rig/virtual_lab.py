@@ -35,7 +35,8 @@ from drivers.dimmer_emulator import DimmerEmulator
 from drivers.specbos_emulator import SpecbosEmulator
 from rig.rig_config import RigConfig
 from rig.virtual_lab_config import VirtualLabConfig
-from sim.spectral_grid import CANONICAL_GRID
+from sim.spectral_grid import CANONICAL_GRID, SpectralGrid
+from sim.tristimulus import spectra_to_XYZ_absolute
 
 log = logging.getLogger(__name__)
 INSTRUMENT_CODES = {"meter": 1, "spectrometer": 2}
@@ -86,6 +87,12 @@ class VirtualLab:
         # another configured range: the model's pixels, interpolated; none outside 380-780
         return np.interp(wavelength_nm, CANONICAL_GRID.wavelengths_nm, measured, 0.0, 0.0)
 
+    def spectrum_XYZ(self, wavelength_nm: np.ndarray, values: np.ndarray):
+        """What the instrument reports for ``*fetch:XYZ``: sim's integral of its spectrum."""
+        grid = SpectralGrid(float(wavelength_nm[0]), float(wavelength_nm[-1]),
+                            float(wavelength_nm[1] - wavelength_nm[0]))
+        return tuple(float(v) for v in spectra_to_XYZ_absolute(values, grid)[0])
+
     # --- the runner's hooks --------------------------------------------------
     def begin_run(self, settle_s: float, warmup_s: float) -> None:
         self.settle_s, self.warmup_s = settle_s, warmup_s
@@ -114,7 +121,7 @@ class VirtualLab:
             self.ports["meter"] = server.port
         if self.rig.spectrometer is not None:
             emulator = SpecbosEmulator(self.spectrum, SpecbosEmulator.parse_faults(
-                self.faults.get("spectrometer")))
+                self.faults.get("spectrometer")), tristimulus=self.spectrum_XYZ)
             server = emulator.serve()
             self._servers.append(server)
             self.ports["spectrometer"] = server.port

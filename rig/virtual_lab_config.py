@@ -12,6 +12,7 @@ from pathlib import Path
 
 from rig.toml_reader import TomlSection, parse_toml, read_toml
 from sim.led import LedChannel, Luminaire
+from sim.luminaire import CHANNELS
 from sim.meter_model import FilterMismatch, TristimulusMeter
 from sim.spectroradiometer_model import SpectroradiometerModel
 
@@ -21,7 +22,6 @@ LUMINAIRE_KEYS = ("own_K_per_W", "shared_K_per_W", "warmup_tau_s")
 SPECTROMETER_KEYS = tuple(f.name for f in fields(SpectroradiometerModel) if f.name != "grid")
 METER_KEYS = ("filter_shift_nm", "filter_tilt_per_100nm", "noise_floor_lx", "relative_noise",
               "digits")
-CHANNEL_ORDER = ("R", "G", "B", "Y")
 
 
 @dataclass(frozen=True)
@@ -76,11 +76,11 @@ def virtual_lab_from_toml(text: str, source) -> VirtualLabConfig:
             raise lum.error(f"channels[{i}]", "expected a table")
         section = TomlSection(source, raw, f"luminaire.channels[{i}]")
         section.only(CHANNEL_KEYS)
-        name = section.choice("name", CHANNEL_ORDER)
+        name = section.choice("name", CHANNELS)
         values = _numbers(section, CHANNEL_KEYS[1:])
         channels.append(LedChannel(name=name, **values))
     names = tuple(c.name for c in channels)
-    if names != CHANNEL_ORDER:
+    if names != CHANNELS:
         raise lum.error("channels", f"channels {', '.join(names)}: expected R, G, B, Y in that "
                                     "order, one table each")
     luminaire = Luminaire(tuple(channels), **_numbers(lum, LUMINAIRE_KEYS))

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.datasets import cmfs_on, illuminant_on
+from sim.datasets import K_M_LM_PER_W, cmfs_on, illuminant_on
 from sim.spectral_grid import CANONICAL_GRID, SpectralGrid
 
 
@@ -95,7 +95,7 @@ class TristimulusMeter:
 
     def filtered_XYZ(self, spectra) -> np.ndarray:
         """(N, 3) what the calibrated filters integrate, lx, before noise and rounding."""
-        return np.atleast_2d(spectra) @ self.responsivities * (683.0 * self.grid.step_nm)
+        return np.atleast_2d(spectra) @ self.responsivities * (K_M_LM_PER_W * self.grid.step_nm)
 
     def noisy_XYZ(self, spectra, rng: np.random.Generator) -> np.ndarray:
         """(N, 3) filtered XYZ plus the meter's noise, lx, before the display rounds it."""

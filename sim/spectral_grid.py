@@ -21,6 +21,7 @@ them; with ``outside="error"`` such a spectrum is refused.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from typing import NamedTuple
 
 import colour
@@ -46,14 +47,15 @@ class SpectralGrid:
             )
 
     @property
-    def wavelengths_nm(self) -> np.ndarray:
-        """(W,) float64 wavelengths in nm."""
-        count = int(round((self.end_nm - self.start_nm) / self.step_nm)) + 1
-        return self.start_nm + self.step_nm * np.arange(count, dtype=np.float64)
-
-    @property
     def size(self) -> int:
         return int(round((self.end_nm - self.start_nm) / self.step_nm)) + 1
+
+    @cached_property
+    def wavelengths_nm(self) -> np.ndarray:
+        """(W,) float64 wavelengths in nm, read-only (computed once per grid)."""
+        wavelengths = self.start_nm + self.step_nm * np.arange(self.size, dtype=np.float64)
+        wavelengths.setflags(write=False)
+        return wavelengths
 
     def coarsened(self, step_nm: float) -> SpectralGrid:
         """The same range at a coarser step that is a multiple of this one."""

@@ -12,6 +12,7 @@ import pandas as pd
 from rig.errors import InputError
 from rig.simulation import compare_run
 from rig.store import Store
+from rig.store_schema import LEVEL_COLUMNS
 from rig.tables import match_patterns, read_xyz_csv, refuse_non_positive_Y, write_csv
 from sim.comparison import compare_XYZ, summarise
 from sim.tolerance import CLASS_NAMES, format_table
@@ -66,12 +67,11 @@ def compared(args):
         record = store.run(args.run)
         found = compare_run(store, args.run, args.characterization, args.white,
                             args.absolute_white)
-    levels = found.patterns[[f"level_{c}" for c in "RGBY"]].to_numpy()
+    levels = found.patterns[list(LEVEL_COLUMNS)].to_numpy()
     names = [f"R{r}G{g}B{b}Y{y}#{k}" for (r, g, b, y), k in
              zip(levels, found.patterns["repeat"], strict=True)]
     extra = {"run": args.run, "characterization_run": args.characterization,
-             "measured_by": "VIRTUAL lab (simulated instruments)" if record.virtual else
-             "real instruments", "excluded": found.excluded}
+             "measured_by": record.measured_by, "excluded": found.excluded}
     return names, found.comparison, extra
 
 

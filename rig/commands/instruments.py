@@ -25,6 +25,7 @@ from drivers.dimmer_emulator import DimmerEmulator
 from drivers.errors import ConfigError
 from drivers.specbos import Spectroradiometer
 from drivers.specbos_emulator import SpecbosEmulator
+from rig.devices import record_url
 from rig.errors import InputError
 
 ILLUMINANT_A_XYZ = (109.85, 100.0, 35.58)
@@ -46,7 +47,7 @@ def planck_spectrum(wavelength_nm: np.ndarray, temperature_k: float = 2856.0,
 
 
 def _recorded(port: str, cassette: str | None) -> str:
-    return f"record://{port}?cassette={cassette}" if cassette else port
+    return record_url(port, cassette) if cassette else port
 
 
 def _input_errors(func):
@@ -67,7 +68,7 @@ def _positive(text: str) -> float:
     return value
 
 
-def _common(parser: argparse.ArgumentParser, port_required: bool = True) -> None:
+def _common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--timeout", type=_positive, default=2.0, metavar="S",
                         help="read timeout per reply in seconds (default 2)")
     parser.add_argument("--retries", type=int, default=2, help="retries per command (default 2)")

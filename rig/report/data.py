@@ -14,10 +14,10 @@ import numpy as np
 import pandas as pd
 
 from rig.errors import InputError, StoreError
-from rig.simulation import CHANNELS, RunComparison, compare_run
+from rig.simulation import RunComparison, compare_run
 from rig.store import RunRecord, Store
+from rig.store_schema import LEVEL_COLUMNS
 
-LEVEL_COLUMNS = tuple(f"level_{c}" for c in CHANNELS)
 WHITE = "D65"
 """CIELAB reference white of the report; colours are compared at Y = 100 (relative)."""
 
@@ -51,11 +51,6 @@ class ReportData:
     @property
     def delta_E_2000(self) -> np.ndarray:
         return self.compared.comparison.delta_E_2000
-
-
-def lab_label(record: RunRecord) -> str:
-    """How a run's data was measured, as the page and the summary say it."""
-    return "VIRTUAL lab (simulated instruments)" if record.virtual else "real instruments"
 
 
 def _record(store: Store, run_id: int, role: str) -> RunRecord:

@@ -14,11 +14,11 @@ from datetime import datetime
 import numpy as np
 
 from rig import __version__
-from rig.report.data import LEVEL_COLUMNS, WHITE, ReportData, lab_label
-from rig.report.region import Region, region_within_class_B
-from rig.simulation import CHANNELS
+from rig.report.data import LEVEL_COLUMNS, WHITE, ReportData
+from rig.report.region import REQUIRED_PERCENT, Region, region_within_class_B
 from rig.store import RunRecord
 from sim.comparison import summarise
+from sim.luminaire import CHANNELS
 from sim.tolerance import CLASS_B_LIMIT, summary_statistics, tolerance_table
 
 SCHEMA = "spectral-rig/report-summary/1"
@@ -33,7 +33,7 @@ def run_metadata(record: RunRecord) -> dict:
         "status": record.status,
         "stop_reason": record.stop_reason,
         "virtual": record.virtual,
-        "measured_by": lab_label(record),
+        "measured_by": record.measured_by,
         "device_identities": record.device_identities,
         "software_version": record.software_version,
         "plan_steps": record.plan_steps,
@@ -112,7 +112,8 @@ def build_summary(data: ReportData, gamut_outside: dict[str, int] | None = None)
         "classes": {"cie1976": base["classes"],
                     "ciede2000": tolerance_table(data.delta_E_2000)},
         "by_channel_level": by_channel_level(data),
-        "region_within_B": {"class_limit": CLASS_B_LIMIT, "required_fraction": 0.99,
+        "region_within_B": {"class_limit": CLASS_B_LIMIT,
+                            "required_fraction": REQUIRED_PERCENT / 100,
                             "found": region_summary(region)},
         "reference_drift": reference_drift(data),
     }

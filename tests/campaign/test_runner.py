@@ -34,6 +34,10 @@ def test_a_run_stores_one_row_per_step_and_its_whole_record(reference_run):
     assert len(meter) == len(spectra) == plan.step_count() == 174
     assert not meter.duplicated(["step_index", "repeat"]).any()
     assert wavelength_nm[0] == 380 and wavelength_nm[-1] == 780 and spectra.shape[1] == 401
+    with Store(reference_run) as store:  # each stream's descriptor names its units
+        descriptors = store.descriptors(1)
+    assert descriptors["meter"]["Ev_lx"]["units"] == "lx"
+    assert descriptors["spectrometer"]["spectral_values"]["units"] == "W/(m^2 nm)"
     # the reference pattern is measured first, every 20 patterns and last
     assert (meter["kind"] == "reference").sum() == 2 * (1 + 5)
 
