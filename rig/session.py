@@ -104,9 +104,7 @@ def start(db_path, campaign: Campaign, rig: RigConfig, *, lab_path=None,
 def resume(db_path, run_id: int | None = None, *, faults: dict[str, str] | None = None,
            progress: TextIO | None = STDERR) -> RunOutcome:
     db_path = Path(db_path)
-    if not db_path.exists():
-        raise RigError(f"{db_path}: no such store")
-    with Store(db_path) as store:
+    with Store.existing(db_path) as store:
         if run_id is None:
             unfinished = [r for r in store.runs() if r.status != "completed"]
             if not unfinished:

@@ -32,7 +32,7 @@ import numpy as np
 import pandas as pd
 
 from rig import __version__
-from rig.errors import StoreError, UnknownRunError
+from rig.errors import InputError, StoreError, UnknownRunError
 from rig.store_schema import (
     BLOB_DTYPES,
     BUSY_TIMEOUT_S,
@@ -93,6 +93,13 @@ def _timestamp(at: datetime | None = None) -> str:
 
 class Store:
     """A measurement store in the SQLite file ``path`` (created if absent)."""
+
+    @classmethod
+    def existing(cls, path: str | Path) -> Store:
+        """Open a store that must already exist: reading a mistyped path must not create one."""
+        if not Path(path).is_file():
+            raise InputError(f"--db {path}: no such store")
+        return cls(path)
 
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)

@@ -98,19 +98,12 @@ def run_campaign(args) -> int:
 
 
 def resume_campaign(args) -> int:
-    if not Path(args.db).exists():
-        raise InputError(f"--db {args.db}: no such store")
     return _report(session.resume(args.db, args.run, faults=parse_faults(args.faults)), args.db)
 
 
-def _open(db: str) -> Store:
-    if not Path(db).exists():
-        raise InputError(f"--db {db}: no such store")
-    return Store(db)
-
 
 def list_runs(args) -> int:
-    with _open(args.db) as store:
+    with Store.existing(args.db) as store:
         rows = []
         for r in store.runs():
             counts = len(store.done_steps(r.run_id))
@@ -132,14 +125,14 @@ def list_runs(args) -> int:
 
 def export_run(args) -> int:
     out = Path(args.out or f"run{args.run}.{args.format}")
-    with _open(args.db) as store:
+    with Store.existing(args.db) as store:
         path = store.export(args.run, out, format=args.format)
     print(f"run {args.run} -> {path}")
     return 0
 
 
 def simulate_grid(args) -> int:
-    with _open(args.db) as store:
+    with Store.existing(args.db) as store:
         count = simulate_run(store, args.run, args.characterization)
     print(f"run {args.run}: simulated XYZ of {count} steps from characterisation run "
           f"{args.characterization}; compare with: rig compare --db {args.db} --run {args.run} "

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import sys
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -61,9 +60,7 @@ def compared(args):
     if args.a is not None or args.run is None or args.characterization is None:
         raise InputError("with --db, give --run GRID_RUN and --characterization CHAR_RUN "
                          "(and no CSV files)")
-    if not Path(args.db).exists():
-        raise InputError(f"--db {args.db}: no such store")
-    with Store(args.db) as store:
+    with Store.existing(args.db) as store:
         record = store.run(args.run)
         found = compare_run(store, args.run, args.characterization, args.white,
                             args.absolute_white)

@@ -83,10 +83,7 @@ def resolve_characterization(store: Store, grid_run_id: int, char_run_id: int | 
 def load_report_data(store_path: str | Path, grid_run_id: int,
                      char_run_id: int | None = None) -> ReportData:
     """Read a grid run, its simulation from ``char_run_id`` (or the only one), and compare."""
-    store_path = Path(store_path)
-    if not store_path.is_file():
-        raise InputError(f"--db {store_path}: no such store")
-    with Store(store_path) as store:
+    with Store.existing(store_path) as store:
         grid = _record(store, grid_run_id, "grid")
         if "meter" not in grid.streams:
             raise InputError(f"run {grid_run_id} ({grid.campaign_name}) has no meter readings; "
