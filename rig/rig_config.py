@@ -16,6 +16,8 @@ from dataclasses import dataclass
 from importlib.resources import files
 from pathlib import Path
 
+from drivers.dimmer import parse_tcp
+from drivers.errors import ConfigError
 from rig.errors import InputError
 from rig.toml_reader import TomlSection, parse_toml, read_toml
 from sim.luminaire import CHANNELS
@@ -168,8 +170,13 @@ def _instrument(section: TomlSection, drivers: tuple[str, ...]) -> InstrumentCon
 
 
 def _check_host_port(section: TomlSection, port: str) -> None:
-    host, sep, number = port.rpartition(":")
-    if not sep or not host or not number.isdigit() or not 1 <= int(number) <= 65535:
+    # the driver's own parser decides what a host:port is; a config must also name the port
+    try:
+        parse_tcp(port)
+        valid = ":" in port
+    except ConfigError:
+        valid = False
+    if not valid:
         raise section.error("port", f"{port!r} is not allowed; a modbus-tcp port is "
                             f"'host:port' with port 1..65535 (e.g. '192.168.0.20:502'), "
                             f"or {VIRTUAL_PORT!r}")
