@@ -48,3 +48,23 @@ class SceneError(SimError, ValueError):
 
 class RenderError(SimError, ValueError):
     """Render settings, transport methods or patterns that cannot be used."""
+
+
+class PhotometryError(SimError, ValueError):
+    """A photometric file (IES LM-63, EULUMDAT) or table that cannot be used.
+
+    The message names the file, the line (when there is one), what was expected
+    there and what was found; the same parts are kept as attributes.
+    """
+
+    def __init__(self, source: str, line: int | None, expected: str, found: str | None = None,
+                 hint: str | None = None):
+        where = f"{source}: line {line}" if line is not None else f"{source}"
+        message = f"{where}: expected {expected}"
+        if found is not None:
+            message += f", found {found}"
+        if hint:
+            message += f" ({hint})"
+        super().__init__(message)
+        self.source, self.line, self.expected, self.found, self.hint = (
+            source, line, expected, found, hint)
