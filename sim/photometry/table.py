@@ -262,7 +262,8 @@ class IntensityTable:
         Returns
         -------
         ndarray
-            cd, of the broadcast shape of the inputs; NaN where an input is NaN.
+            cd, of the broadcast shape of the inputs; NaN where an input is NaN
+            or infinite.
 
         Examples
         --------
@@ -275,8 +276,8 @@ class IntensityTable:
         shape = c.shape
         c, g = c.ravel(), g.ravel()
         lo, hi = self.lit_range_deg
-        nan = np.isnan(c) | np.isnan(g)
-        inside = (g >= lo) & (g <= hi) & ~nan & np.isfinite(c)
+        nan = ~(np.isfinite(c) & np.isfinite(g))
+        inside = (g >= lo) & (g <= hi) & ~nan
         out = np.zeros(c.size)
         if np.any(inside):
             c_in = np.mod(c[inside], 360.0)

@@ -41,9 +41,10 @@ def test_intensity_towards_directions_equals_the_angles_lookup():
 
 def test_nan_and_out_of_range_angles():
     table = parse_ies(ies_text(C0_C180, "C0-C180"))
-    out = table.interpolate([np.nan, 0, 0, 720.0, -90.0], [0, np.nan, 95.0, 45.0, 45.0])
-    assert np.isnan(out[:2]).all() and out[2] == 0.0
-    np.testing.assert_allclose(out[3:], C0_C180([0.0, 270.0], 45.0), rtol=2e-3)
+    out = table.interpolate([np.nan, 0, np.inf, 0, 0, 720.0, -90.0],
+                            [0, np.nan, 10.0, -np.inf, 95.0, 45.0, 45.0])
+    assert np.isnan(out[:4]).all() and out[4] == 0.0
+    np.testing.assert_allclose(out[5:], C0_C180([0.0, 270.0], 45.0), rtol=2e-3)
     assert np.isnan(table.intensity_cd([[0.0, 0.0, 0.0]])).all()
 
 
