@@ -8,7 +8,7 @@ reader must either return a sound table or raise
 :class:`~sim.errors.PhotometryError`; a successful table is also sampled
 and integrated, which must not fail either.
 
-10^4 mutated files in all, 5000 per format (about 25 s per format on a
+10^4 mutated files in all, 5000 per format (11-20 s per format on the
 2-core machine; see docs/photometry.md), plus 400 unmutated files whose
 values must come back exactly.
 """
