@@ -20,6 +20,9 @@ COMMANDS: dict[str, tuple[str, str]] = {
                                           "characterisation run"),
     "report": ("rig.commands.report", "tolerance report of a simulated grid run: "
                                       "summary.json, figures, report.html"),
+    "compare-image": ("rig.commands.compare_image", "a render (OpenEXR XYZ) against a "
+                                                    "photograph: ΔE00 map, brightness ratio, "
+                                                    "summary.json"),
     "store": ("rig.commands.store", "look after a store: upgrade its schema"),
     "meter": ("rig.commands.instruments", "CL-200A colour illuminance meter"),
     "spectro": ("rig.commands.instruments", "specbos 1211-style spectroradiometer"),

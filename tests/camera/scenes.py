@@ -30,11 +30,6 @@ def tile(values, pixels: int = 8, rows: int = ROWS, cols: int = COLS) -> np.ndar
     return np.repeat(np.repeat(grid, pixels, axis=0), pixels, axis=1)
 
 
-def patch_of_pixel(pixels: int = 8, rows: int = ROWS, cols: int = COLS) -> np.ndarray:
-    """(H, W) patch index of each pixel of :func:`tile`'s image."""
-    return tile(np.arange(rows * cols)[:, np.newaxis], pixels, rows, cols)[..., 0]
-
-
 def write_exr(path: Path, image, channels: str = "XYZ", header: dict | None = None) -> Path:
     import OpenEXR
 
