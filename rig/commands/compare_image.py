@@ -276,7 +276,7 @@ def side_by_side_figure(render_rgb, photo_rgb, summary: dict, rectangle=None):
     titles = (f"render: {Path(summary['render']['path']).name}",
               f"photograph: {Path(summary['photo']['path']).name}"
               + ("" if not summary["display"]["photo_divided_by_ratio"]
-                 else f"\n(divided by the brightness ratio {ratio:.3g})"))
+                 else f"\n(divided by the brightness ratio {ratio:.4g})"))
     for ax, image, title in zip(axes, (render_rgb, photo_rgb), titles, strict=True):
         ax.imshow(image, interpolation="nearest")
         ax.set_title(title, fontsize=9)
