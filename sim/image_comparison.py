@@ -95,12 +95,20 @@ def area_average(image, height: int, width: int) -> np.ndarray:
         return image.copy()
     rows, cols = area_matrix(H, height), area_matrix(W, width)
     bad = ~np.isfinite(image)
-    clean = np.where(bad, 0.0, image)
-    out = np.einsum("ip,pq...,jq->ij...", rows, clean, cols, optimize=True)
-    touched = np.einsum("ip,pq...,jq->ij...", rows, bad.astype(np.float64), cols,
-                        optimize=True) > 0
-    out[touched] = np.nan
+    out = _separable(rows, np.where(bad, 0.0, image), cols)
+    if bad.any():
+        out[_separable(rows, bad.astype(np.float64), cols) > 0] = np.nan
     return out
+
+
+def _separable(rows: np.ndarray, image: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """``rows @ image @ cols.T`` on the first two axes, as two BLAS products."""
+    H, W = image.shape[:2]
+    h, w, rest = rows.shape[0], cols.shape[0], image.shape[2:]
+    step = (rows @ image.reshape(H, -1)).reshape(h, W, -1)  # (h, W, C)
+    step = np.ascontiguousarray(step.transpose(0, 2, 1)).reshape(-1, W)  # (h * C, W)
+    out = (step @ cols.T).reshape(h, -1, w).transpose(0, 2, 1)  # (h, w, C)
+    return np.ascontiguousarray(out).reshape(h, w, *rest)
 
 
 def align(render, photo, clipped, names=("the render", "the photograph")):
