@@ -3,7 +3,9 @@
 The format is documented in ``docs/scenes.md``. Every mistake is one
 :class:`~rig.errors.InputError` line naming the file, the dotted key (or the
 mesh file) and what is allowed; paths inside a scene (CSV spectra, meshes)
-are relative to the scene file.
+are relative to the scene file. A luminaire's ``photometry`` file (IES or EULUMDAT)
+gives its light distribution, oriented by ``aim`` and ``rotate_deg`` as
+:func:`sim.render.distribution.photometric_frame` says.
 """
 
 from __future__ import annotations
@@ -15,7 +17,9 @@ import numpy as np
 from rig.config.toml import TomlSection, read_toml
 from rig.errors import InputError
 from sim.errors import SimError
+from sim.photometry import read_photometry
 from sim.render import meshing
+from sim.render.distribution import PhotometricDistribution, photometric_frame
 from sim.render.scene import (
     CHANNELS_SPECTRUM,
     SCALE_KINDS,
@@ -31,6 +35,7 @@ from sim.spectral_grid import CANONICAL_GRID, resample_spectra
 
 SHAPES = ("box", "cube", "quad", "sphere", "mesh")
 LUMINAIRE_KINDS = ("area", "point")
+PHOTOMETRIC_SUFFIXES = (".ies", ".ldt")
 SHAPE_KEYS = {
     "box": ("min", "max", "faces"),
     "cube": ("center", "size", "rotate_y_deg"),
@@ -60,6 +65,38 @@ class _Reader:
             raise section.error(key, f"{value!r} is not allowed; expected finite numbers of "
                                      f"shape {list(shape)}")
         return array
+
+    def photometry(self, section: TomlSection, kind: str):
+        """``(IntensityTable, rotate_deg)`` of a luminaire's ``photometry`` file (relative to
+        the scene), or None without one; ``aim`` and ``rotate_deg`` only come with it."""
+        if not section.has("photometry"):
+            for key in ("aim", "rotate_deg"):
+                if section.has(key):
+                    raise section.error(key, "only allowed with 'photometry' (it orients a "
+                                             "photometric file's I(C, gamma))")
+            return None
+        if section.has("axis"):
+            raise section.error("axis", "not allowed with 'photometry': a photometric "
+                                        "luminaire is oriented by 'aim' (its nadir, default "
+                                        "[0, -1, 0]) and 'rotate_deg'")
+        if kind == "area" and section.has("aim"):
+            raise section.error("aim", "not allowed for kind = 'area': its photometric axis "
+                                       "is its 'normal'")
+        file = section.string("photometry")
+        if Path(file).suffix.lower() not in PHOTOMETRIC_SUFFIXES:
+            raise section.error("photometry", f"{file!r} is not allowed; expected an IES "
+                                              "(.ies) or EULUMDAT (.ldt) file")
+        location = (self.folder / file).resolve()
+        if not location.is_file():
+            raise section.error("photometry", f"{file!r}: no such file ({location})")
+        try:
+            table = read_photometry(location)
+        except SimError as error:
+            raise section.error("photometry", f"{file!r} does not load: {error}") from None
+        if not table.axis_intensity_cd > 0:
+            raise section.error("photometry", f"{file!r} has no light on its axis "
+                                              "(gamma = 0); its shape is normalised there")
+        return table, float(self.number(section, "rotate_deg", 0.0))
 
     def number(self, section: TomlSection, key: str, default=None, low=None, low_open=False):
         if not section.has(key) and default is not None:
@@ -187,8 +224,9 @@ def load_scene(path: str | Path) -> Scene:
     for i, item in enumerate(_array_of_tables(root, "luminaires")):
         s = TomlSection(path, item, f"luminaires[{i}]")
         kind = s.choice("kind", LUMINAIRE_KINDS)
-        geometry_keys = ("corners", "normal") if kind == "area" else ("position", "axis")
-        s.only(("name", "kind", "spectrum") + geometry_keys + SCALE_KINDS)
+        geometry_keys = ("corners", "normal") if kind == "area" else ("position", "axis", "aim")
+        s.only(("name", "kind", "spectrum", "photometry", "rotate_deg") + geometry_keys
+               + SCALE_KINDS)
         lum_name = s.string("name", f"luminaire{i}")
         spectrum = reader.spectrum(s, "spectrum", reflectance=False, allow_channels=True)
         scales = [k for k in SCALE_KINDS if s.has(k)]
@@ -196,11 +234,25 @@ def load_scene(path: str | Path) -> Scene:
             raise s.error(scales[1], f"give one of {', '.join(SCALE_KINDS)}, not "
                                      f"{' and '.join(scales)}")
         scale = (scales[0], s.number(scales[0], 0.0)) if scales else None
+        photometric = reader.photometry(s, kind)
         try:
             emission = Emission(spectrum, scale)
             if kind == "area":
+                normal = reader.vector(s, "normal")
+                extra = {}
+                if photometric is not None:
+                    table, rotate_deg = photometric
+                    extra = {"distribution": PhotometricDistribution(table, area=True),
+                             "reference": photometric_frame(normal, rotate_deg)[1]}
                 luminaires.append(AreaLuminaire(lum_name, reader.vector(s, "corners", (4, 3)),
-                                                reader.vector(s, "normal"), emission))
+                                                normal, emission, **extra))
+            elif photometric is not None:
+                table, rotate_deg = photometric
+                axis, reference = photometric_frame(
+                    reader.vector(s, "aim", default=[0.0, -1.0, 0.0]), rotate_deg)
+                luminaires.append(PointLuminaire(
+                    lum_name, reader.vector(s, "position"), emission,
+                    PhotometricDistribution(table), axis=axis, reference=reference))
             else:
                 luminaires.append(PointLuminaire(
                     lum_name, reader.vector(s, "position"), emission,

@@ -8,7 +8,10 @@ direction) to relative intensity ``>= 0``. A point source then emits
 In photometric terms the local direction has the angles of the C-gamma
 system (CIE 121:1996): ``gamma`` from the z axis, ``C`` about it from the x
 axis. :class:`TabulatedDistribution` takes an ``I(C, gamma)`` table, as a
-photometric file gives it.
+photometric file gives it; :class:`PhotometricDistribution` takes a photometric
+file's :class:`~sim.photometry.IntensityTable`, and it is the one place where the
+photometric frame (nadir along local -Z) and the renderer's (the axis along local
++z) meet (see :func:`photometric_frame`).
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ from collections.abc import Callable
 import numpy as np
 
 from sim.errors import SceneError
+from sim.photometry import IntensityTable, aim_to_rotation
 
 
 def _fibonacci_sphere(n: int) -> np.ndarray:
@@ -146,3 +150,108 @@ class TabulatedDistribution(Distribution):
             hi = (1 - tg) * v[ic1, jg] + tg * v[ic1, jg1]
             out = (1 - tc) * lo + tc * hi
         return np.where(outside, 0.0, out)
+
+
+PHOTOMETRIC_TO_RENDER = np.array([1.0, -1.0, -1.0])
+"""Photometric local coordinates from the renderer's, and back (the map is its own
+inverse): ``(x, y, z)_photometry = (x, -y, -z)_render``, a half turn about x."""
+
+
+def photometric_frame(aim, rotate_deg: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """The renderer's ``(axis, reference)`` of a luminaire oriented as photometry says.
+
+    Type C photometry (:mod:`sim.photometry.geometry`) puts a luminaire's nadir
+    (gamma = 0) along local -Z, C0 along local +X and C90 along local +Y, and
+    orients it in a scene by ``aim`` (the world direction of its nadir) and
+    ``rotate_deg`` (a turn about it): ``world = R @ local`` with
+    ``R = aim_to_rotation(aim, rotate_deg)``. The renderer's luminaire frame is
+    z = ``axis`` (gamma = 0), x = ``reference`` (C0), y = z x x. Both are
+    right-handed and share the axis and C0, so
+
+    - ``axis = R @ (0, 0, -1) = aim`` and ``reference = R @ (1, 0, 0)``;
+    - the renderer's y is ``-R @ (0, 1, 0)``: a direction's renderer coordinates
+      are its photometric ones times (1, -1, -1) (:data:`PHOTOMETRIC_TO_RENDER`),
+      which :class:`PhotometricDistribution` applies.
+
+    So C = 90 lies along ``axis x reference`` in the renderer's frame, seen from
+    behind the luminaire counterclockwise (the photometric "seen from above" for a
+    downlight).
+
+    Examples
+    --------
+    A ceiling downlight in a y-up room (``aim = (0, -1, 0)``): C0 along world +x,
+    C90 along world -z.
+
+    >>> axis, reference = photometric_frame([0, -1, 0])
+    >>> np.round(axis, 12).tolist(), np.round(reference, 12).tolist()
+    ([0.0, -1.0, 0.0], [1.0, 0.0, 0.0])
+    >>> R = aim_to_rotation([0, -1, 0])
+    >>> np.round(R @ [0, 1, 0], 12).tolist()
+    [0.0, 0.0, -1.0]
+    """
+    R = aim_to_rotation(np.asarray(aim, dtype=np.float64), float(rotate_deg))
+    return R @ np.array([0.0, 0.0, -1.0]), R @ np.array([1.0, 0.0, 0.0])
+
+
+class PhotometricDistribution(Distribution):
+    """A photometric file's shape: ``f = I(C, gamma) / I_axis`` (1 on the axis).
+
+    Parameters
+    ----------
+    table : the file's :class:`~sim.photometry.IntensityTable` (``read_photometry``).
+    area : for an area luminaire: its radiance follows ``I / (A cos theta)``, so ``f``
+        is ``I / (I_axis cos theta)`` (the intensity per projected area, as
+        Radiance's ``ies2rad`` makes a flat source), 0 behind the quad.
+    source : where the table came from (a file path), for outputs and cross-checks.
+
+    The renderer's local directions are turned into photometric ones by
+    :data:`PHOTOMETRIC_TO_RENDER` (see :func:`photometric_frame`); a luminaire
+    placed with that function's ``axis`` and ``reference`` then emits
+    ``I(C, gamma)`` with C and gamma as the file defines them.
+    """
+
+    MIN_COS = 1e-6
+    """Smallest cos(theta) an area source's ``I / cos`` is divided by (grazing rays)."""
+
+    def __init__(self, table: IntensityTable, area: bool = False, source: str | None = None):
+        if not isinstance(table, IntensityTable):
+            raise SceneError(f"photometric distribution: expected an IntensityTable, got "
+                             f"{type(table).__name__}")
+        if not table.axis_intensity_cd > 0:
+            raise SceneError(f"photometry {source or table.source}: no light on the axis "
+                             "(gamma = 0); its shape cannot be normalised to the axis "
+                             "intensity the characterisation measures")
+        self.table, self.area = table, bool(area)
+        self.source = source or table.source
+
+    def __call__(self, local_dirs):
+        d = np.asarray(local_dirs, dtype=np.float64)
+        f = self.table.relative_intensity(d * PHOTOMETRIC_TO_RENDER)
+        f = np.where(np.isfinite(f), f, 0.0)
+        if self.area:
+            cos = d[..., 2] / np.linalg.norm(d, axis=-1)
+            f = np.where(cos > 0, f / np.maximum(cos, self.MIN_COS), 0.0)
+        return f
+
+    def integral_sr(self) -> float:
+        if self.area:
+            return super().integral_sr()
+        return float(self.table.relative_flux_sr)
+
+    def cosine_integral_sr(self) -> float:
+        """For an area source ``integral f cos dtheta`` over the front = the file's relative
+        flux there (its whole relative flux when it has no light behind the quad)."""
+        if not self.area:
+            return super().cosine_integral_sr()
+        if self.table.lit_range_deg[1] <= 90.0:
+            return float(self.table.relative_flux_sr)
+        front = _QUADRATURE[_QUADRATURE[:, 2] > 0]
+        f = self.table.relative_intensity(front * PHOTOMETRIC_TO_RENDER)
+        return float(f.sum() * 4.0 * np.pi / _QUADRATURE.shape[0])
+
+    def key(self) -> str:
+        t = self.table
+        h = hashlib.sha256(f"photometric {self.area} {t.method} {t.gamma_range_deg}".encode())
+        for array in (t.c_deg, t.gamma_deg, t.candela):
+            h.update(np.ascontiguousarray(array, dtype=np.float64).tobytes())
+        return h.hexdigest()[:16]

@@ -8,7 +8,9 @@ its emission per unit of the component's spectrum is ``w f(omega)``. For a
 photometrically scaled component the spectrum is taken per photometric unit
 (``S / (K_m sum S ybar dl)``) and ``w = value / G`` with ``G`` the quantity
 for ``f``: ``f(normal)`` (luminance), ``f(axis)`` (intensity), ``A integral
-f cos domega`` (area flux) or ``integral f domega`` (point flux).
+f cos domega`` (area flux) or ``integral f domega`` (point flux). An absolute
+component has ``w = 1``, except ``"channels"`` on an area source: its spectrum is the
+axis intensity (see :mod:`sim.render.scene`), so ``w = 1 / A``.
 """
 
 from __future__ import annotations
@@ -104,6 +106,8 @@ def components_of(scene: Scene) -> list[Component]:
                 raise SceneError(f"luminaire {lum.name!r}: its distribution emits nothing "
                                  f"where {kind} is defined; the level cannot be set")
             weight = value / G
+        elif emission.is_channels and isinstance(lum, AreaLuminaire):
+            weight = 1.0 / lum.area_m2  # the axis intensity spread over the quad
         else:
             weight = 1.0
         groups.setdefault(key, [emission.spectrum, photometric, [], []])

@@ -21,7 +21,13 @@ Conventions:
 - an :class:`Emission`'s spectrum is ``"channels"`` (the characterised
   luminaire, chosen by pattern at render time) or a (W,) array, absolute in
   W/(m^2 sr nm) for an area source and W/(sr nm) for a point source unless a
-  photometric ``scale`` sets its level (see :data:`SCALE_KINDS`).
+  photometric ``scale`` sets its level (see :data:`SCALE_KINDS`);
+- ``"channels"`` with no ``scale`` is absolute too, and its spectrum is always the
+  spectral intensity on the luminaire's axis in W/(sr nm) (what a characterisation
+  on the axis gives: ``E(lambda) d^2``): a point source emits ``I(omega) = S f``, an
+  area source the radiance ``S f / A`` (``A`` its area; a photometric ``f`` of an area
+  source is already per projected area, see
+  :class:`~sim.render.distribution.PhotometricDistribution`).
 """
 
 from __future__ import annotations
@@ -149,8 +155,8 @@ class Emission:
 class AreaLuminaire:
     """A planar quad ``corners`` (4, 3) emitting towards ``normal`` only.
 
-    The local frame of its distribution: z along ``normal``, x along
-    ``corners[1] - corners[0]``.
+    The local frame of its distribution: z along ``normal``, x along ``reference``
+    (default ``corners[1] - corners[0]``), made perpendicular to z.
     """
 
     name: str
@@ -158,6 +164,7 @@ class AreaLuminaire:
     normal: np.ndarray
     emission: Emission
     distribution: Distribution = ISOTROPIC
+    reference: np.ndarray | None = None
 
     def __post_init__(self):
         corners = _vector(self.corners, f"luminaire {self.name!r} corners", (4, 3))
@@ -177,6 +184,9 @@ class AreaLuminaire:
                              "perpendicular to the quad of its corners")
         object.__setattr__(self, "corners", corners)
         object.__setattr__(self, "normal", normal)
+        if self.reference is not None:
+            object.__setattr__(self, "reference",
+                               _unit(self.reference, f"luminaire {self.name!r} reference"))
 
     @property
     def area_m2(self) -> float:
@@ -185,7 +195,9 @@ class AreaLuminaire:
 
     def frame(self) -> np.ndarray:
         """(3, 3) rows x, y, z of the local frame (z = normal)."""
-        return _frame(self.normal, self.corners[1] - self.corners[0])
+        reference = self.corners[1] - self.corners[0] if self.reference is None \
+            else self.reference
+        return _frame(self.normal, reference)
 
     def triangles(self) -> np.ndarray:
         c = self.corners
