@@ -14,6 +14,14 @@ so that ``K_m`` times the sum of every channel of every group's ``rtrace -I``
 result is the illuminance in lx (the direct light exactly, the interreflected
 light up to the band average of reflectance).
 
+A point luminaire with a photometric file becomes what Radiance's ``ies2rad``
+makes of the same file (its ``brightdata`` of the candela table on a small
+sphere, given to :func:`scene_to_radiance` as text, with the file's data file
+beside it): the function is turned into the scene by ``-rx -ry -rz -t`` at the
+end of its arguments (:func:`xform_rotation`, from the orientation the renderer
+uses) and the light's colour is set per band, so the cross-check reads the
+file and places it independently of :mod:`sim.photometry`.
+
 The geometry is written as ``polygon`` primitives with ``plastic`` (no
 specular part) and ``light`` materials; one-sided surfaces keep their
 winding (Radiance's polygon normal follows the right-hand rule, as ours).
@@ -27,17 +35,75 @@ Kaufmann, ch. 1 and the reference manual (primitives ``polygon``,
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 
 from sim.datasets import cmfs_on
 from sim.errors import RenderError
 from sim.render.bands import SpectralBands
+from sim.render.distribution import PHOTOMETRIC_TO_RENDER, PhotometricDistribution
 from sim.render.lights import components_of
 from sim.render.scene import AreaLuminaire, PointLuminaire, Scene
 from sim.spectral_grid import CANONICAL_GRID
 
 POINT_RADIUS_FRACTION = 1e-3
 """A point source's sphere radius as a fraction of the scene's extent."""
+WHITE_EFFICACY = 179.0
+"""lm/W of Radiance's white light: ``ies2rad`` writes candelas divided by it."""
+
+
+def photometric_rotation(lum: PointLuminaire) -> np.ndarray:
+    """(3, 3) ``R``, world = R @ photometric local, of a luminaire placed by the renderer's
+    frame (rows x, y, z; see :func:`sim.render.distribution.photometric_frame`)."""
+    return (lum.frame() * PHOTOMETRIC_TO_RENDER[:, None]).T
+
+
+def xform_rotation(R: np.ndarray) -> str:
+    """Radiance's ``-rx a -ry b -rz c`` (applied in that order: ``R = Rz Ry Rx``) of a
+    rotation matrix, degrees.
+
+    >>> c, s = np.cos(np.radians(30)), np.sin(np.radians(30))
+    >>> xform_rotation(np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]))
+    '-rx 0 -ry -0 -rz 30'
+    """
+    R = np.asarray(R, dtype=np.float64)
+    b = -np.arcsin(np.clip(R[2, 0], -1.0, 1.0))
+    if abs(R[2, 0]) < 1 - 1e-12:
+        a, c = np.arctan2(R[2, 1], R[2, 2]), np.arctan2(R[1, 0], R[0, 0])
+    else:  # gimbal lock: put the whole turn about z into x
+        a, c = np.arctan2(-R[1, 2], R[1, 1]), 0.0
+    return " ".join(f"-r{axis} {np.degrees(v):.12g}" for axis, v in zip("xyz", (a, b, c),
+                                                                          strict=True))
+
+
+_BRIGHTDATA = re.compile(r"^'?void'?\s+brightdata\s+\S+\s*\n\s*(\d+)\s+(.*?)\s*\n\s*0\s*\n"
+                         r"\s*(\d+)\s+([^\n]*)\n", re.M)
+
+
+def _ies2rad_source(text: str, index: int, lum: PointLuminaire, colour, radius: float) -> str:
+    """The luminaire ``ies2rad`` wrote (``text``), placed and coloured: its brightdata's
+    function turned by the luminaire's rotation, on a sphere at its position."""
+    found = _BRIGHTDATA.search(text)
+    if found is None:
+        raise RenderError(f"luminaire {lum.name!r}: no brightdata in the ies2rad output")
+    strings = found.group(2).split()
+    reals = found.group(4).split()
+    if int(found.group(1)) != len(strings) or int(found.group(3)) != len(reals):
+        raise RenderError(f"luminaire {lum.name!r}: ies2rad's brightdata does not parse")
+    rotation = xform_rotation(photometric_rotation(lum)).split()
+    strings += rotation
+    # ies2rad's multiplier is 1 / (pi r_ies^2) for its own sphere; ours has another radius
+    radius_ies = float(re.search(r"sphere\s+\S+\s*\n\s*0\s*\n\s*0\s*\n\s*4\s+\S+\s+\S+\s+"
+                                 r"\S+\s+(\S+)", text).group(1))
+    multiplier = float(reals[-1]) * (radius_ies / radius) ** 2
+    reals = reals[:-1] + [f"{multiplier:.9g}"]
+    p = lum.position
+    return (f"void brightdata d{index}\n{len(strings)} {' '.join(strings)}\n0\n"
+            f"{len(reals)} {' '.join(reals)}\n"
+            f"d{index} light l{index}\n0\n0\n3 {colour[0]:.9g} {colour[1]:.9g} "
+            f"{colour[2]:.9g}\n"
+            f"l{index} sphere s{index}\n0\n0\n4 {p[0]:.9g} {p[1]:.9g} {p[2]:.9g} {radius:.9g}\n")
 
 
 def _polygon(name: str, material: str, vertices: np.ndarray) -> str:
@@ -45,12 +111,15 @@ def _polygon(name: str, material: str, vertices: np.ndarray) -> str:
     return f"{material} polygon {name}\n0\n0\n{vertices.size} {coords}\n"
 
 
-def scene_to_radiance(scene: Scene, spectra, bands: int = 9) -> list[str]:
+def scene_to_radiance(scene: Scene, spectra, bands: int = 9, ies2rad: dict | None = None
+                      ) -> list[str]:
     """Radiance scene texts, one per group of three bands (``bands`` a multiple of 3).
 
     ``spectra`` gives each emission component's (W,) spectrum per unit weight
     (:meth:`SolvedTransport.component_spectra` order, that of
-    :func:`sim.render.lights.components_of`).
+    :func:`sim.render.lights.components_of`). ``ies2rad`` maps the index of each point
+    luminaire with a photometric file to the text ``ies2rad -dm`` wrote for that file
+    (its data file must be where Radiance finds it when the scene is compiled).
     """
     if bands % 3:
         raise RenderError(f"bands = {bands}: expected a multiple of 3 (Radiance has 3 channels)")
@@ -77,7 +146,17 @@ def scene_to_radiance(scene: Scene, spectra, bands: int = 9) -> list[str]:
             band_radiance = split.sums(np.asarray(spectra[k]) * ybar)[channels]
             for index, w in zip(comp.luminaires, comp.weights, strict=True):
                 lum = scene.luminaires[index]
-                if isinstance(lum, PointLuminaire):
+                if isinstance(lum.distribution, PhotometricDistribution):
+                    if not isinstance(lum, PointLuminaire) or index not in (ies2rad or {}):
+                        raise RenderError(f"luminaire {lum.name!r}: a photometric point "
+                                          "luminaire needs its ies2rad output; area ones "
+                                          "are not written for Radiance")
+                    # ies2rad's data are cd / 179 of the file; ours emit I / I_axis per unit
+                    colour = (WHITE_EFFICACY * band_radiance * w
+                              / lum.distribution.table.axis_intensity_cd)
+                    lines.append(_ies2rad_source(ies2rad[index], index, lum, colour,
+                                                 POINT_RADIUS_FRACTION * extent))
+                elif isinstance(lum, PointLuminaire):
                     radius = POINT_RADIUS_FRACTION * extent
                     value = band_radiance * w / (np.pi * radius**2)
                     p = lum.position
