@@ -3,6 +3,12 @@
 - :func:`channels_from_csv` and :func:`channels_from_store` give a
   :class:`sim.channel_model.ChannelModel` and the label of where it came
   from (a virtual-lab characterisation is labelled VIRTUAL wherever it shows);
+- a characterisation measures spectral irradiance on the luminaire's axis at a
+  distance d (:func:`characterisation_distance`: the campaign's
+  ``spectrometer_distance_m``, else the virtual lab's ``instruments.distance_m``);
+  :func:`scene_channel_model` turns it into the axis spectral intensity
+  ``I(lambda) = E(lambda) d^2`` in W/(sr nm), which a scene's absolute ``"channels"``
+  luminaire spreads by its photometric file's shape, with no free factor;
 - :func:`solved_transport` solves a scene's transport once and keeps it in
   the cache folder (:func:`cache_folder`), keyed by the transport's hash, so a
   second render of the same scene with another pattern traces no ray.
@@ -31,9 +37,23 @@ LEVEL_COLUMN = re.compile(r"^([A-Za-z]+)@(\d+)$")
 @dataclass(frozen=True)
 class Channels:
     model: ChannelModel
+    """The characterised spectra as measured: spectral irradiance, W/(m^2 nm), at
+    :attr:`distance_m` on the axis."""
     source: str
     """Where the spectra came from, as outputs state it (VIRTUAL for the virtual lab)."""
     virtual: bool
+    distance_m: float | None = None
+    """On-axis distance of the spectroradiometer (m), None when nothing states it."""
+    distance_source: str = ""
+    """Which key stated :attr:`distance_m`."""
+
+    @property
+    def label(self) -> str:
+        """:attr:`source` with the distance, as outputs state it."""
+        if self.distance_m is None:
+            return f"{self.source}; no spectroradiometer distance recorded"
+        return f"{self.source}; spectroradiometer at {self.distance_m:g} m on the axis " \
+               f"({self.distance_source})"
 
 
 def parse_pattern(text: str) -> np.ndarray:
@@ -50,9 +70,10 @@ def parse_pattern(text: str) -> np.ndarray:
     return np.array([levels[c] for c in CHANNELS])
 
 
-def channels_from_csv(path) -> Channels:
+def channels_from_csv(path, distance_m: float | None = None) -> Channels:
     """A CSV of the four channels: ``wavelength_nm`` then ``CHANNEL@LEVEL`` columns (and an
-    optional ``dark``), or one column per channel (``R, G, B, Y``) taken as level 1000."""
+    optional ``dark``), or one column per channel (``R, G, B, Y``) taken as level 1000;
+    ``distance_m`` where its spectra were measured on the axis, if known."""
     from rig.io.tables import read_spectra_csv
 
     names, wl, values = read_spectra_csv(path)
@@ -78,7 +99,28 @@ def channels_from_csv(path) -> Channels:
                          "R, G, B, Y or CHANNEL@LEVEL for each")
     model = ChannelModel.from_measurements(
         {c: (np.array(lv), np.array(sp)) for c, (lv, sp) in measurements.items()}, dark)
-    return Channels(model, f"channels CSV {path}", False)
+    return Channels(model, f"channels CSV {path}", False, distance_m,
+                    "--distance-m" if distance_m is not None else "")
+
+
+def characterisation_distance(record) -> tuple[float | None, str]:
+    """(distance_m, which key said it) of a characterisation run's spectroradiometer: its
+    campaign's ``spectrometer_distance_m``, else for a virtual run the lab's
+    ``instruments.distance_m``; (None, "") for a run that records neither (a store or a
+    lab file of before issue 11)."""
+    from rig.config.campaigns import campaign_from_toml
+
+    campaign = campaign_from_toml(record.campaign_toml, f"run {record.run_id} campaign")
+    if campaign.spectrometer_distance_m is not None:
+        return campaign.spectrometer_distance_m, \
+            f"campaign {campaign.name}, key spectrometer_distance_m"
+    if record.virtual and record.lab_toml:
+        from rig.config.virtual_lab import virtual_lab_from_toml
+
+        lab = virtual_lab_from_toml(record.lab_toml, f"run {record.run_id} virtual lab")
+        if lab.distance_m is not None:
+            return lab.distance_m, "the virtual lab's instruments.distance_m"
+    return None, ""
 
 
 def channels_from_store(db, run_id: int) -> Channels:
@@ -91,7 +133,37 @@ def channels_from_store(db, run_id: int) -> Channels:
     label = f"characterisation run {run_id} in {db}, {record.measured_by}"
     if record.virtual:
         label = "VIRTUAL " + label
-    return Channels(model, label, record.virtual)
+    distance_m, how = characterisation_distance(record)
+    return Channels(model, label, record.virtual, distance_m, how)
+
+
+def absolute_channel_luminaires(scene) -> list[str]:
+    """Names of the scene's ``"channels"`` luminaires without a scale key (absolute)."""
+    return [lum.name for lum in scene.luminaires
+            if lum.emission.is_channels and lum.emission.scale is None]
+
+
+def scene_channel_model(scene, channels: Channels, scene_path="SCENE") -> ChannelModel:
+    """The channel model a render of ``scene`` takes: the characterised spectral irradiance
+    at ``d`` times ``d^2``, the luminaire's spectral intensity on its axis in W/(sr nm)
+    (:func:`sim.photometry.axis_irradiance_to_intensity`). A scene whose ``"channels"``
+    luminaires all have a scale key needs no distance (the scale cancels it); one with an
+    absolute luminaire needs it, and is refused without."""
+    from sim.photometry import axis_irradiance_to_intensity
+
+    model = channels.model
+    if channels.distance_m is None:
+        absolute = absolute_channel_luminaires(scene)
+        if absolute:
+            raise InputError(
+                f"{scene_path}: luminaire {absolute[0]!r} has spectrum = \"channels\" and no "
+                "scale key, so its brightness comes from the characterisation, but "
+                f"{channels.source} records no spectroradiometer distance; state it "
+                "(campaign key spectrometer_distance_m, or --distance-m for a CSV) or give "
+                "the luminaire one of luminance_cd_m2, intensity_cd, flux_lm")
+        return model
+    table = axis_irradiance_to_intensity(model.table, channels.distance_m)
+    return ChannelModel(table, model.channels, model.grid)
 
 
 def cache_folder(override=None) -> Path:

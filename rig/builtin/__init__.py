@@ -3,7 +3,9 @@
 ``rigs/*.toml``: the built-in rig configs (``virtual``, ``virtual-serial``);
 ``virtual_lab.toml``: the virtual lab's physics parameters; ``campaigns/``:
 the lab's campaigns, the same files as the top-level ``campaigns/`` folder
-(a link in the source tree, copied into a wheel).
+(a link in the source tree, copied into a wheel); ``photometry/``: the virtual lab's
+luminaire file (``virtual-lab-downlight.ies``) and ``scenes/``: the room the demo renders
+(``virtual-lab-room.toml`` and its mesh), links to the same files in ``fixtures/``.
 """
 
 from importlib.resources import files

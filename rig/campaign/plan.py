@@ -162,6 +162,10 @@ class Campaign:
     after_retries: str | None
     """``skip`` or ``stop`` once retries are spent (``retry`` policy only)."""
     toml_text: str
+    spectrometer_distance_m: float | None = None
+    """On-axis distance from the luminaire to the spectroradiometer (m), when the campaign
+    states it: with the photometric file's shape it makes the characterised spectral
+    irradiance an absolute spectral intensity, ``I = E d^2``."""
 
     def ordered_patterns(self) -> list[tuple[StepKind, Levels]]:
         """Patterns (and the dark) in campaign order, before references and repeats."""

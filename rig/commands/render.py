@@ -28,6 +28,9 @@ def _common(parser) -> None:
     parser.add_argument("--channels", metavar="CSV",
                         help="the four channels' spectra: wavelength_nm, then R@LEVEL.. or R, "
                              "G, B, Y columns")
+    parser.add_argument("--distance-m", type=float, metavar="M",
+                        help="with --channels: the on-axis distance (m) at which the CSV's "
+                             "spectral irradiances were measured (an absolute scene needs it)")
     parser.add_argument("--cache", metavar="DIR",
                         help="transport cache folder (default $XDG_CACHE_HOME/spectral-rig/"
                              "transport or ~/.cache/spectral-rig/transport)")
@@ -63,6 +66,7 @@ def _prepare(args, image: bool):
         channels_from_csv,
         channels_from_store,
         parse_pattern,
+        scene_channel_model,
         solved_transport,
     )
     from rig.config.scenes import load_scene
@@ -77,9 +81,15 @@ def _prepare(args, image: bool):
             raise InputError("give --db/--characterization or --channels, not both")
         channels = channels_from_store(args.db, args.characterization)
     elif args.channels:
-        channels = channels_from_csv(args.channels)
+        distance = getattr(args, "distance_m", None)
+        if distance is not None and not (np.isfinite(distance) and distance > 0):
+            raise InputError(f"--distance-m {distance}: expected a distance > 0 (m)")
+        channels = channels_from_csv(args.channels, distance)
     else:
         channels = None
+    if getattr(args, "distance_m", None) is not None and not args.channels:
+        raise InputError("--distance-m goes with --channels CSV: a characterisation run "
+                         "records its own distance (campaign key spectrometer_distance_m)")
     if scene.uses_channels and channels is None:
         raise InputError(f"{args.scene}: the scene uses spectrum = \"channels\"; give the "
                          "channels' spectra with --db PATH --characterization RUN or "
@@ -91,16 +101,19 @@ def _prepare(args, image: bool):
         raise InputError(f"{args.scene}: no [camera]; an image needs one")
     if not image and not scene.sensors:
         raise InputError(f"{args.scene}: no [[sensors]]; illuminance needs at least one")
+    model = None
+    if channels is not None and scene.uses_channels:
+        model = scene_channel_model(scene, channels, args.scene)
     pattern = parse_pattern(args.pattern) if args.pattern is not None else None
     if pattern is not None and channels is not None:
         pattern = channels.model.check_levels(pattern)[0]
     settings = transport_settings(args.quality, method=args.method, image=image)
     progress = Progress(f"rig {'render' if image else 'illuminance'}")
     solved, cached = solved_transport(scene, settings, args.cache, not args.no_cache, progress)
-    if channels is not None and pattern is not None:
+    if model is not None and pattern is not None:
         from sim.render.solved import ChannelSynthesis
 
-        synthesis = ChannelSynthesis(solved, channels.model)
+        synthesis = ChannelSynthesis(solved, model)
         spectra = synthesis.spectra(pattern)
     else:
         spectra = solved.component_spectra()
@@ -131,7 +144,7 @@ def run_render(args) -> int:
     if args.white == "pattern":
         white = sum(np.asarray(S) for S in spectra) @ __import__(
             "sim.datasets", fromlist=["cmfs_on"]).cmfs_on()
-    source = channels.source if channels is not None else "fixed spectra in the scene"
+    source = channels.label if channels is not None else "fixed spectra in the scene"
     metadata = {"scene": scene.name, "pattern": _pattern_text(pattern), "spectra": source,
                 "exposure_cd_m2": f"{exposure:.6g}",
                 "exposure": f"{exposure:.6g} cd/m^2 is shown as sRGB 1.0",
@@ -168,7 +181,7 @@ def run_illuminance(args) -> int:
                      "y": None if np.isnan(xy[i, 1]) else float(xy[i, 1]),
                      "direct": {"X": float(direct[i, 0]), "Y": float(direct[i, 1]),
                                 "Z": float(direct[i, 2])}})
-    source = channels.source if channels is not None else "fixed spectra in the scene"
+    source = channels.label if channels is not None else "fixed spectra in the scene"
     result = {"scene": scene.name, "pattern": _pattern_text(pattern), "spectra": source,
               "simulated": bool(channels is not None and channels.virtual),
               "method": solved.method, "transport_key": solved.key, "from_cache": cached,

@@ -36,7 +36,7 @@ MAX_STEPS = 10_000_000
 """The largest plan accepted: about four months at one step a second."""
 _TOP_KEYS = ("name", "description", "instruments", "max_level", "patterns", "order", "seed",
              "settle_s", "repeats", "warmup_s", "warmup_levels", "reference", "reference_every",
-             "on_device_error", "retries", "after_retries")
+             "on_device_error", "retries", "after_retries", "spectrometer_distance_m")
 
 
 def builtin_campaigns() -> tuple[str, ...]:
@@ -91,6 +91,11 @@ def campaign_from_toml(text: str, source: str | Path,
     if policy == "retry" and after_retries is None:
         after_retries = "stop"
     repeats = top.integer("repeats", 1, default=1)
+    instruments = _instruments(top)
+    distance_m = _only_with(top, "spectrometer_distance_m", "spectrometer" in instruments,
+                            "'spectrometer' in instruments",
+                            lambda: top.number("spectrometer_distance_m", 0.0, low_open=True,
+                                               unit="m"), required=False)
     steps = plan_size(patterns.count(), reference is not None, reference_every, repeats)
     if steps > MAX_STEPS:
         raise InputError(f"{source}: the plan has {steps:,} steps ({patterns.count():,} "
@@ -99,12 +104,12 @@ def campaign_from_toml(text: str, source: str | Path,
     return Campaign(
         source=str(source), name=top.string("name"),
         description=top.string("description", "", non_empty=False),
-        instruments=_instruments(top), max_level=max_level, patterns=patterns, order=order,
+        instruments=instruments, max_level=max_level, patterns=patterns, order=order,
         seed=seed, settle_s=top.number("settle_s", 0.0, unit="s"),
         repeats=repeats, warmup_s=warmup_s,
         warmup_levels=warmup_levels, reference=reference, reference_every=reference_every,
         on_device_error=policy, retries=retries or 0, after_retries=after_retries,
-        toml_text=text,
+        toml_text=text, spectrometer_distance_m=distance_m,
     )
 
 

@@ -1,7 +1,10 @@
 """The virtual lab's physics parameters: one TOML (``rig/builtin/virtual_lab.toml``), validated.
 
 Every key maps onto a parameter of :mod:`sim.luminaire`, :mod:`sim.spectroradiometer_model`
-or :mod:`sim.meter_model`; ``docs/virtual-lab.md`` says what each does.
+or :mod:`sim.meter_model`, or says where the lab's luminaire and instruments are: the
+luminaire's light distribution (``luminaire.photometry``, a photometric file) and the
+instruments' distance on its axis (``instruments.distance_m``); ``docs/virtual-lab.md``
+says what each does.
 """
 
 from __future__ import annotations
@@ -11,6 +14,7 @@ from pathlib import Path
 
 from rig.builtin import builtin_file
 from rig.config.toml import TomlSection, parse_toml, read_toml
+from rig.errors import InputError
 from sim.channels import CHANNELS
 from sim.luminaire import LedChannel, Luminaire
 from sim.meter_model import FilterMismatch, TristimulusMeter
@@ -19,6 +23,7 @@ from sim.spectroradiometer_model import SpectroradiometerModel
 CHANNEL_KEYS = ("name", "peak_nm", "half_width_nm", "peak_irradiance", "gamma",
                 "electrical_power_W", "droop_per_K", "shift_nm_per_K", "broadening_nm_per_K")
 LUMINAIRE_KEYS = ("own_K_per_W", "shared_K_per_W", "warmup_tau_s")
+PHOTOMETRIC_SUFFIXES = (".ies", ".ldt")
 SPECTROMETER_KEYS = tuple(f.name for f in fields(SpectroradiometerModel) if f.name != "grid")
 METER_KEYS = ("filter_shift_nm", "filter_tilt_per_100nm", "noise_floor_lx", "relative_noise",
               "digits")
@@ -32,6 +37,35 @@ class VirtualLabConfig:
     spectrometer: SpectroradiometerModel
     meter: TristimulusMeter
     toml_text: str
+    distance_m: float | None = None
+    """On-axis distance of the spectroradiometer and the meter from the luminaire (m); the
+    channels' ``peak_irradiance`` is read there. None in a lab file of before issue 11."""
+    photometry: str | None = None
+    """The luminaire's photometric file: a name in ``rig/builtin/photometry/`` or a path
+    (relative to the lab file it was read from); see :meth:`photometry_path`."""
+    folder: Path | None = None
+    """The folder of the lab file, when read from one (relative ``photometry`` paths)."""
+    source: str = "rig/builtin/virtual_lab.toml"
+    """Where the parameters came from, as messages name it."""
+
+    def photometry_path(self) -> Path | None:
+        """Where :attr:`photometry` is: beside the lab file, else built in; None if unset."""
+        return None if self.photometry is None else \
+            _photometry_path(self.photometry, self.folder)
+
+
+def builtin_photometry() -> tuple[str, ...]:
+    """Names of the photometric files shipped with the package (``rig/builtin/photometry``)."""
+    return tuple(sorted(p.name for p in builtin_file("photometry").iterdir()
+                        if p.name.lower().endswith(PHOTOMETRIC_SUFFIXES)))
+
+
+def _photometry_path(name: str, folder: Path | None) -> Path:
+    if folder is not None and (folder / name).is_file():
+        return folder / name
+    if Path(name).is_absolute():
+        return Path(name)
+    return Path(str(builtin_file("photometry", name)))
 
 
 def default_config_text() -> str:
@@ -42,9 +76,33 @@ def load_virtual_lab(path: str | Path | None = None) -> VirtualLabConfig:
     """The built-in parameters, or those of the TOML file at ``path``."""
     if path is None:
         text = default_config_text()
-        return virtual_lab_from_toml(text, "rig/builtin/virtual_lab.toml")
-    text, data = read_toml(Path(path))
-    return virtual_lab_from_toml(text, path, data)
+        config = virtual_lab_from_toml(text, "rig/builtin/virtual_lab.toml")
+    else:
+        text, data = read_toml(Path(path))
+        config = virtual_lab_from_toml(text, path, data, folder=Path(path).parent)
+    _check_photometry(config)
+    return config
+
+
+def _check_photometry(config: VirtualLabConfig) -> None:
+    """A lab read from a file must name a photometric file that reads (a lab from a run's
+    record is taken as it was: its file is needed only to render, not to measure)."""
+    if config.photometry is None:
+        return
+    from sim.errors import SimError
+    from sim.photometry import read_photometry
+
+    where = config.photometry_path()
+    source = config.source
+    if not where.is_file():
+        raise InputError(f"{source}: key 'luminaire.photometry': {config.photometry!r}: no "
+                         f"such file beside the lab file, and not a built-in one (built-in: "
+                         f"{', '.join(builtin_photometry())})")
+    try:
+        read_photometry(where)
+    except SimError as error:
+        raise InputError(f"{source}: key 'luminaire.photometry': {config.photometry!r} does "
+                         f"not load: {error}") from None
 
 
 def _numbers(section: TomlSection, keys, low: float = 0.0) -> dict:
@@ -59,14 +117,26 @@ def _triple(section: TomlSection, key: str) -> tuple[float, float, float]:
     return tuple(float(v) for v in value)
 
 
-def virtual_lab_from_toml(text: str, source, data: dict | None = None) -> VirtualLabConfig:
+def virtual_lab_from_toml(text: str, source, data: dict | None = None,
+                          folder: Path | None = None) -> VirtualLabConfig:
     top = TomlSection(source, parse_toml(text, source) if data is None else data)
-    top.only(("seed", "step_duration_s", "luminaire", "spectrometer", "meter"))
+    top.only(("seed", "step_duration_s", "luminaire", "instruments", "spectrometer", "meter"))
     seed = top.integer("seed", 0)
     step_duration_s = float(top.number("step_duration_s", 0.0))
 
     lum = top.table("luminaire")
-    lum.only((*LUMINAIRE_KEYS, "channels"))
+    lum.only((*LUMINAIRE_KEYS, "channels", "photometry"))
+    photometry = None
+    if lum.has("photometry"):
+        photometry = lum.string("photometry")
+        if not photometry.lower().endswith(PHOTOMETRIC_SUFFIXES):
+            raise lum.error("photometry", f"{photometry!r} is not allowed; expected an IES "
+                                          "(.ies) or EULUMDAT (.ldt) file")
+    distance_m = None
+    if top.has("instruments"):
+        instruments = top.table("instruments")
+        instruments.only(("distance_m",))
+        distance_m = instruments.number("distance_m", 0.0, low_open=True, unit="m")
     raw_channels = lum.data.get("channels")
     if not isinstance(raw_channels, list) or not raw_channels:
         raise lum.error("channels", "expected one [[luminaire.channels]] table per channel")
@@ -102,4 +172,19 @@ def virtual_lab_from_toml(text: str, source, data: dict | None = None) -> Virtua
         noise_floor_lx=float(met.number("noise_floor_lx", 0.0)),
         relative_noise=float(met.number("relative_noise", 0.0)),
     )
-    return VirtualLabConfig(seed, step_duration_s, luminaire, spectrometer, meter, text)
+    return VirtualLabConfig(seed, step_duration_s, luminaire, spectrometer, meter, text,
+                            distance_m, photometry, folder, str(source))
+
+
+def check_campaign_lab(campaign, config: VirtualLabConfig) -> None:
+    """A campaign that states its spectroradiometer's distance must state the lab's: the
+    virtual lab's readings are those at ``instruments.distance_m``."""
+    stated = campaign.spectrometer_distance_m
+    if stated is None or config.distance_m is None:
+        return
+    if abs(stated - config.distance_m) > 1e-9 * config.distance_m:
+        raise InputError(
+            f"{campaign.source}: key 'spectrometer_distance_m': {stated:g} m contradicts the "
+            f"virtual lab, whose spectroradiometer is at {config.distance_m:g} m "
+            f"({config.source}, key 'instruments.distance_m'); allowed values: "
+            f"{config.distance_m:g}, or leave the key out")

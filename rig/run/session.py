@@ -70,6 +70,10 @@ def _execute(db_path: Path, campaign: Campaign, rig: RigConfig,
     """Open the store first (a bad one is refused before any device starts), take a resumed
     run's lock before its devices open, then measure."""
     check_campaign_rig(campaign, rig)
+    if lab_config is not None:
+        from rig.config.virtual_lab import check_campaign_lab
+
+        check_campaign_lab(campaign, lab_config)
     with Store(db_path) as store:
         if run_id is None:
             return _measure(store, db_path, campaign, rig, lab_config, None, record_dir,

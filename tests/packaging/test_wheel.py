@@ -10,8 +10,9 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-SOURCES = ("pyproject.toml", "README.md", "rig", "drivers", "sim", "campaigns")
-"""What a wheel is built from; copied first, so a build leaves nothing in the checkout and
+SOURCES = ("pyproject.toml", "README.md", "rig", "drivers", "sim", "campaigns", "fixtures")
+"""What a wheel is built from (the package data's links point into campaigns/ and
+fixtures/); copied first, so a build leaves nothing in the checkout and
 two test runs at once do not share a build folder."""
 
 
