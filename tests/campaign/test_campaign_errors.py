@@ -46,6 +46,10 @@ def test_the_good_campaign_loads(tmp_path):
         ("settle_s = 0.5", "setle_s = 0.5", ["'setle_s'", "allowed keys at the top level",
                                               "settle_s"]),
         ("settle_s = 0.5", "settle_s = -1", ["'settle_s'", ">= 0"]),
+        ("settle_s = 0.5", "settle_s = 0.5\nspectrometer_distance_m = 5",
+         ["'spectrometer_distance_m'", "only allowed with 'spectrometer' in instruments"]),
+        ('instruments = ["meter"]', 'instruments = ["meter", "spectrometer"]\n'
+         "spectrometer_distance_m = nan", ["'spectrometer_distance_m'", "a number > 0 (m)"]),
         ("settle_s = 0.5", "settle_s = '0.5'", ["'settle_s'", "a number >= 0 (s)"]),
         ("settle_s = 0.5\n", "", ["missing key 'settle_s'", "a number >= 0"]),
         ('["meter"]', '["meter", "spectro"]', ["'instruments'", "'meter', 'spectrometer'"]),
