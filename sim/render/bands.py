@@ -70,7 +70,27 @@ class SpectralBands:
         return np.add.reduceat(np.asarray(values, dtype=np.float64), self.starts, axis=-1)
 
 
-def spectrum_to_weights(spectrum, reflectances, bands: SpectralBands) -> np.ndarray:
+def observer_functions(grid, observer=None) -> np.ndarray:
+    """(W, 3) the weighting functions of an observer on ``grid``: the CIE 1931 CMFs when
+    ``observer`` is None, else ``observer.functions`` (a :class:`sim.camera.Observer`:
+    a camera's sensitivities render the camera signal instead of XYZ)."""
+    if observer is None:
+        return cmfs_on(grid)
+    if observer.grid != grid:
+        raise RenderError(f"observer {observer.name!r} is on {observer.grid}, the transport "
+                          f"on {grid}: resample it onto the transport's grid")
+    return np.asarray(observer.functions, dtype=np.float64)
+
+
+def observer_constant(observer=None) -> float:
+    """The constant of an observer's sums: K_m = 683 lm/W for the CIE observer (None)."""
+    from sim.datasets import K_M_LM_PER_W
+
+    return K_M_LM_PER_W if observer is None else float(observer.constant)
+
+
+def spectrum_to_weights(spectrum, reflectances, bands: SpectralBands,
+                        observer=None) -> np.ndarray:
     """Colour weights of an emitted spectrum seen after each material.
 
     Parameters
@@ -79,11 +99,13 @@ def spectrum_to_weights(spectrum, reflectances, bands: SpectralBands) -> np.ndar
     reflectances : (M, W) last-bounce reflectance of each material (a row of
         ones for an irradiance sensor).
     bands : the transport's bands.
+    observer : None for the CIE 1931 CMFs, or a :class:`sim.camera.Observer` whose
+        ``functions`` take their place (a camera's sensitivities).
 
     Returns
     -------
     (..., M, 1 + n, 3): ``[..., m, 0]`` is ``A_m`` (the whole grid), ``[..., m, 1 + b]``
-    is ``W_{m,b}``; multiply by K_m for lm units.
+    is ``W_{m,b}``; multiply by K_m (the observer's constant) for lm units.
 
     Examples
     --------
@@ -91,7 +113,7 @@ def spectrum_to_weights(spectrum, reflectances, bands: SpectralBands) -> np.ndar
     >>> w.shape, bool(np.allclose(w[0, 0], w[0, 1:].sum(axis=0)))
     ((1, 5, 3), True)
     """
-    cmf = cmfs_on(bands.grid) * bands.grid.step_nm
+    cmf = observer_functions(bands.grid, observer) * bands.grid.step_nm
     S = np.asarray(spectrum, dtype=np.float64)
     rho = np.asarray(reflectances, dtype=np.float64)
     weighted = (S[..., np.newaxis, :] * rho)[..., np.newaxis] * cmf  # (..., M, W, 3)

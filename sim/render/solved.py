@@ -14,6 +14,11 @@ gives, with the band weights of :func:`sim.render.bands.spectrum_to_weights`
 - an emitter pixel's ``K_m e sum_l S cmf dl``.
 
 No ray is traced for a new pattern: an image is a few small matrix products.
+
+Images take an ``observer`` (:class:`sim.camera.Observer`): None is the CIE 1931
+observer (XYZ, Y in cd/m^2); a camera's observer puts its sensitivities where the
+CMFs are and its constant where K_m is, giving the camera signal in W/(m^2 sr) per
+channel, exactly (no fit), ready for :func:`sim.camera.photograph`.
 """
 
 from __future__ import annotations
@@ -24,9 +29,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from sim.datasets import K_M_LM_PER_W, cmfs_on
+from sim.datasets import K_M_LM_PER_W
 from sim.errors import RenderError
-from sim.render.bands import SpectralBands, spectrum_to_weights
+from sim.render.bands import (
+    SpectralBands,
+    observer_constant,
+    observer_functions,
+    spectrum_to_weights,
+)
 from sim.spectral_grid import CANONICAL_GRID
 
 FORMAT_VERSION = 1
@@ -78,10 +88,10 @@ class SolvedTransport:
     def _columns(self) -> np.ndarray:
         return np.concatenate([[0], 1 + np.flatnonzero(self.band_keep)])
 
-    def weights(self, spectra, materials=None) -> np.ndarray:
+    def weights(self, spectra, materials=None, observer=None) -> np.ndarray:
         """(..., M', 1 + kept, 3) colour weights of component spectra (..., W)."""
         rho = self.reflectances if materials is None else self.reflectances[materials]
-        return spectrum_to_weights(spectra, rho, self.bands)[..., self._columns(), :]
+        return spectrum_to_weights(spectra, rho, self.bands, observer)[..., self._columns(), :]
 
     def _component(self, c):
         from sim.render.lights import Component
@@ -97,26 +107,27 @@ class SolvedTransport:
         return self._component(self.components[index]).factor(full_spectrum)
 
     # -- synthesis -------------------------------------------------------------------------
-    def image_XYZ(self, spectra) -> np.ndarray:
-        """(H, W, 3) XYZ with Y in cd/m^2 from each component's (W,) spectrum (a list)."""
+    def image_XYZ(self, spectra, observer=None) -> np.ndarray:
+        """(H, W, 3) XYZ with Y in cd/m^2 from each component's (W,) spectrum (a list); with
+        a camera ``observer`` its signal in W/(m^2 sr)."""
         if not self.has_image:
             raise RenderError("this transport was solved for the sensors only: no image")
         out = np.zeros((self.width * self.height, 3))
         for index, S in enumerate(spectra):
-            out += self.component_image(index, S)
+            out += self.component_image(index, S, observer)
         if len(spectra) != len(self.components):
             raise RenderError(f"{len(spectra)} spectra for {len(self.components)} components")
         return out.reshape(self.height, self.width, 3)
 
-    def component_image(self, index: int, spectrum) -> np.ndarray:
+    def component_image(self, index: int, spectrum, observer=None) -> np.ndarray:
         """(H * W, 3) XYZ (cd/m^2 for Y) of component ``index`` emitting ``spectrum`` (W,)
         per unit weight: its fragments' coefficients times the colour weights, summed
-        per pixel, plus the luminaires seen."""
+        per pixel, plus the luminaires seen. With a camera ``observer``: its signal."""
         comp = self.components[index]
         n_pixels = self.width * self.height
         out = np.zeros((n_pixels, 3))
-        cmf = cmfs_on(CANONICAL_GRID) * CANONICAL_GRID.step_nm
-        W = self.weights(spectrum).astype(np.float32)  # (M + 2, 1 + kept, 3)
+        cmf = observer_functions(CANONICAL_GRID, observer) * CANONICAL_GRID.step_nm
+        W = self.weights(spectrum, observer=observer).astype(np.float32)  # (M + 2, 1 + kept, 3)
         frag = np.empty((comp.fragment_pixel.size, 3), np.float32)
         bounds = np.searchsorted(comp.fragment_material, np.arange(W.shape[0] + 1))
         for m in range(W.shape[0]):
@@ -127,7 +138,7 @@ class SolvedTransport:
             out[:, k] += np.bincount(comp.fragment_pixel, weights=frag[:, k],
                                      minlength=n_pixels) / np.pi
         out += comp.emission[:, None] * (np.asarray(spectrum) @ cmf)
-        return K_M_LM_PER_W * out
+        return observer_constant(observer) * out
 
     def sensor_XYZ(self, spectra, direct_only: bool = False) -> np.ndarray:
         """(..., S, 3) sensor XYZ in lx from component spectra, each (W,) or (N, W)."""
@@ -206,6 +217,9 @@ class ChannelSynthesis:
         then patterns change nothing).
     model : a :class:`sim.channel_model.ChannelModel`; "full" is every channel
         at its highest characterised level (the level photometric scales name).
+    observer : the observer of the images (:meth:`image`): None for the CIE 1931
+        observer (XYZ, cd/m^2), or a camera's (its signal, W/(m^2 sr)); sensor
+        readings are always CIE (lx).
 
     Sensor readings of many patterns use per-level weight tables, as
     :meth:`ChannelModel.pattern_XYZ` does for colour: a pattern's weights are
@@ -215,8 +229,8 @@ class ChannelSynthesis:
     IMAGE_TOLERANCE = 1e-6
     """Largest relative residual of any level's net spectrum outside the image basis."""
 
-    def __init__(self, solved: SolvedTransport, model):
-        self.solved, self.model = solved, model
+    def __init__(self, solved: SolvedTransport, model, observer=None):
+        self.solved, self.model, self.observer = solved, model, observer
         self.full_spectrum = model.pattern_spectra(model.highest_level)[0]
         self._sensor_tables = None
         self._image_basis = None
@@ -226,9 +240,16 @@ class ChannelSynthesis:
         S = self.model.pattern_spectra(levels)[0]
         return self.solved.component_spectra(S, self.full_spectrum)
 
+    def image(self, levels) -> np.ndarray:
+        """(H, W, 3) float32 image of one pattern (C,) in the observer's space (XYZ with Y
+        in cd/m^2 for the CIE observer; a camera's signal): one small product of the
+        basis images (see :meth:`image_basis`), no ray traced."""
+        return self.image_XYZ(levels)
+
     def image_XYZ(self, levels) -> np.ndarray:
-        """(H, W, 3) float32 XYZ, Y in cd/m^2, of one pattern (C,): one small product of
-        the basis images (see :meth:`image_basis`), no ray traced."""
+        """(H, W, 3) float32 XYZ, Y in cd/m^2, of one pattern (C,) (with a camera observer:
+        its signal): one small product of the basis images (see :meth:`image_basis`), no
+        ray traced."""
         basis = self.image_basis()
         levels = self.model.check_levels(levels)[0]
         weights = [np.ones(1, np.float32)]
@@ -241,7 +262,7 @@ class ChannelSynthesis:
     def image_XYZ_exact(self, levels) -> np.ndarray:
         """(H, W, 3) XYZ of one pattern (C,) formed from its spectrum at 1 nm (the
         reference of :meth:`image_XYZ`)."""
-        return self.solved.image_XYZ(self.spectra(levels))
+        return self.solved.image_XYZ(self.spectra(levels), self.observer)
 
     def image_basis(self) -> dict:
         """Per-channel XYZ images that any pattern's image is a weighted sum of.
@@ -274,7 +295,7 @@ class ChannelSynthesis:
         for k, comp in enumerate(solved.components):
             factor = solved.component_factor(k, self.full_spectrum)
             constant += solved.component_image(k, (dark if k in channel_components
-                                                   else comp.spectrum) * factor)
+                                                   else comp.spectrum) * factor, self.observer)
         for c in range(table.shape[0]):
             net = table[c] - dark
             # right singular vectors from the (W, W) Gram matrix: 10x faster than the
@@ -300,7 +321,7 @@ class ChannelSynthesis:
                 image = np.zeros((n, 3))
                 for k in channel_components:
                     image += solved.component_image(
-                        k, v * solved.component_factor(k, self.full_spectrum))
+                        k, v * solved.component_factor(k, self.full_spectrum), self.observer)
                 images.append(image)
         self._image_basis = {
             "images": np.ascontiguousarray(np.stack(images).reshape(len(images), -1),
