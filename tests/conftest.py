@@ -4,6 +4,7 @@ run the ``rig`` command."""
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 from hypothesis import HealthCheck, settings
@@ -59,3 +60,26 @@ def pytest_addoption(parser):
                     help="its full-scale level (default 1000)")
     group.addoption("--record-cassettes", metavar="DIR",
                     help="record each hardware test's traffic into DIR/<test>.jsonl")
+
+
+REPORT_CAMPAIGNS = Path(__file__).parent / "report" / "campaigns"
+
+
+@pytest.fixture(scope="session")
+def lab_store(tmp_path_factory):
+    """A small virtual-lab store: (store path, grid run id, characterisation run id), the
+    grid (81 patterns) simulated from the characterisation (17 spectra)."""
+    from rig.analysis.simulation import simulate_run
+    from rig.config.campaigns import load_campaign
+    from rig.config.rigs import load_rig
+    from rig.run.session import start
+    from rig.store.store import Store
+
+    path = tmp_path_factory.mktemp("report-store") / "lab.sqlite"
+    rig = load_rig("virtual")
+    char = start(path, load_campaign(REPORT_CAMPAIGNS / "char-small.toml"), rig, progress=None)
+    grid = start(path, load_campaign(REPORT_CAMPAIGNS / "grid-small.toml"), rig, progress=None)
+    assert (char.status, grid.status) == ("completed", "completed")
+    with Store(path) as store:
+        simulate_run(store, grid.run_id, char.run_id)
+    return path, grid.run_id, char.run_id

@@ -29,8 +29,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "dimmer": ("rig.commands.instruments", "4-channel Modbus LED dimmer"),
     "emulate": ("rig.commands.instruments", "serve an emulated instrument; prints the port "
                                             "to use"),
-    "render": ("rig.commands.render", "render a scene for one pattern: sRGB PNG and XYZ "
-                                      "OpenEXR"),
+    "render": ("rig.commands.render", "render a scene for one pattern (sRGB PNG, XYZ "
+                                      "OpenEXR) or for a grid run's patterns (--run)"),
     "illuminance": ("rig.commands.render", "illuminance, XYZ and x, y at a scene's sensors "
                                            "for a pattern"),
     "bench": ("rig.commands.bench", "benchmarks: run time against error"),

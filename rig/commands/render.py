@@ -1,5 +1,6 @@
 """``rig render`` and ``rig illuminance``: a scene lit by a pattern of the characterised
-luminaire, as an image or as sensor readings (see docs/scenes.md, docs/rendering.md)."""
+luminaire, as an image or as sensor readings (see docs/scenes.md, docs/rendering.md);
+``rig render --run``: images of a grid run's patterns, from the per-channel transport."""
 
 from __future__ import annotations
 
@@ -41,9 +42,23 @@ def register(subparsers) -> None:
     render = add_command(subparsers, "render",
                          description="Render SCENE for one pattern: an sRGB PNG (exposure and "
                                      "white in its metadata) and optionally an OpenEXR XYZ "
-                                     "image with Y in cd/m^2.")
+                                     "image with Y in cd/m^2. With --run: images of a grid "
+                                     "run's patterns into the folder --out, with index.json "
+                                     "and index.csv.")
     _common(render)
-    render.add_argument("--out", metavar="IMG.png", required=True)
+    render.add_argument("--out", metavar="IMG.png|DIR", required=True,
+                        help="the PNG; with --run the folder for the images")
+    render.add_argument("--run", metavar="RUN", type=int,
+                        help="a grid run in --db: render its patterns (--patterns or --all) "
+                             "from the characterisation run --characterization")
+    render.add_argument("--patterns", metavar="SELECTION", action="append",
+                        help="with --run, what to render (repeatable): 'default' (the "
+                             "study's R=100,G=1000,B=100,Y=1000 and R=600,G=1000,B=1000,"
+                             "Y=1000 plus the run's worst and best by ΔE*ab), 'study', "
+                             "'worst[:N]', 'best[:N]', or R=..,G=..,B=..,Y=..; ';' between "
+                             "several")
+    render.add_argument("--all", action="store_true",
+                        help="with --run: every pattern of the run (PNG only)")
     render.add_argument("--xyz", metavar="IMG.exr", help="also write the XYZ float image")
     render.add_argument("--exposure", type=float, metavar="CD_M2",
                         help="luminance shown as sRGB white (default: the 99th percentile "
@@ -131,6 +146,11 @@ def run_render(args) -> int:
     from rig.io.images import XYZ_to_display, default_exposure, write_exr, write_png
     from rig.io.output import check_output_path
 
+    if getattr(args, "run", None) is not None:
+        return run_render_patterns(args)
+    if getattr(args, "patterns", None) or getattr(args, "all", False):
+        raise InputError("--patterns and --all go with --run GRID_RUN (the patterns of a "
+                         "grid run); for one pattern give --pattern")
     check_output_path(args.out)
     if args.xyz:
         check_output_path(args.xyz, "--xyz")
@@ -198,4 +218,98 @@ def run_illuminance(args) -> int:
         y = "-" if r["y"] is None else f"{r['y']:.4f}"
         print(f"{r['name']:<16}{r['illuminance_lx']:>11.2f}{r['direct_lx']:>11.2f}"
               f"{r['X']:>10.2f}{r['Y']:>10.2f}{r['Z']:>10.2f}{x:>8}{y:>8}")
+    return 0
+
+
+def run_render_patterns(args) -> int:
+    """``rig render SCENE --db PATH --run RUN --characterization CHAR --out DIR
+    [--patterns SELECTION | --all]``: see docs/scenes.md ("Images of a grid run")."""
+    from rig.analysis.pattern_images import (
+        pattern_table,
+        select_patterns,
+        write_pattern_images,
+    )
+    from rig.analysis.rendering import (
+        Progress,
+        channels_from_store,
+        scene_channel_model,
+        solved_transport,
+    )
+    from rig.config.scenes import load_scene
+    from rig.io.images import default_exposure
+    from rig.io.output import prepare_output_dir
+    from rig.report.data import resolve_characterization
+    from rig.store.store import Store
+    from sim.render import transport_settings
+    from sim.render.solved import ChannelSynthesis
+
+    if args.db is None:
+        raise InputError("--run needs --db PATH: the store holding the grid run")
+    for option, value in (("--pattern", args.pattern), ("--xyz", args.xyz),
+                          ("--channels", args.channels)):
+        if value is not None:
+            raise InputError(f"{option} does not go with --run: the patterns come from the run "
+                             "(--patterns, --all), the channels from --characterization, and "
+                             "each selected image is written as PNG and OpenEXR in --out")
+    if args.white != "D65":
+        raise InputError("--white pattern does not go with --run: the images of a run share "
+                         "one display white (D65), so that they compare")
+    if args.all and args.patterns:
+        raise InputError("give --patterns or --all, not both")
+    if args.exposure is not None and not args.exposure > 0:
+        raise InputError(f"--exposure {args.exposure}: expected a luminance > 0 (cd/m^2)")
+    out = prepare_output_dir(args.out)
+    with Store.existing(args.db, read_only=True) as store:
+        record = store.run(args.run)
+        char_run = resolve_characterization(store, args.run, args.characterization)
+        table = pattern_table(store, args.run, char_run)
+    selection = "all" if args.all else ";".join(args.patterns or ["default"])
+    chosen = select_patterns(table, selection, args.run)
+    scene = load_scene(args.scene)
+    if scene.camera is None:
+        raise InputError(f"{args.scene}: no [camera]; an image needs one")
+    channels = channels_from_store(args.db, char_run)
+    model = scene_channel_model(scene, channels, args.scene)
+    levels = np.array([c.levels for c in chosen])
+    over = (levels < 0) | (levels > model.highest_level)
+    if over.any():
+        row, col = np.argwhere(over)[0]
+        raise InputError(f"--patterns: {chosen[row].roles[0]} pattern "
+                         f"{','.join(f'{k}={v}' for k, v in zip('RGBY', levels[row], strict=True))}"
+                         f": channel {'RGBY'[col]} level {levels[row, col]} is outside the "
+                         f"characterised 0..{model.highest_level[col]} of run {char_run}")
+    settings = transport_settings(args.quality, method=args.method)
+    solved, cached = solved_transport(scene, settings, args.cache, not args.no_cache,
+                                      Progress("rig render"))
+    synthesis = ChannelSynthesis(solved, model)
+    synthesis.image_basis()
+    full = model.highest_level
+    exposure = args.exposure or default_exposure(
+        synthesis.image(full), sum(c.emission for c in solved.components).reshape(
+            solved.height, solved.width) > 0)
+    virtual = channels.virtual or record.virtual
+    metadata = {"scene": scene.name, "spectra": channels.label,
+                "grid_run": f"run {args.run} ({record.campaign_name}), {record.measured_by}",
+                "white": "D65 (colours as rendered, sRGB's white)",
+                "transport": f"{solved.method}, {solved.band_count} bands, "
+                             f"key {solved.key[:16]}",
+                "software": "spectral-rig rig render --run"}
+    if virtual:
+        metadata["simulated"] = "VIRTUAL lab data (simulated instruments)"
+    label = " (VIRTUAL)" if virtual else ""
+    print(f"rig render: {scene.name}, run {args.run}{label}: {len(chosen)} patterns "
+          f"({selection}), exposure {exposure:.4g} cd/m^2 for all -> {out}", file=sys.stderr)
+    written = write_pattern_images(
+        synthesis, chosen, out, exposure=exposure, metadata=metadata, exr=not args.all,
+        index_extra={"scene": scene.name, "grid_run": args.run,
+                     "characterization_run": char_run, "selection": selection,
+                     "transport_from_cache": cached})
+    for entry in written.entries if not args.all else []:
+        dE = entry["delta_e_1976"]
+        print(f"{entry['pattern']:<28} {', '.join(entry['roles']):<20} "
+              f"ΔE*ab {'-' if dE is None else f'{dE:.2f}':>6}  mean Y "
+              f"{entry['mean_Y_cd_m2']:.3g} cd/m^2  {entry['png']}")
+    print(f"rig render: {len(written.entries)} images in {written.seconds:.1f} s "
+          f"({len(written.entries) / max(written.seconds, 1e-9):.0f}/s); index: "
+          f"{written.index_json}", file=sys.stderr)
     return 0

@@ -51,8 +51,11 @@ def prepare_output_dir(path: str | Path, option: str = "--out") -> Path:
     return path
 
 
-def write_output(path: str | Path, data: str | bytes, option: str = "--out") -> Path:
-    """Write ``data`` (text as UTF-8) to ``path``; see the module docstring."""
+def write_output(path: str | Path, data: str | bytes, option: str = "--out",
+                 sync: bool = True) -> Path:
+    """Write ``data`` (text as UTF-8) to ``path``; see the module docstring. ``sync=False``
+    skips the fsync (still whole or not at all: many small files of one batch, whose
+    index is written last with it)."""
     path = check_output_path(path, option)
     payload = data.encode("utf-8") if isinstance(data, str) else data
     try:
@@ -66,7 +69,8 @@ def write_output(path: str | Path, data: str | bytes, option: str = "--out") -> 
             with os.fdopen(handle, "wb") as out:
                 out.write(payload)
                 out.flush()
-                os.fsync(out.fileno())
+                if sync:
+                    os.fsync(out.fileno())
             os.chmod(temp, 0o644)
             os.replace(temp, path)
         except BaseException:

@@ -34,10 +34,8 @@ from sim.errors import RenderError
 from sim.render.bands import (
     SpectralBands,
     observer_constant,
-    observer_functions,
     spectrum_to_weights,
 )
-from sim.spectral_grid import CANONICAL_GRID
 
 FORMAT_VERSION = 1
 
@@ -123,11 +121,18 @@ class SolvedTransport:
         """(H * W, 3) XYZ (cd/m^2 for Y) of component ``index`` emitting ``spectrum`` (W,)
         per unit weight: its fragments' coefficients times the colour weights, summed
         per pixel, plus the luminaires seen. With a camera ``observer``: its signal."""
+        return self.weights_image(index, self.weights(spectrum, observer=observer), observer)
+
+    def weights_image(self, index: int, weights, observer=None) -> np.ndarray:
+        """(H * W, 3) image of component ``index`` from colour weights (M + 2, 1 + kept, 3)
+        (:meth:`weights` of a spectrum, or any linear combination of them): the image
+        depends on the spectrum only through them, the luminaires seen through the unit
+        reflectance's whole-grid weight ``sum S cmf dl``."""
         comp = self.components[index]
         n_pixels = self.width * self.height
         out = np.zeros((n_pixels, 3))
-        cmf = observer_functions(CANONICAL_GRID, observer) * CANONICAL_GRID.step_nm
-        W = self.weights(spectrum, observer=observer).astype(np.float32)  # (M + 2, 1 + kept, 3)
+        weights = np.asarray(weights, dtype=np.float64)
+        W = weights.astype(np.float32)  # (M + 2, 1 + kept, 3)
         frag = np.empty((comp.fragment_pixel.size, 3), np.float32)
         bounds = np.searchsorted(comp.fragment_material, np.arange(W.shape[0] + 1))
         for m in range(W.shape[0]):
@@ -137,7 +142,8 @@ class SolvedTransport:
         for k in range(3):
             out[:, k] += np.bincount(comp.fragment_pixel, weights=frag[:, k],
                                      minlength=n_pixels) / np.pi
-        out += comp.emission[:, None] * (np.asarray(spectrum) @ cmf)
+        unit = len(self.material_names) + 1
+        out += comp.emission[:, None] * weights[unit, 0]
         return observer_constant(observer) * out
 
     def sensor_XYZ(self, spectra, direct_only: bool = False) -> np.ndarray:
@@ -244,20 +250,28 @@ class ChannelSynthesis:
         """(H, W, 3) float32 image of one pattern (C,) in the observer's space (XYZ with Y
         in cd/m^2 for the CIE observer; a camera's signal): one small product of the
         basis images (see :meth:`image_basis`), no ray traced."""
-        return self.image_XYZ(levels)
+        return self.images(np.asarray(levels)[np.newaxis])[0]
 
     def image_XYZ(self, levels) -> np.ndarray:
         """(H, W, 3) float32 XYZ, Y in cd/m^2, of one pattern (C,) (with a camera observer:
-        its signal): one small product of the basis images (see :meth:`image_basis`), no
-        ray traced."""
+        its signal); see :meth:`image`."""
+        return self.image(levels)
+
+    def pattern_weights(self, levels) -> np.ndarray:
+        """(N, K) float32 weights of the basis images of patterns (N, C)."""
         basis = self.image_basis()
-        levels = self.model.check_levels(levels)[0]
-        weights = [np.ones(1, np.float32)]
+        levels = self.model.check_levels(levels)
+        parts = [np.ones((levels.shape[0], 1), np.float32)]
         for c, table in enumerate(basis["coefficients"]):
-            weights.append(table[levels[c]])
-        weights = np.concatenate(weights)
-        out = weights @ basis["images"]
-        return out.reshape(self.solved.height, self.solved.width, 3)
+            parts.append(table[levels[:, c]])
+        return np.concatenate(parts, axis=1)
+
+    def images(self, levels) -> np.ndarray:
+        """(N, H, W, 3) float32 images of patterns (N, C): one (N, K) by (K, H * W * 3)
+        product, so a batch of patterns reuses the basis from the cache (keep N to what
+        memory allows: each image is H * W * 12 bytes)."""
+        out = self.pattern_weights(levels) @ self.image_basis()["images"]
+        return out.reshape(-1, self.solved.height, self.solved.width, 3)
 
     def image_XYZ_exact(self, levels) -> np.ndarray:
         """(H, W, 3) XYZ of one pattern (C,) formed from its spectrum at 1 nm (the
@@ -265,16 +279,24 @@ class ChannelSynthesis:
         return self.solved.image_XYZ(self.spectra(levels), self.observer)
 
     def image_basis(self) -> dict:
-        """Per-channel XYZ images that any pattern's image is a weighted sum of.
+        """Per-channel images that any pattern's image is a weighted sum of.
 
         A pattern's spectrum is the dark's plus each channel's net spectrum at its
-        level, ``N_c(L) = S_c(L) - D``, and the image is linear in the spectrum. The
-        net spectra of each channel over all its levels span few dimensions (an LED's
-        shape changes little with level): a truncated SVD ``N_c(L) ~ sum_j a_cj(L)
-        v_cj``, its rank the smallest whose residual is below
-        :attr:`IMAGE_TOLERANCE` of each level's spectrum, gives images ``I(v_cj)``
-        once; a pattern is then ``I(D) + sum_cj a_cj(L_c) I(v_cj)``: a (K,) by
+        level, ``N_c(L) = S_c(L) - D``, and the image depends on a spectrum linearly
+        and only through its colour weights ``w(S)`` (:meth:`SolvedTransport.weights`:
+        per material, band and observer function, some hundreds of numbers; the image
+        is :meth:`SolvedTransport.weights_image` of them). The net weights of each
+        channel over all its levels span few dimensions: a truncated SVD
+        ``w(N_c(L)) ~ sum_j a_cj(L) v_cj``, its rank the smallest whose residual is
+        below :attr:`IMAGE_TOLERANCE` of each level's weights, gives images ``I(v_cj)``
+        once; a pattern is then ``I(w(D)) + sum_cj a_cj(L_c) I(v_cj)``: a (K,) by
         (K, H * W * 3) float32 product.
+
+        In weight space, not in the spectra: a measured characterisation's spectra
+        carry noise in every nanometre and span all 401 dimensions at any useful
+        tolerance (a virtual-lab characterisation: rank 401 per channel at 1e-4),
+        while their weights, sums over bands, need 45-64 at 1e-6; a clean synthetic
+        set needs the same few either way (12, 5, 5, 4).
 
         Returns a dict: ``images`` (K, H * W * 3) float32 contiguous, ``coefficients``
         one (levels, rank_c) float32 table per channel, ``ranks``, ``residual`` (the
@@ -288,45 +310,50 @@ class ChannelSynthesis:
         n = solved.width * solved.height
         table = np.where(np.isfinite(self.model.table), self.model.table, 0.0)
         dark = self.model.dark
-        constant = np.zeros((n, 3))
-        vectors, coefficients, ranks, residual = [], [], [], 0.0
         channel_components = [k for k, c in enumerate(solved.components)
                               if isinstance(c.spectrum, str)]
+        factors = [solved.component_factor(k, self.full_spectrum)
+                   for k in range(len(solved.components))]
+
+        def channel_image(weights):
+            image = np.zeros((n, 3))
+            for k in channel_components:
+                image += solved.weights_image(k, weights * factors[k], self.observer)
+            return image
+
+        constant = channel_image(solved.weights(dark, observer=self.observer))
         for k, comp in enumerate(solved.components):
-            factor = solved.component_factor(k, self.full_spectrum)
-            constant += solved.component_image(k, (dark if k in channel_components
-                                                   else comp.spectrum) * factor, self.observer)
+            if k not in channel_components:
+                constant += solved.component_image(k, comp.spectrum * factors[k],
+                                                   self.observer)
+        shape = solved.weights(dark, observer=self.observer).shape
+        vectors, coefficients, ranks, residual = [], [], [], 0.0
         for c in range(table.shape[0]):
-            net = table[c] - dark
-            # right singular vectors from the (W, W) Gram matrix: 10x faster than the
-            # SVD of (levels, W); the residual test below is on the spectra themselves
-            _, vectors_w = np.linalg.eigh(net.T @ net)
-            vt = vectors_w[:, ::-1].T
-            norms = np.linalg.norm(net, axis=1)
-            live = norms > 0
-            rank = 0
-            for rank in range(1, vt.shape[0] + 1):  # noqa: B007 (kept after the loop)
-                left = net - (net @ vt[:rank].T) @ vt[:rank]
-                worst = float((np.linalg.norm(left, axis=1)[live] / norms[live]).max()) \
-                    if live.any() else 0.0
-                if worst <= self.IMAGE_TOLERANCE:
-                    break
-            residual = max(residual, worst)
+            net = solved.weights(table[c] - dark, observer=self.observer).reshape(
+                table.shape[1], -1)
+            _, _, vt = np.linalg.svd(net, full_matrices=False)
+            coef = net @ vt.T
+            norms2 = np.einsum("ij,ij->i", net, net)
+            live = norms2 > 0
+            # the residual of each level at each rank, from the coefficients' squares
+            left2 = np.clip(norms2[:, None] - np.cumsum(coef * coef, axis=1), 0.0, None)
+            worst = np.sqrt((left2[live] / norms2[live, None]).max(axis=0)) if live.any() \
+                else np.zeros(vt.shape[0])
+            good = np.flatnonzero(worst <= self.IMAGE_TOLERANCE)
+            rank = int(good[0]) + 1 if good.size else vt.shape[0]
+            residual = max(residual, float(worst[rank - 1]))
             ranks.append(rank)
-            coefficients.append(np.ascontiguousarray(net @ vt[:rank].T, np.float32))
+            coefficients.append(np.ascontiguousarray(coef[:, :rank], np.float32))
             vectors.append(vt[:rank])
-        images = [constant]
+        images = np.empty((1 + sum(ranks), n * 3), np.float32)  # filled row by row
+        images[0] = constant.reshape(-1)
+        row = 1
         for vt in vectors:
             for v in vt:
-                image = np.zeros((n, 3))
-                for k in channel_components:
-                    image += solved.component_image(
-                        k, v * solved.component_factor(k, self.full_spectrum), self.observer)
-                images.append(image)
-        self._image_basis = {
-            "images": np.ascontiguousarray(np.stack(images).reshape(len(images), -1),
-                                           np.float32),
-            "coefficients": coefficients, "ranks": ranks, "residual": residual}
+                images[row] = channel_image(v.reshape(shape)).reshape(-1)
+                row += 1
+        self._image_basis = {"images": images, "coefficients": coefficients, "ranks": ranks,
+                             "residual": residual}
         return self._image_basis
 
     def _tables(self):

@@ -1,0 +1,102 @@
+"""``rig render SCENE --db --run --characterization --out DIR [--patterns | --all]``
+(issue 11, item 3): images of a grid run's patterns from the per-channel transport."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from rig.io.images import read_exr
+
+SCENE = Path(__file__).resolve().parents[2] / "fixtures" / "scenes" / "virtual-lab-room.toml"
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory):
+    return tmp_path_factory.mktemp("transport-cache")
+
+
+def render_run(rig, lab_store, cache, out, *extra):
+    path, grid, char = lab_store
+    return rig("render", SCENE, "--db", path, "--run", grid, "--characterization", char,
+               "--out", out, "--quality", "draft", "--cache", cache, *extra)
+
+
+def test_the_default_selection_is_the_study_pair_and_the_worst_and_best(rig, lab_store, cache,
+                                                                       tmp_path):
+    status, out, err = render_run(rig, lab_store, cache, tmp_path)
+    assert status == 0, err
+    index = json.loads((tmp_path / "index.json").read_text())
+    assert index["virtual"] is True and "VIRTUAL" in index["label"]
+    roles = [e["roles"] for e in index["images"]]
+    patterns = [e["pattern"] for e in index["images"]]
+    assert patterns[:2] == ["R=100,G=1000,B=100,Y=1000", "R=600,G=1000,B=1000,Y=1000"]
+    assert roles[:2] == [["study"], ["study"]]
+    assert ["worst ΔE*ab"] in roles and ["best ΔE*ab"] in roles
+    worst = next(e for e in index["images"] if e["roles"] == ["worst ΔE*ab"])
+    best = next(e for e in index["images"] if e["roles"] == ["best ΔE*ab"])
+    assert worst["delta_e_1976"] > best["delta_e_1976"]
+    # the study's second pattern is not on this small grid (100, 550, 1000): no ΔE
+    assert index["images"][1]["delta_e_1976"] is None and index["images"][1]["steps"] == []
+    for entry in index["images"]:
+        png = Image.open(tmp_path / entry["png"])
+        assert png.size == (256, 192) and "VIRTUAL" in png.text["simulated"]
+        assert png.text["pattern"] == entry["pattern"]
+        XYZ, header = read_exr(tmp_path / entry["exr"])
+        assert XYZ.shape == (192, 256, 3) and float(XYZ[..., 1].mean()) == pytest.approx(
+            entry["mean_Y_cd_m2"], rel=1e-6)
+    assert "images" in err and "/s" in err and "ETA" in err  # the progress line
+    assert (tmp_path / "index.csv").read_text().splitlines()[0].startswith("pattern,R,G,B,Y")
+
+
+def test_a_pattern_of_the_run_is_the_single_pattern_render(rig, lab_store, cache, tmp_path):
+    """The basis images of the run's render agree with the 1 nm render of one pattern."""
+    path, _, char = lab_store
+    status, _, err = render_run(rig, lab_store, cache, tmp_path / "run",
+                                "--patterns", "R=1000,G=550,B=100,Y=550")
+    assert status == 0, err
+    status, _, err = rig("render", SCENE, "--db", path, "--characterization", char,
+                         "--pattern", "R=1000,G=550,B=100,Y=550", "--out", tmp_path / "one.png",
+                         "--xyz", tmp_path / "one.exr", "--quality", "draft", "--cache", cache)
+    assert status == 0, err
+    ours, _ = read_exr(tmp_path / "run" / "R1000_G0550_B0100_Y0550.exr")
+    theirs, _ = read_exr(tmp_path / "one.exr")
+    assert np.abs(ours - theirs).max() <= 1e-5 * theirs.max()
+
+
+def test_all_patterns_and_a_mixed_selection(rig, lab_store, cache, tmp_path):
+    status, _, err = render_run(rig, lab_store, cache, tmp_path / "all", "--all")
+    assert status == 0, err
+    index = json.loads((tmp_path / "all" / "index.json").read_text())
+    assert index["written"] == index["planned"] == 81
+    assert len(list((tmp_path / "all").glob("*.png"))) == 81
+    assert not list((tmp_path / "all").glob("*.exr"))  # --all writes PNGs only
+    status, _, err = render_run(rig, lab_store, cache, tmp_path / "some", "--patterns",
+                                "worst:3;R=100,G=100,B=100,Y=100", "--patterns", "best")
+    assert status == 0, err
+    index = json.loads((tmp_path / "some" / "index.json").read_text())
+    assert [e["roles"] for e in index["images"]].count(["worst 3 ΔE*ab"]) >= 2
+    assert len(index["images"]) in (4, 5)  # a worst may also be the named one
+
+
+@pytest.mark.parametrize("extra, message", [
+    (("--patterns", "worst:0"), "expected worst:N with N a whole number >= 1"),
+    (("--patterns", "brightest"), "--patterns 'brightest': not a selection; expected 'default'"),
+    (("--patterns", "R=5000"), "outside the characterised"),
+    (("--all", "--patterns", "study"), "give --patterns or --all, not both"),
+    (("--xyz", "x.exr"), "--xyz does not go with --run"),
+    (("--white", "pattern"), "--white pattern does not go with --run"),
+])
+def test_bad_selections_are_one_line_and_status_2(rig, lab_store, cache, tmp_path, extra,
+                                                   message):
+    status, _, err = render_run(rig, lab_store, cache, tmp_path, *extra)
+    assert status == 2 and err.count("\n") == 1 and message in err, err
+
+
+def test_patterns_without_a_run_are_refused(rig, tmp_path):
+    status, _, err = rig("render", SCENE, "--patterns", "study", "--out", tmp_path / "x.png")
+    assert status == 2 and "--patterns and --all go with --run GRID_RUN" in err
