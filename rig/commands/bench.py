@@ -1,4 +1,5 @@
-"""``rig bench colour|campaign|render|peers``: the project's benchmarks (see docs/benchmarks.md)."""
+"""``rig bench colour|campaign|render|patterns|peers``: the project's benchmarks
+(see docs/benchmarks.md)."""
 
 from __future__ import annotations
 
@@ -36,6 +37,18 @@ def register(subparsers) -> None:
     render_parser.add_argument("--quick", action="store_true",
                                help="64 x 64 images and no path-tracer check (a smoke test)")
     render_parser.set_defaults(func=run_render)
+    patterns_parser = which.add_parser(
+        "patterns", help="images of the 10^4 grid's patterns at 256 x 256, written as PNG "
+                         "(rig render --run --all)")
+    patterns_parser.add_argument("--json", action="store_true")
+    patterns_parser.add_argument("--size", type=int, default=256, help="image side (pixels)")
+    patterns_parser.add_argument("--quick", action="store_true",
+                                 help="a 3-level grid (81 patterns) at the same size")
+    patterns_parser.add_argument("--db", metavar="PATH",
+                                 help="with --characterization: a stored characterisation's "
+                                      "channels instead of the synthetic luminaire")
+    patterns_parser.add_argument("--characterization", metavar="RUN", type=int)
+    patterns_parser.set_defaults(func=run_patterns)
     peers_parser = which.add_parser(
         "peers", help="Mitsuba 3 and Radiance on the same scenes, timed in the same run "
                       "(make bench-peers installs them)")
@@ -62,13 +75,7 @@ def run_peers(args) -> int:
     result = run_peers(args.quality, spp,
                        progress=lambda text: print(f"rig bench peers: {text}",
                                                    file=sys.stderr, flush=True))
-    result["machine"] = machine_description()
-    if args.json:
-        print_json(result)
-    else:
-        print(f"machine: {result['machine']}  (synthetic RGBY channels)")
-        print(format_peers(result))
-    return 0
+    return show(args, result, "synthetic RGBY channels", format_peers)
 
 
 def cpu_model() -> str:
@@ -84,6 +91,18 @@ def cpu_model() -> str:
 
 def machine_description() -> str:
     return f"{cpu_model()}, {os.cpu_count()} cores, Python {platform.python_version()}"
+
+
+def show(args, result: dict, data: str, format_result) -> int:
+    """Print a benchmark's ``result`` with the machine: as JSON, or as its table with
+    what its data are (``data``)."""
+    result["machine"] = machine_description()
+    if args.json:
+        print_json(result)
+    else:
+        print(f"machine: {result['machine']}  ({data})")
+        print(format_result(result))
+    return 0
 
 
 def run_colour(args) -> int:
@@ -107,13 +126,7 @@ def run_campaign(args) -> int:
     if not load_rig(args.rig).virtual:
         raise InputError(f"--rig {args.rig}: the benchmark runs on a virtual rig only")
     result = run_benchmark(args.campaign or DEFAULT_CAMPAIGN, args.rig)
-    result["machine"] = machine_description()
-    if args.json:
-        print_json(result)
-    else:
-        print(f"machine: {result['machine']}  (virtual lab: simulated instruments)")
-        print(format_result(result))
-    return 0
+    return show(args, result, "virtual lab: simulated instruments", format_result)
 
 
 def run_render(args) -> int:
@@ -122,10 +135,24 @@ def run_render(args) -> int:
     result = run_benchmark(quick=args.quick,
                            progress=lambda text: print(f"rig bench render: {text}",
                                                        file=sys.stderr, flush=True))
-    result["machine"] = machine_description()
-    if args.json:
-        print_json(result)
-    else:
-        print(f"machine: {result['machine']}  (synthetic RGBY channels)")
-        print(format_result(result))
-    return 0
+    return show(args, result, "synthetic RGBY channels", format_result)
+
+
+def run_patterns(args) -> int:
+    from rig.bench.patterns import format_result, run_benchmark
+    from rig.errors import InputError
+
+    if not 8 <= args.size <= 4096:
+        raise InputError(f"--size {args.size}: expected 8..4096 pixels")
+    if (args.db is None) != (args.characterization is None):
+        raise InputError("--db and --characterization go together: the store and the "
+                         "characterisation run in it")
+    levels = (100, 550, 1000) if args.quick else tuple(range(100, 1001, 100))
+    result = run_benchmark(args.size, levels,
+                           progress=lambda text: print(f"rig bench patterns: {text}",
+                                                       file=sys.stderr, flush=True),
+                           db=args.db, characterization=args.characterization)
+    virtual = args.db is None or "VIRTUAL" in result["channels"]
+    return show(args, result, "synthetic RGBY channels" if args.db is None else
+                "VIRTUAL characterisation" if virtual else "measured characterisation",
+                format_result)

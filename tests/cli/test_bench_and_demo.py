@@ -55,3 +55,18 @@ def test_bench_campaign_reports_overhead_and_throughput(rig):
     assert status == 0 and result["status"] == "completed" and result["steps"] == 81
     assert 0 < result["device_s"] < result["run_s"] <= result["total_s"]
     assert result["runner_overhead_ms_per_step"] > 0
+
+
+def test_bench_patterns_writes_every_image_and_reports_its_error(rig):
+    status, out, err = rig("bench", "patterns", "--quick", "--size", "32", "--json")
+    assert status == 0, err
+    result = json.loads(out)
+    assert result["patterns"] == result["written"] == 81
+    assert result["basis_error"] <= 1e-5  # basis images against the 1 nm spectrum
+    assert result["encoder_max_8bit_steps"] <= 1
+    assert result["float_images_if_held_gb"] == 81 * 32 * 32 * 12 / 1e9
+
+
+def test_bench_patterns_needs_the_store_and_the_run_together(rig, tmp_path):
+    status, _, err = rig("bench", "patterns", "--db", tmp_path / "x.sqlite")
+    assert status == 2 and "--db and --characterization go together" in err
