@@ -23,6 +23,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "compare-image": ("rig.commands.compare_image", "a render (OpenEXR XYZ) against a "
                                                     "photograph: ΔE00 map, brightness ratio, "
                                                     "summary.json"),
+    "photograph": ("rig.commands.photograph", "VIRTUAL camera: photograph a scene lit by the "
+                                              "virtual lab's luminaire (16-bit TIFF)"),
     "store": ("rig.commands.store", "look after a store: upgrade its schema"),
     "meter": ("rig.commands.instruments", "CL-200A colour illuminance meter"),
     "spectro": ("rig.commands.instruments", "specbos 1211-style spectroradiometer"),

@@ -1,0 +1,120 @@
+"""``rig photograph``: the virtual lab's camera photographs a scene lit by the virtual lab's
+luminaire, as a raw-like 16-bit TIFF marked VIRTUAL (docs/photographs.md,
+:mod:`rig.analysis.virtual_camera`)."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from rig.commands import add_command
+from rig.errors import InputError
+
+
+def register(subparsers) -> None:
+    parser = add_command(
+        subparsers, "photograph",
+        description="The VIRTUAL camera: photograph SCENE lit by the virtual lab's luminaire "
+        "(all channels on together, without instrument noise) through a camera model "
+        "(spectral sensitivities, white balance, exposure, vignetting, shot and read noise), "
+        "written as a raw-like 16-bit TIFF that says VIRTUAL. One pattern (--pattern, --out "
+        "PHOTO.tif) or each pattern of a rig render --run folder (--index DIR/index.json, "
+        "--out DIR).")
+    parser.add_argument("scene", metavar="SCENE.toml")
+    which = parser.add_mutually_exclusive_group(required=True)
+    which.add_argument("--pattern", metavar="R=..,G=..,B=..,Y=..")
+    which.add_argument("--index", metavar="INDEX.json",
+                       help="the index.json of rig render --run: photograph each of its patterns")
+    parser.add_argument("--out", required=True, metavar="PHOTO.tif|DIR")
+    parser.add_argument("--camera", default="nikon-5100",
+                        help="spectral sensitivities: nikon-5100 (default) or sigma-sdmerill")
+    parser.add_argument("--lab", metavar="LAB.toml",
+                        help="virtual lab parameters (default: the built-in lab)")
+    parser.add_argument("--seed", type=int, default=1, help="noise seed (default 1); the same "
+                        "seed gives the same photograph")
+    parser.add_argument("--exposure-time", type=float, metavar="S",
+                        help="exposure time in s (default: metered, the 99th percentile at "
+                        "80 %% of saturation)")
+    parser.add_argument("--iso", type=float, default=100.0)
+    parser.add_argument("--vignetting", choices=("none", "cos4"), default="none",
+                        help="cos4: natural fall-off for the scene camera's field of view")
+    parser.add_argument("--quality", choices=("draft", "normal", "high"), default="high",
+                        help="transport quality of the virtual room (default high)")
+    parser.add_argument("--cache", metavar="DIR", help="transport cache folder (as rig render)")
+    parser.add_argument("--no-cache", action="store_true")
+    parser.set_defaults(func=run)
+
+
+def _patterns(args, names) -> list[tuple[str, list[int]]]:
+    """(file stem, levels) of each pattern to photograph."""
+    from rig.analysis.pattern_images import pattern_name
+    from rig.analysis.rendering import parse_pattern
+
+    if args.pattern is not None:
+        return [(Path(args.out).stem, [int(v) for v in parse_pattern(args.pattern)])]
+    path = Path(args.index)
+    try:
+        index = json.loads(path.read_text(encoding="utf-8"))
+        images = index["images"]
+        return [(pattern_name([e[n] for n in names]), [int(e[n]) for n in names])
+                for e in images]
+    except OSError as error:
+        raise InputError(f"--index {path}: cannot read it ({error.strerror})") from None
+    except (ValueError, KeyError, TypeError) as error:
+        raise InputError(f"--index {path}: not the index.json of rig render --run (expected "
+                         f"images with levels {', '.join(names)}; {error!r})") from None
+
+
+def run(args) -> int:
+    import numpy as np
+
+    from rig.analysis.rendering import Progress, solved_transport
+    from rig.analysis.virtual_camera import check_lab_levels, photograph_pattern
+    from rig.config.scenes import load_scene
+    from rig.config.virtual_lab import load_virtual_lab
+    from rig.io.output import check_output_path, prepare_output_dir
+    from rig.io.photos import write_virtual_photo
+    from sim.camera import Camera, Vignetting
+    from sim.errors import SimError
+    from sim.render import transport_settings
+
+    if args.exposure_time is not None and not (np.isfinite(args.exposure_time)
+                                               and args.exposure_time > 0):
+        raise InputError(f"--exposure-time {args.exposure_time}: expected seconds > 0")
+    lab = load_virtual_lab(args.lab)
+    names = lab.luminaire.names
+    patterns = _patterns(args, names)
+    for _, levels in patterns:
+        check_lab_levels(lab, levels)
+    if args.pattern is not None:
+        targets = [check_output_path(args.out)]
+    else:
+        folder = prepare_output_dir(args.out)
+        targets = [check_output_path(folder / f"{stem}.tif") for stem, _ in patterns]
+    scene = load_scene(args.scene)
+    if scene.camera is None:
+        raise InputError(f"{args.scene}: no [camera]; a photograph needs one")
+    if not scene.uses_channels:
+        raise InputError(f"{args.scene}: no luminaire with spectrum = \"channels\"; the "
+                         "virtual camera photographs the virtual lab's luminaire")
+    try:
+        camera = Camera(sensitivities=args.camera, iso=args.iso,
+                        vignetting=Vignetting("cos4", fov_deg=scene.camera.fov_deg)
+                        if args.vignetting == "cos4" else Vignetting())
+    except SimError as error:
+        raise InputError(f"--camera/--iso: {error}") from None
+    solved, _ = solved_transport(scene, transport_settings(args.quality), args.cache,
+                                 not args.no_cache, Progress("rig photograph"))
+    print(f"rig photograph: VIRTUAL camera ({camera.settings()['sensitivities']}), "
+          f"{scene.name}, lit by the virtual lab's luminaire", file=sys.stderr)
+    for (_, levels), target in zip(patterns, targets, strict=True):
+        shot = photograph_pattern(solved, lab, levels, camera, seed=args.seed,
+                                  exposure_time_s=args.exposure_time)
+        extra = {**shot.metadata, "scene": scene.name, "transport_quality": args.quality,
+                 "transport_key": solved.key[:16]}
+        write_virtual_photo(target, shot.photograph, extra)
+        used = shot.photograph.camera
+        print(f"{target}  VIRTUAL  {extra['pattern']}  exposure {used.exposure_time_s:.4g} s "
+              f"ISO {used.iso:g}  saturated pixels {int(shot.photograph.saturated.sum())}")
+    return 0
