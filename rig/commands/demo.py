@@ -5,9 +5,13 @@
 2. sweep the 10^4-pattern RGBY grid with the colour meter (``rgby-grid``);
 3. simulate the same patterns from the characterisation;
 4. compare simulated with measured colour and print the tolerance table;
-5. write the tolerance report (``rig report``) and print where it is;
-6. render the lab room (``fixtures/scenes/lab-room.toml``, or ``--scene``) for one
-   pattern from the VIRTUAL characterisation: ``lab-room.png`` and ``lab-room.exr``.
+5. render the virtual lab's room (built-in ``virtual-lab-room.toml``, or ``--scene``) for
+   the chosen patterns (``--patterns``, default: the study's two and the grid's worst
+   and best by ΔE) from the VIRTUAL characterisation (``rig render --run``: ``renders/``);
+6. photograph the room under the same patterns with the virtual camera
+   (``rig photograph --index``: ``photos/``, 16-bit TIFFs marked VIRTUAL);
+7. write the tolerance report (``rig report``) with its section of renders against
+   photographs, and print where it is.
 
 Every reading comes from the virtual lab's simulated instruments, and the
 output says so. The store is written afresh in ``--out``. ``--quick`` takes
@@ -30,13 +34,14 @@ from rig.config.rigs import load_rig
 from rig.errors import RigError
 from rig.io.output import prepare_output_dir
 from rig.report import write_report
+from rig.report.comparisons import ImageSources
 from rig.run import session
 from rig.store.store import Store
 from sim.comparison import summarise
 from sim.tolerance import format_table
 
-DEMO_SCENE = Path(__file__).resolve().parents[2] / "fixtures" / "scenes" / "lab-room.toml"
-"""The lab room in the source tree; an installed wheel has no fixtures (then --scene)."""
+DEMO_SCENE = "virtual-lab-room.toml"
+"""The virtual lab's room, built in (``rig/builtin/scenes``), so a wheel renders it too."""
 
 CAMPAIGNS = {False: ("characterize", "rgby-grid"), True: ("characterize-quick", "quick")}
 """The built-in (characterisation, grid) campaigns, full and ``--quick``."""
@@ -53,10 +58,12 @@ def register(subparsers) -> None:
     parser.add_argument("--grid", metavar="CAMPAIGN",
                         help="grid campaign (default rgby-grid, or quick with --quick)")
     parser.add_argument("--lab", metavar="LAB.toml", help="virtual lab physics parameters")
-    parser.add_argument("--scene", metavar="SCENE.toml", default=str(DEMO_SCENE),
-                        help="scene rendered at the end (default: the lab room fixture)")
-    parser.add_argument("--pattern", default="R=600,G=1000,B=1000,Y=1000",
-                        help="pattern of the final render")
+    parser.add_argument("--scene", metavar="SCENE.toml",
+                        help="scene rendered and photographed (default: the built-in "
+                             "virtual-lab-room)")
+    parser.add_argument("--patterns", default="default", metavar="SELECTION",
+                        help="patterns rendered and photographed (as rig render --run "
+                             "--patterns; default: the study's two, the worst and the best)")
     parser.set_defaults(func=run)
 
 
@@ -93,30 +100,41 @@ def run(args) -> int:
     print(f"ΔE*ab mean {s['mean']:.2f}  median {s['median']:.2f}  p95 {s['p95']:.2f}  "
           f"max {s['max']:.2f}\n")
     print(format_table(summary["classes"]))
-    report = write_report(db, grid_run, char_run, out / "report")
-    print(f"\nreport: {report}")
+    renders, photos = _renders_and_photos(args, db, grid_run, char_run, out)
+    report = write_report(db, grid_run, char_run, out / "report",
+                          ImageSources(renders, photos))
+    print(f"\nreport: {report}  (with renders set against VIRTUAL photographs)")
     print(f"store: {db}  (rig runs --db {db})")
     print(f"compare again: rig compare --db {db} --run {grid_run} --characterization {char_run}")
-    return _render(args, db, char_run, out)
-
-
-def _render(args, db: Path, char_run: int, out: Path) -> int:
-    from argparse import Namespace
-
-    from rig.commands.render import run_render
-
-    scene = Path(args.scene)
-    if not scene.is_file():
-        print(f"\nno scene {scene} (an installed package has no fixtures): give --scene "
-              "SCENE.toml to end with a render", file=sys.stderr)
-        return 0
-    print(f"\nrendering {scene.name} for {args.pattern} from the VIRTUAL characterisation "
-          f"(run {char_run})", flush=True)
-    render_args = Namespace(scene=str(scene), pattern=args.pattern, quality="normal",
-                            method="radiosity", db=str(db), characterization=char_run,
-                            channels=None, cache=None, no_cache=True,
-                            out=str(out / "lab-room.png"), xyz=str(out / "lab-room.exr"),
-                            exposure=None, white="D65")
-    run_render(render_args)
-    print(f"render: {out / 'lab-room.png'} (XYZ in cd/m^2: {out / 'lab-room.exr'})")
     return 0
+
+
+def _command(module: str, argv: list[str]) -> int:
+    """Run a rig command of ``module`` as its command line ``argv`` would: its own parser,
+    defaults and checks."""
+    import argparse
+    import importlib
+
+    parser = argparse.ArgumentParser(prog="rig")
+    importlib.import_module(module).register(parser.add_subparsers(dest="command"))
+    args = parser.parse_args([str(a) for a in argv])
+    return int(args.func(args) or 0)
+
+
+def _renders_and_photos(args, db: Path, grid_run: int, char_run: int, out: Path):
+    from rig.builtin import builtin_file
+
+    scene = args.scene or str(builtin_file("scenes", DEMO_SCENE))
+    renders, photos = out / "renders", out / "photos"
+    print(f"\nrendering {Path(scene).name} for the patterns {args.patterns!r} of run "
+          f"{grid_run} from the VIRTUAL characterisation (run {char_run})", flush=True)
+    _command("rig.commands.render", ["render", scene, "--db", db, "--run", grid_run,
+                                     "--characterization", char_run, "--out", renders,
+                                     "--patterns", args.patterns, "--no-cache"])
+    print("\nphotographing them with the VIRTUAL camera (the virtual lab's luminaire itself, "
+          "all channels on)", flush=True)
+    _command("rig.commands.photograph", ["photograph", scene, "--index",
+                                         renders / "index.json", "--out", photos,
+                                         "--no-cache", *(["--lab", args.lab] if args.lab
+                                                         else [])])
+    return renders, photos

@@ -19,10 +19,25 @@ def register(subparsers) -> None:
                         help="the characterisation run of the simulation (default: the only "
                         "one the grid run was simulated from)")
     parser.add_argument("--out", required=True, metavar="DIR", help="folder to write into")
+    parser.add_argument("--renders", metavar="DIR",
+                        help="a rig render --run folder: a section of its patterns' renders, "
+                        "set against --photos where there are any")
+    parser.add_argument("--photos", metavar="DIR",
+                        help="photographs named as the renders (rig photograph --index "
+                        "writes them), e.g. R0600_G1000_B1000_Y1000.tif")
+    parser.add_argument("--camera", default="nikon-5100",
+                        help="the photographs' camera: nikon-5100 (default) or sigma-sdmerill")
     parser.set_defaults(func=run)
 
 
 def run(args) -> int:
-    page = write_report(args.db, args.run, args.characterization, args.out)
+    from rig.errors import InputError
+    from rig.report.comparisons import ImageSources
+
+    if args.photos and not args.renders:
+        raise InputError("--photos goes with --renders DIR: the renders they are set against")
+    images = None if args.renders is None else ImageSources(args.renders, args.photos,
+                                                            args.camera)
+    page = write_report(args.db, args.run, args.characterization, args.out, images)
     print(f"run {args.run}: report written to {page}")
     return 0

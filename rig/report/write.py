@@ -9,6 +9,7 @@ import matplotlib.pyplot as plt
 
 from rig.io.output import prepare_output_dir, write_output
 from rig.report import figures, figures_colour, sections, swatches
+from rig.report.comparisons import ImageSources, build_comparisons, comparisons_section
 from rig.report.data import ReportData, load_report_data
 from rig.report.html import Image, image_html, page_html
 from rig.report.summary import build_summary, summary_json
@@ -75,16 +76,24 @@ def _figures(data: ReportData) -> dict[str, Image | None]:
     }
 
 
-def write_report(store_path, grid_run: int, char_run: int | None, out_dir) -> Path:
+def write_report(store_path, grid_run: int, char_run: int | None, out_dir,
+                 image_sources: ImageSources | None = None) -> Path:
     """Write ``summary.json``, one PNG per figure and ``report.html`` into ``out_dir``.
 
     ``char_run`` None: the only characterisation run the grid run was simulated from.
+    ``image_sources``: renders (and photographs) of chosen patterns for the section of
+    comparison images (:mod:`rig.report.comparisons`), figures in ``out_dir/comparisons``.
     Returns the path of ``report.html``. Raises :class:`rig.errors.InputError` on an
     unknown run, a run that was not simulated, or a store that does not exist.
     """
     out_dir = prepare_output_dir(out_dir)
     data = load_report_data(store_path, grid_run, char_run)
     summary = build_summary(data, swatches.gamut_counts(data))
+    comparisons = (None if image_sources is None
+                   else build_comparisons(image_sources, out_dir))
+    if comparisons is not None:
+        summary["image_comparisons"] = {k: v for k, v in comparisons.items()
+                                        if not k.startswith("_")}
     write_output(out_dir / "summary.json", summary_json(summary))
     images = _figures(data)
     for image in images.values():
@@ -107,8 +116,11 @@ def write_report(store_path, grid_run: int, char_run: int | None, out_dir) -> Pa
          sections.drift_section(summary, images["drift"])),
         ("swatches", "Colour comparison", sections.gamut_note(summary)
          + image_html(images["chosen"]) + image_html(images["worst"])),
-        ("metadata", "Runs, devices and software", sections.metadata_section(summary)),
     ]
+    if comparisons is not None:
+        body.append(("images", "Renders against photographs",
+                     comparisons_section(comparisons)))
+    body.append(("metadata", "Runs, devices and software", sections.metadata_section(summary)))
     page = out_dir / "report.html"
     write_output(page, page_html(title, VIRTUAL_BANNER if data.virtual else None, body))
     return page

@@ -34,13 +34,26 @@ def test_demo_runs_the_study_on_the_virtual_lab(rig, tmp_path):
     assert "simulated 81 patterns of run 2" in out
     assert f"report: {tmp_path / 'report' / 'report.html'}" in out
     assert (tmp_path / "report" / "summary.json").exists()
-    # it ends by rendering the lab room from the VIRTUAL characterisation
+    # it renders the chosen patterns, photographs them with the VIRTUAL camera, and the
+    # report sets one against the other
     from PIL import Image
 
-    assert f"render: {tmp_path / 'lab-room.png'}" in out
-    png = Image.open(tmp_path / "lab-room.png")
+    index = json.loads((tmp_path / "renders" / "index.json").read_text())
+    names = [Path(e["png"]).stem for e in index["images"]]
+    assert len(names) == 4 and index["virtual"] is True  # the study's two, worst, best
+    png = Image.open(tmp_path / "renders" / f"{names[0]}.png")
     assert "VIRTUAL" in png.text["simulated"] and "VIRTUAL" in png.text["spectra"]
-    assert (tmp_path / "lab-room.exr").stat().st_size > 0
+    assert sorted(p.stem for p in (tmp_path / "photos").glob("*.tif")) == sorted(names)
+    summary = json.loads((tmp_path / "report" / "summary.json").read_text())
+    shown = summary["image_comparisons"]["shown"]
+    assert [Path(r["render_png"]).stem for r in shown] == names
+    for row in shown:
+        assert row["comparison"]["virtual"] is True
+        assert 0.5 < row["comparison"]["brightness_ratio"] < 1.05
+        assert (tmp_path / "report" / "comparisons" / Path(row["render_png"]).stem
+                / "delta_e00.png").is_file()
+    page = (tmp_path / "report" / "report.html").read_text()
+    assert 'id="images"' in page and 'id="image-comparisons"' in page
     status, out, _ = rig("compare", "--db", tmp_path / "lab.sqlite", "--run", 2,
                          "--characterization", 1, "--json")
     summary = json.loads(out)

@@ -38,6 +38,20 @@ def test_report_opens_in_chromium_with_every_image_and_no_errors(chromium, writt
     print(f"screenshot: {shot}")
 
 
+def test_the_section_of_renders_against_photographs_shows_in_chromium(chromium,
+                                                                     report_with_images):
+    page, _ = report_with_images
+    state = browser.PageState(browser.dump_dom(chromium, page))
+    assert state.body["data-errors"] == "0", state.errors_text
+    # the report's 7 figures, then per pattern (the study's two, worst, best) the side by
+    # side and the ΔE00 map
+    assert state.body["data-images-total"] == str(7 + 4 * 2)
+    assert state.body["data-images-ok"] == "true"
+    assert state.table_rows["image-comparisons"] == 1 + 4
+    shot = browser.screenshot(chromium, page, SCREENSHOT_DIR / "report-images-screenshot.png")
+    assert shot.stat().st_size > 50_000
+
+
 def test_the_self_check_sees_a_broken_image_and_a_script_error(chromium, tmp_path):
     plt.imsave(tmp_path / "present.png", np.zeros((4, 4, 3)))
     images = '<img alt="missing" src="no-such-file.png"><img alt="present" src="present.png">'
