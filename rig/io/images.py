@@ -154,13 +154,3 @@ def write_exr(path, XYZ: np.ndarray, metadata: dict, option: str = "--xyz",
         except OSError as error:
             raise OutputError(f"{option} {path}: encoding the image failed ({error})") from None
     return write_output(path, data, option, sync=sync)
-
-
-def read_exr(path) -> tuple[np.ndarray, dict]:
-    """(H, W, 3) float32 XYZ and the header of an image :func:`write_exr` wrote."""
-    import OpenEXR
-
-    with OpenEXR.File(str(path)) as f:
-        channels = f.channels()
-        XYZ = np.stack([channels[c].pixels for c in "XYZ"], axis=-1)
-        return XYZ, dict(f.header())

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from rig.cli import main
-from rig.io.images import read_exr
+from rig.io.photos import read_xyz_exr
 
 ROOT = Path(__file__).resolve().parents[2]
 CHANNELS = str(ROOT / "fixtures" / "spectra" / "rgby-channels-synthetic.csv")
@@ -59,7 +59,7 @@ def test_render_writes_png_and_exr(small_cornell, tmp_path, capsys):
     assert image.size == (24, 16)
     exposure = float(image.text["exposure_cd_m2"])
     assert exposure > 0 and "D65" in image.text["white"]
-    XYZ, header = read_exr(exr)
+    XYZ, header, _ = read_xyz_exr(exr)
     assert XYZ.shape == (16, 24, 3) and np.isfinite(XYZ).all()
     assert header["exposure_cd_m2"] == image.text["exposure_cd_m2"]
     # the luminaire is seen at its luminance: 5000 cd/m^2 at full, less for this pattern

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from rig.io.images import read_exr
+from rig.io.photos import read_xyz_exr
 
 SCENE = Path(__file__).resolve().parents[2] / "fixtures" / "scenes" / "virtual-lab-room.toml"
 
@@ -46,7 +46,7 @@ def test_the_default_selection_is_the_study_pair_and_the_worst_and_best(rig, lab
         png = Image.open(tmp_path / entry["png"])
         assert png.size == (256, 192) and "VIRTUAL" in png.text["simulated"]
         assert png.text["pattern"] == entry["pattern"]
-        XYZ, header = read_exr(tmp_path / entry["exr"])
+        XYZ, header, _ = read_xyz_exr(tmp_path / entry["exr"])
         assert XYZ.shape == (192, 256, 3) and float(XYZ[..., 1].mean()) == pytest.approx(
             entry["mean_Y_cd_m2"], rel=1e-6)
     assert "images" in err and "/s" in err and "ETA" in err  # the progress line
@@ -63,8 +63,8 @@ def test_a_pattern_of_the_run_is_the_single_pattern_render(rig, lab_store, cache
                          "--pattern", "R=1000,G=550,B=100,Y=550", "--out", tmp_path / "one.png",
                          "--xyz", tmp_path / "one.exr", "--quality", "draft", "--cache", cache)
     assert status == 0, err
-    ours, _ = read_exr(tmp_path / "run" / "R1000_G0550_B0100_Y0550.exr")
-    theirs, _ = read_exr(tmp_path / "one.exr")
+    ours, _, _ = read_xyz_exr(tmp_path / "run" / "R1000_G0550_B0100_Y0550.exr")
+    theirs, _, _ = read_xyz_exr(tmp_path / "one.exr")
     assert np.abs(ours - theirs).max() <= 1e-5 * theirs.max()
 
 
