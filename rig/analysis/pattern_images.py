@@ -159,6 +159,9 @@ def select_patterns(table: PatternTable, selection: str, grid_run: int) -> list[
                          f"{SELECTION_HELP}")
     for item in items:
         word = item.split(":")[0].lower()
+        if ":" in item and word not in ("worst", "best"):
+            raise InputError(f"--patterns {item!r}: only worst and best take a count (worst:N, "
+                             f"best:N); expected {SELECTION_HELP}")
         if word == "default":
             items_default = ["study", "worst", "best"]
             for sub in items_default:
@@ -183,8 +186,8 @@ def select_patterns(table: PatternTable, selection: str, grid_run: int) -> list[
 
 
 class PatternProgress:
-    """``count/total images  rate/s  ETA`` on stderr at most once a second, as the runner's
-    progress shows its steps."""
+    """``[####------] count/total images  rate/s  ETA`` on stderr at most once a second (a
+    line each time, so a log file keeps the history), as the runner shows its steps."""
 
     def __init__(self, total: int, out=None, every_s: float = 1.0):
         self.total, self.out, self.every_s = total, out, every_s
@@ -202,11 +205,16 @@ class PatternProgress:
                 self.last = now
                 self.show(now)
 
+    WIDTH = 30
+
     def show(self, now: float) -> None:
         rate = self.done / max(now - self.start, 1e-9)
         left = (self.total - self.done) / rate if rate > 0 else float("inf")
         eta = time.strftime("%H:%M:%S", time.gmtime(left)) if left < 86400 * 30 else "?"
-        self.out.write(f"  {self.done}/{self.total} images  {rate:.1f}/s  ETA {eta}\n")
+        filled = round(self.WIDTH * self.done / max(self.total, 1))
+        bar = "#" * filled + "-" * (self.WIDTH - filled)
+        self.out.write(f"  [{bar}] {self.done}/{self.total} images  {rate:.1f}/s  "
+                       f"ETA {eta}\n")
         self.out.flush()
 
 

@@ -65,7 +65,8 @@ def photograph_pattern(solved, lab, levels, camera, *, seed: int,
                        exposure_time_s: float | None = None) -> VirtualShot:
     """Photograph the scene of ``solved`` lit by the virtual ``lab``'s luminaire at the
     pattern ``levels`` through ``camera`` (:class:`sim.camera.Camera`); ``exposure_time_s``
-    None: the camera's metering (:func:`sim.camera.auto_exposure_time_s`)."""
+    None: the camera's metering (:func:`sim.camera.auto_exposure_time_s`). The noise is
+    drawn from ``(seed, *levels)``: one seed gives each pattern its own noise."""
     from sim.camera import auto_exposure_time_s, photograph
 
     names = lab.luminaire.names
@@ -76,10 +77,13 @@ def photograph_pattern(solved, lab, levels, camera, *, seed: int,
     if exposure_time_s is None:
         exposure_time_s = auto_exposure_time_s(camera, signal)
     camera = camera.with_exposure(exposure_time_s)
-    shot = photograph(camera, signal=signal, seed=seed)
+    # the noise of each pattern its own, and the same whatever else is photographed
+    shot = photograph(camera, signal=signal,
+                      seed=np.random.default_rng([int(seed), *(int(v) for v in levels)]))
     metadata = {"pattern": ",".join(f"{n}={int(v)}" for n, v in zip(names, levels,
                                                                      strict=True)),
                 "seed": int(seed),
+                "noise": "numpy default_rng([seed, *levels]): shot and read noise",
                 "light": "the virtual lab's luminaire, all channels on together, warmed up "
                          "(not the characterisation's sum of channels)",
                 "lab_distance_m": lab.distance_m, "lab_photometry": lab.photometry}

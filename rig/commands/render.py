@@ -246,7 +246,7 @@ def run_render_patterns(args) -> int:
     if args.db is None:
         raise InputError("--run needs --db PATH: the store holding the grid run")
     for option, value in (("--pattern", args.pattern), ("--xyz", args.xyz),
-                          ("--channels", args.channels)):
+                          ("--channels", args.channels), ("--distance-m", args.distance_m)):
         if value is not None:
             raise InputError(f"{option} does not go with --run: the patterns come from the run "
                              "(--patterns, --all), the channels from --characterization, and "
@@ -258,19 +258,24 @@ def run_render_patterns(args) -> int:
         raise InputError("give --patterns or --all, not both")
     if args.exposure is not None and not args.exposure > 0:
         raise InputError(f"--exposure {args.exposure}: expected a luminance > 0 (cd/m^2)")
-    out = prepare_output_dir(args.out)
     with Store.existing(args.db, read_only=True) as store:
         record = store.run(args.run)
         char_run = resolve_characterization(store, args.run, args.characterization)
         table = pattern_table(store, args.run, char_run)
     selection = "all" if args.all else ";".join(args.patterns or ["default"])
     chosen = select_patterns(table, selection, args.run)
+    if not chosen:
+        raise InputError(f"--patterns {selection!r}: selects no pattern of run {args.run}")
     scene = load_scene(args.scene)
     if scene.camera is None:
         raise InputError(f"{args.scene}: no [camera]; an image needs one")
+    if not scene.uses_channels:
+        raise InputError(f"{args.scene}: no luminaire with spectrum = \"channels\", so every "
+                         "pattern of the run would give the same image; --run needs a scene "
+                         "lit by the characterised luminaire")
     channels = channels_from_store(args.db, char_run)
     model = scene_channel_model(scene, channels, args.scene)
-    levels = np.array([c.levels for c in chosen])
+    levels = np.array([c.levels for c in chosen]).reshape(-1, 4)
     over = (levels < 0) | (levels > model.highest_level)
     if over.any():
         row, col = np.argwhere(over)[0]
@@ -278,6 +283,7 @@ def run_render_patterns(args) -> int:
                          f"{','.join(f'{k}={v}' for k, v in zip('RGBY', levels[row], strict=True))}"
                          f": channel {'RGBY'[col]} level {levels[row, col]} is outside the "
                          f"characterised 0..{model.highest_level[col]} of run {char_run}")
+    out = prepare_output_dir(args.out)
     settings = transport_settings(args.quality, method=args.method)
     solved, cached = solved_transport(scene, settings, args.cache, not args.no_cache,
                                       Progress("rig render"))

@@ -39,5 +39,12 @@ def run(args) -> int:
     images = None if args.renders is None else ImageSources(args.renders, args.photos,
                                                             args.camera)
     page = write_report(args.db, args.run, args.characterization, args.out, images)
+    if images is not None:
+        import json
+        import sys
+
+        summary = json.loads((page.parent / "summary.json").read_text(encoding="utf-8"))
+        for warning in summary["image_comparisons"]["warnings"]:
+            print(f"rig report: warning: {warning}", file=sys.stderr)
     print(f"run {args.run}: report written to {page}")
     return 0

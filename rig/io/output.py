@@ -54,8 +54,9 @@ def prepare_output_dir(path: str | Path, option: str = "--out") -> Path:
 def write_output(path: str | Path, data: str | bytes, option: str = "--out",
                  sync: bool = True) -> Path:
     """Write ``data`` (text as UTF-8) to ``path``; see the module docstring. ``sync=False``
-    skips the fsync (still whole or not at all: many small files of one batch, whose
-    index is written last with it)."""
+    skips the fsync: the file still appears whole or not at all to every process, but a
+    crash of the machine (not of the process) may leave it empty; for the many images
+    of ``rig render --run``, which are remade from the store, not measured."""
     path = check_output_path(path, option)
     payload = data.encode("utf-8") if isinstance(data, str) else data
     try:

@@ -63,26 +63,60 @@ def _photo(photos: Path | None, stem: str) -> Path | None:
     return found[0] if found else None
 
 
-def build_comparisons(sources: ImageSources, out_dir: Path) -> dict:
+def _entries(index: dict, renders: Path) -> list[dict]:
+    """The index's image entries, each checked for what the section reads."""
+    for number, entry in enumerate(index["images"], start=1):
+        if not (isinstance(entry, dict) and isinstance(entry.get("png"), str)
+                and isinstance(entry.get("pattern"), str)):
+            raise InputError(f"--renders {renders / 'index.json'}: image {number} has no "
+                             "'pattern' and 'png' (not the index.json of rig render --run)")
+    return index["images"]
+
+
+def _check_runs(index: dict, renders: Path, grid_run: int, char_run: int) -> None:
+    for key, wanted, what in (("grid_run", grid_run, "grid run"),
+                              ("characterization_run", char_run, "characterisation run")):
+        if key in index and index[key] != wanted:
+            raise InputError(f"--renders {renders}: rendered from {what} {index[key]}, but the "
+                             f"report is of {what} {wanted}; render that run's patterns "
+                             "(rig render --run) or report on the other run")
+
+
+def build_comparisons(sources: ImageSources, out_dir: Path, grid_run: int,
+                      char_run: int) -> dict:
     """Compare and write each shown pattern's images; returns the report's
-    ``image_comparisons`` (plain values) with ``_images`` (HTML figures) for the page."""
+    ``image_comparisons`` (plain values) with ``_images`` (HTML figures) for the page.
+    The renders must come from ``grid_run`` and ``char_run``, the report's runs."""
     from rig.analysis.photo_comparison import FILES, compare_photo
     from rig.report.photo_figures import write_figures
+    from sim.camera import dataset_name
+    from sim.errors import SimError
 
+    try:
+        dataset_name(sources.camera)
+    except SimError as error:
+        raise InputError(f"--camera {sources.camera}: {error}") from None
     renders = Path(sources.renders)
     photos = None if sources.photos is None else Path(sources.photos)
     if photos is not None and not photos.is_dir():
         raise InputError(f"--photos {photos}: not a folder")
     index = _index(renders)
+    _check_runs(index, renders, grid_run, char_run)
+    entries = _entries(index, renders)
     shown, figures = [], []
-    for entry in index["images"][:MAX_SHOWN]:
+    for entry in entries[:MAX_SHOWN]:
         stem = Path(entry["png"]).stem
         row = {key: entry.get(key) for key in ("pattern", "roles", "delta_e_1976",
                                                "delta_e_2000", "mean_Y_cd_m2")}
         row["render_png"] = str(renders / entry["png"])
         photo = _photo(photos, stem)
         row["photo"] = None if photo is None else str(photo)
-        render_png = (renders / entry["png"]).read_bytes()
+        row["warnings"] = []
+        try:
+            render_png = (renders / entry["png"]).read_bytes()
+        except OSError as error:
+            raise InputError(f"--renders {renders}: cannot read {entry['png']}, listed in its "
+                             f"index.json ({error.strerror})") from None
         caption = f"{entry['pattern']} ({', '.join(entry.get('roles') or [])})"
         if photo is None or not entry.get("exr"):
             row["comparison"] = None
@@ -90,31 +124,42 @@ def build_comparisons(sources: ImageSources, out_dir: Path) -> dict:
                    "no OpenEXR render (an --all folder has PNGs only)")
             figures.append(Image(f"render-{stem}.png", render_png, f"render of {caption}",
                                  f"Render of {caption}; {why}, so no comparison."))
-        else:
+            shown.append(row)
+            continue
+        try:
             summary, images = compare_photo(renders / entry["exr"], photo, sources.camera)
-            folder = prepare_output_dir(out_dir / "comparisons" / stem)
-            write_figures(folder, summary, images)
-            write_output(folder / FILES["summary"],
-                         json.dumps(plain(summary), indent=2, allow_nan=False) + "\n")
-            row["comparison"] = {"folder": str(folder),
-                                 "brightness_ratio": summary["brightness_ratio"],
-                                 "delta_e00_region": summary["delta_e00"]["region"],
-                                 "chart_fit": summary["chart_fit"],
-                                 "virtual": summary["virtual"]}
-            stats = summary["delta_e00"]["region"]
-            for name, what in (("side_by_side", "render and photograph"),
-                               ("delta_e00_map", "ΔE00 per pixel")):
-                figures.append(Image(
-                    f"comparison-{stem}-{FILES[name].removesuffix('.png')}.png",
-                    (folder / FILES[name]).read_bytes(), f"{what}, {caption}",
-                    f"{what.capitalize()}: {caption}. Brightness ratio photo / render "
-                    f"{summary['brightness_ratio']:.3f}; ΔE00 median {stats['median']:.2f}, "
-                    f"p95 {stats['p95']:.2f} over {stats['n']} pixels"
-                    + (" (VIRTUAL photograph)" if summary["virtual"] else "") + "."))
+        except SimError as error:
+            raise InputError(f"{photo}: {error}") from None
+        folder = prepare_output_dir(out_dir / "comparisons" / stem)
+        write_figures(folder, summary, images)
+        write_output(folder / FILES["summary"],
+                     json.dumps(plain(summary), indent=2, allow_nan=False) + "\n")
+        row["warnings"] = [f"{photo.name} {w}" for w in summary["warnings"]]
+        row["comparison"] = {"folder": str(folder),
+                             "brightness_ratio": summary["brightness_ratio"],
+                             "delta_e00_region": summary["delta_e00"]["region"],
+                             "chart_fit": summary["chart_fit"],
+                             "virtual": summary["virtual"],
+                             "photo_virtual": bool(summary["photo"]["virtual"])}
+        stats = summary["delta_e00"]["region"]
+        warned = "".join(f" Warning: {escape(w)}." for w in row["warnings"])
+        for name, what in (("side_by_side", "render and photograph"),
+                           ("delta_e00_map", "ΔE00 per pixel")):
+            figures.append(Image(
+                f"comparison-{stem}-{FILES[name].removesuffix('.png')}.png",
+                (folder / FILES[name]).read_bytes(), f"{what}, {caption}",
+                f"{what.capitalize()}: {escape(caption)}. Brightness ratio photo / render "
+                f"{summary['brightness_ratio']:.3f}; ΔE00 median {stats['median']:.2f}, "
+                f"p95 {stats['p95']:.2f} over {stats['n']} pixels"
+                + (" (VIRTUAL photograph)" if summary["photo"]["virtual"] else "") + "."
+                + warned))
         shown.append(row)
     return {"renders": str(renders), "photos": None if photos is None else str(photos),
-            "camera": sources.camera, "patterns_in_index": len(index["images"]),
-            "shown": shown, "virtual": bool(index.get("virtual")), "_images": figures}
+            "camera": sources.camera, "patterns_in_index": len(entries),
+            "shown": shown, "renders_virtual": bool(index.get("virtual")),
+            "photos_virtual": any(r["comparison"] and r["comparison"]["photo_virtual"]
+                                  for r in shown),
+            "warnings": [w for r in shown for w in r["warnings"]], "_images": figures}
 
 
 def comparisons_section(comparisons: dict) -> str:
@@ -129,7 +174,8 @@ def comparisons_section(comparisons: dict) -> str:
                      number(c["brightness_ratio"], 3) if c else "–",
                      number(c["delta_e00_region"]["median"]) if c else "–",
                      number(c["delta_e00_region"]["p95"]) if c else "–",
-                     "photograph" if c else "render only"])
+                     ("VIRTUAL photograph" if c["photo_virtual"] else "photograph")
+                     if c else "render only"])
     more = comparisons["patterns_in_index"] - len(comparisons["shown"])
     intro = (f"<p>Renders of chosen patterns (from <code>{escape(comparisons['renders'])}"
              "</code>) set against photographs of the room"
@@ -141,9 +187,14 @@ def comparisons_section(comparisons: dict) -> str:
              "the photograph by the ratio (docs/photographs.md)."
              + (f" {more} more patterns in the index are not shown." if more > 0 else "")
              + "</p>")
-    if comparisons["virtual"]:
-        intro += ("<p><b>VIRTUAL</b>: the renders come from a virtual-lab characterisation "
-                  "and the photographs from the virtual camera (simulated).</p>")
+    virtual = [what for what, flag in (
+        ("the renders come from a virtual-lab characterisation", comparisons["renders_virtual"]),
+        ("the photographs from the virtual camera", comparisons["photos_virtual"])) if flag]
+    if virtual:
+        intro += f"<p><b>VIRTUAL</b> (simulated, not measured): {' and '.join(virtual)}.</p>"
+    for warning in comparisons["warnings"]:
+        intro += f'<p class="virtual">Warning: {escape(warning)}</p>'
+
     table = table_html(["pattern", "chosen as", "ΔE*ab meter", "brightness ratio",
                         "ΔE00 median", "ΔE00 p95", "against"], rows,
                        table_id="image-comparisons", text_columns=2)

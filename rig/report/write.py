@@ -89,8 +89,9 @@ def write_report(store_path, grid_run: int, char_run: int | None, out_dir,
     out_dir = prepare_output_dir(out_dir)
     data = load_report_data(store_path, grid_run, char_run)
     summary = build_summary(data, swatches.gamut_counts(data))
-    comparisons = (None if image_sources is None
-                   else build_comparisons(image_sources, out_dir))
+    comparisons = (None if image_sources is None else build_comparisons(
+        image_sources, out_dir, summary["grid_run"]["run_id"],
+        summary["characterization_run"]["run_id"]))
     if comparisons is not None:
         summary["image_comparisons"] = {k: v for k, v in comparisons.items()
                                         if not k.startswith("_")}

@@ -295,8 +295,8 @@ class ChannelSynthesis:
         In weight space, not in the spectra: a measured characterisation's spectra
         carry noise in every nanometre and span all 401 dimensions at any useful
         tolerance (a virtual-lab characterisation: rank 401 per channel at 1e-4),
-        while their weights, sums over bands, need 45-64 at 1e-6; a clean synthetic
-        set needs the same few either way (12, 5, 5, 4).
+        while their weights, sums over bands, need 51-64 at 1e-6; the synthetic
+        luminaire of the benchmarks needs 6, 4, 4 and 3.
 
         Returns a dict: ``images`` (K, H * W * 3) float32 contiguous, ``coefficients``
         one (levels, rank_c) float32 table per channel, ``ranks``, ``residual`` (the

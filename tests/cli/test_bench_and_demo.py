@@ -77,7 +77,6 @@ def test_bench_patterns_writes_every_image_and_reports_its_error(rig):
     assert result["patterns"] == result["written"] == 81
     assert result["basis_error"] <= 1e-5  # basis images against the 1 nm spectrum
     assert result["encoder_max_8bit_steps"] <= 1
-    assert result["float_images_if_held_gb"] == 81 * 32 * 32 * 12 / 1e9
 
 
 def test_bench_patterns_needs_the_store_and_the_run_together(rig, tmp_path):

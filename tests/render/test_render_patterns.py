@@ -90,6 +90,8 @@ def test_all_patterns_and_a_mixed_selection(rig, lab_store, cache, tmp_path):
     (("--all", "--patterns", "study"), "give --patterns or --all, not both"),
     (("--xyz", "x.exr"), "--xyz does not go with --run"),
     (("--white", "pattern"), "--white pattern does not go with --run"),
+    (("--distance-m", "5"), "--distance-m does not go with --run"),
+    (("--patterns", "study:3"), "only worst and best take a count"),
 ])
 def test_bad_selections_are_one_line_and_status_2(rig, lab_store, cache, tmp_path, extra,
                                                    message):
@@ -100,3 +102,47 @@ def test_bad_selections_are_one_line_and_status_2(rig, lab_store, cache, tmp_pat
 def test_patterns_without_a_run_are_refused(rig, tmp_path):
     status, _, err = rig("render", SCENE, "--patterns", "study", "--out", tmp_path / "x.png")
     assert status == 2 and "--patterns and --all go with --run GRID_RUN" in err
+
+
+def test_a_scene_without_the_characterised_luminaire_is_refused(rig, lab_store, cache, tmp_path):
+    """Every pattern would give the same image: refused before anything is written."""
+    text = SCENE.read_text().replace('spectrum = "channels"', 'spectrum = "D65"')
+    scene = SCENE.parent / "tmp-fixed-spectrum.toml"  # beside the mesh it names
+    try:
+        scene.write_text(text)
+        path, grid, char = lab_store
+        status, _, err = rig("render", scene, "--db", path, "--run", grid, "--characterization",
+                             char, "--out", tmp_path / "out", "--quality", "draft", "--cache",
+                             cache)
+    finally:
+        scene.unlink()
+    assert status == 2 and 'no luminaire with spectrum = "channels"' in err, err
+    assert not (tmp_path / "out").exists()
+
+
+class InterruptedSynthesis:
+    """Images of a constant colour; Ctrl-C arrives at the third batch."""
+
+    def __init__(self):
+        self.batches = 0
+
+    def images(self, levels):
+        self.batches += 1
+        if self.batches == 3:
+            raise KeyboardInterrupt
+        return np.ones((len(levels), 4, 5, 3), np.float32) * levels[:, :1, None, None] / 10
+
+
+def test_ctrl_c_keeps_the_index_of_what_was_written(tmp_path):
+    from rig.analysis.pattern_images import BATCH, Chosen, write_pattern_images
+
+    chosen = [Chosen((level, 0, 0, 0), ["named"]) for level in range(1, 5 * BATCH + 1)]
+    with pytest.raises(KeyboardInterrupt):
+        write_pattern_images(InterruptedSynthesis(), chosen, tmp_path, exposure=1.0,
+                             metadata={"scene": "test"}, exr=False, progress=None)
+    index = json.loads((tmp_path / "index.json").read_text())
+    # images made but still queued for writing are dropped, not waited for
+    assert index["planned"] == 5 * BATCH and index["written"] <= 2 * BATCH
+    listed = {e["png"] for e in index["images"]}
+    assert listed == {p.name for p in tmp_path.glob("*.png")}  # the index is the folder
+    assert len((tmp_path / "index.csv").read_text().splitlines()) == 1 + index["written"]

@@ -63,3 +63,69 @@ def test_a_grid_never_simulated_or_simulated_twice_needs_a_choice(lab_store, tmp
     status, _, err = rig(capsys, "report", "--db", tmp_path / "none.sqlite", "--run", grid,
                          "--out", tmp_path / "o")
     assert status == 2 and "no such store" in err
+
+
+# -- the section of renders against photographs (--renders, --photos) -----------------------
+
+def image_folders(report_with_images, tmp_path):
+    """A copy of the renders and photos the report_with_images fixture made."""
+    page, _ = report_with_images
+    made = page.parent.parent
+    shutil.copytree(made / "renders", tmp_path / "renders")
+    shutil.copytree(made / "photos", tmp_path / "photos")
+    return tmp_path / "renders", tmp_path / "photos"
+
+
+def test_the_section_shows_each_pattern_against_its_photograph(report_with_images, capsys,
+                                                               tmp_path):
+    import json
+
+    (path, grid, _), (renders, photos) = report_with_images[1], image_folders(
+        report_with_images, tmp_path)
+    status, _, err = rig(capsys, "report", "--db", path, "--run", grid, "--out",
+                         tmp_path / "report", "--renders", renders, "--photos", photos)
+    assert status == 0, err
+    found = json.loads((tmp_path / "report" / "summary.json").read_text())["image_comparisons"]
+    assert found["renders_virtual"] and found["photos_virtual"]
+    assert [r["roles"][0] for r in found["shown"]] == ["study", "study", "worst ΔE*ab",
+                                                       "best ΔE*ab"]
+    for row in found["shown"]:
+        assert 0.5 < row["comparison"]["brightness_ratio"] < 1.05
+    page = (tmp_path / "report" / "report.html").read_text()
+    assert "the photographs from the virtual camera" in page and "VIRTUAL photograph" in page
+    # without photographs: the renders alone
+    status, _, err = rig(capsys, "report", "--db", path, "--run", grid, "--out",
+                         tmp_path / "alone", "--renders", renders)
+    assert status == 0, err
+    found = json.loads((tmp_path / "alone" / "summary.json").read_text())["image_comparisons"]
+    assert all(r["comparison"] is None for r in found["shown"])
+    assert not found["photos_virtual"]
+
+
+def test_bad_image_folders_are_one_line_and_status_2(report_with_images, capsys, tmp_path):
+    import json
+
+    (path, grid, _), (renders, photos) = report_with_images[1], image_folders(
+        report_with_images, tmp_path)
+
+    def report(*extra):
+        status, _, err = rig(capsys, "report", "--db", path, "--run", grid, "--out",
+                             tmp_path / "out", *extra)
+        assert status == 2 and err.count("\n") == 1 and "Traceback" not in err, err
+        return err
+
+    assert "--photos goes with --renders" in report("--photos", photos)
+    assert "--camera leica:" in report("--renders", renders, "--camera", "leica")
+    assert "cannot read index.json" in report("--renders", photos)
+    index = json.loads((renders / "index.json").read_text())
+    first = index["images"][0]["png"]
+    (renders / first).unlink()
+    assert f"cannot read {first}, listed in its index.json" in report("--renders", renders)
+    del index["images"][0]["png"]
+    (renders / "index.json").write_text(json.dumps(index))
+    assert "image 1 has no 'pattern' and 'png'" in report("--renders", renders)
+    index["grid_run"] = 99
+    index["images"] = index["images"][1:]
+    (renders / "index.json").write_text(json.dumps(index))
+    assert "rendered from grid run 99, but the report is of grid run" in report(
+        "--renders", renders)
