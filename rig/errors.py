@@ -28,3 +28,12 @@ class UnknownRunError(StoreError, InputError):
 
 class OutputError(RigError):
     """A file could not be written (disk full, device gone): a failure of the world, exit 1."""
+
+
+class RunLockedError(StoreError):
+    """Another process is measuring this run (it holds the run's lock): exit 1."""
+
+
+class StoreUnavailableError(StoreError):
+    """The store's server could not be reached within the retry time; what was measured
+    meanwhile is kept in the local spool and delivered by the next ``rig resume``."""

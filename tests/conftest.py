@@ -83,3 +83,81 @@ def lab_store(tmp_path_factory):
     with Store(path) as store:
         simulate_run(store, grid.run_id, char.run_id)
     return path, grid.run_id, char.run_id
+# -- a real PostgreSQL server (tests/pg_server.py), and stores of both backends ------------
+
+_POSTGRES: dict = {"ran": set()}
+"""The session's server, once asked for ({"server": PgServer | None, "why": str}), and the
+tests that used it ("ran")."""
+
+
+def postgres_server():
+    """The session's throwaway PostgreSQL server, started at the first use; skip the
+    calling test, with the reason, where it cannot be started."""
+    if "server" not in _POSTGRES:
+        from tests.pg_server import start_server
+
+        _POSTGRES["server"], _POSTGRES["why"] = start_server()
+    if _POSTGRES["server"] is None:
+        pytest.skip(f"PostgreSQL server not available: {_POSTGRES['why']}")
+    return _POSTGRES["server"]
+
+
+@pytest.fixture(scope="session")
+def pg_server():
+    return postgres_server()
+
+
+@pytest.fixture
+def pg_url():
+    """A fresh, empty PostgreSQL database's URL."""
+    return postgres_server().new_database()
+
+
+def pytest_runtest_setup(item):
+    params = getattr(getattr(item, "callspec", None), "params", {})
+    if {"pg_server", "pg_url"} & set(item.fixturenames) or "postgresql" in params.values():
+        _POSTGRES["ran"].add(item.nodeid)
+
+
+BACKENDS = ("sqlite", "postgresql")
+
+
+def new_store_target(backend: str, folder, name: str = "lab.sqlite"):
+    """Where a new store of ``backend`` goes: a file in ``folder``, or a fresh database."""
+    if backend == "sqlite":
+        return folder / name
+    return postgres_server().new_database()
+
+
+@pytest.fixture(params=BACKENDS)
+def backend(request):
+    """Each backend in turn; the PostgreSQL one is skipped where no server starts."""
+    if request.param == "postgresql":
+        postgres_server()
+    return request.param
+
+
+@pytest.fixture
+def db(backend, tmp_path):
+    """A new store's ``--db`` of each backend: an SQLite path, or a PostgreSQL URL."""
+    return new_store_target(backend, tmp_path)
+
+
+def pytest_terminal_summary(terminalreporter):
+    if "server" not in _POSTGRES:
+        return
+    server = _POSTGRES["server"]
+    if server is None:
+        terminalreporter.write_line(f"PostgreSQL tests SKIPPED: the server could not be "
+                                    f"started: {_POSTGRES['why']}", yellow=True, bold=True)
+        return
+    passed = {r.nodeid for r in terminalreporter.stats.get("passed", [])}
+    terminalreporter.write_line(
+        f"PostgreSQL {server.version}: {len(passed & _POSTGRES['ran'])} of "
+        f"{len(_POSTGRES['ran'])} tests on a real server passed (throwaway cluster, "
+        f"Unix socket in {server.dir})")
+
+
+def pytest_sessionfinish(session):
+    if _POSTGRES.get("server") is not None:
+        _POSTGRES["server"].close()

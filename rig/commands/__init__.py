@@ -26,6 +26,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "photograph": ("rig.commands.photograph", "VIRTUAL camera: photograph a scene lit by the "
                                               "virtual lab's luminaire (16-bit TIFF)"),
     "store": ("rig.commands.store", "look after a store: upgrade its schema"),
+    "sync": ("rig.commands.store", "copy runs from one store into another (a rig's SQLite "
+                                   "file into the lab's PostgreSQL server)"),
     "meter": ("rig.commands.instruments", "CL-200A colour illuminance meter"),
     "spectro": ("rig.commands.instruments", "specbos 1211-style spectroradiometer"),
     "dimmer": ("rig.commands.instruments", "4-channel Modbus LED dimmer"),
@@ -38,6 +40,12 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "bench": ("rig.commands.bench", "benchmarks: run time against error"),
     "demo": ("rig.commands.demo", "the whole study on the built-in virtual lab"),
 }
+
+
+DB_HELP = ("the store: an SQLite file, or a PostgreSQL server's postgresql://USER@HOST:PORT/"
+           "DBNAME URL or libpq service=NAME (no password in it: ~/.pgpass or a service "
+           "file; docs/storage.md)")
+"""The help of every ``--db``: the backend follows from the value."""
 
 
 def add_command(subparsers, name: str, **kwargs):

@@ -6,7 +6,7 @@ import sys
 from pathlib import Path
 
 from rig.analysis.simulation import simulate_run
-from rig.commands import add_command
+from rig.commands import DB_HELP, add_command
 from rig.config.campaigns import builtin_campaigns, load_campaign
 from rig.config.rigs import load_rig
 from rig.errors import InputError
@@ -28,7 +28,8 @@ def register(subparsers) -> None:
                           f"{', '.join(builtin_campaigns())}")
     run.add_argument("--rig", default="virtual",
                      help="rig config: a built-in (virtual, virtual-serial) or a TOML path")
-    run.add_argument("--db", required=True, metavar="PATH", help="the SQLite store")
+    run.add_argument("--db", required=True, metavar="DB",
+                     help=DB_HELP + "; created if it does not exist")
     run.add_argument("--lab", metavar="LAB.toml",
                      help="virtual lab physics parameters (default: the built-in ones)")
     run.add_argument("--record", metavar="DIR",
@@ -37,19 +38,19 @@ def register(subparsers) -> None:
     run.set_defaults(func=run_campaign)
 
     resume = add_command(subparsers, "resume")
-    resume.add_argument("--db", required=True, metavar="PATH")
+    resume.add_argument("--db", required=True, metavar="DB", help=DB_HELP)
     resume.add_argument("run", nargs="?", type=int, metavar="RUN",
                         help="run id (default: the latest run not completed)")
     _add_fault_option(resume)
     resume.set_defaults(func=resume_campaign)
 
     runs = add_command(subparsers, "runs")
-    runs.add_argument("--db", required=True, metavar="PATH")
+    runs.add_argument("--db", required=True, metavar="DB", help=DB_HELP)
     runs.add_argument("--json", action="store_true")
     runs.set_defaults(func=list_runs)
 
     export = add_command(subparsers, "export")
-    export.add_argument("--db", required=True, metavar="PATH")
+    export.add_argument("--db", required=True, metavar="DB", help=DB_HELP)
     export.add_argument("--run", required=True, type=int, metavar="RUN")
     export.add_argument("--format", choices=("parquet", "csv"), default="parquet")
     export.add_argument("--stream", choices=("meter", "spectrometer", "simulated"),
@@ -61,7 +62,7 @@ def register(subparsers) -> None:
     export.set_defaults(func=export_run)
 
     simulate = add_command(subparsers, "simulate")
-    simulate.add_argument("--db", required=True, metavar="PATH")
+    simulate.add_argument("--db", required=True, metavar="DB", help=DB_HELP)
     simulate.add_argument("--run", required=True, type=int, metavar="GRID_RUN")
     simulate.add_argument("--characterization", required=True, type=int, metavar="CHAR_RUN")
     simulate.set_defaults(func=simulate_grid)

@@ -6,7 +6,7 @@ import numpy as np
 import pandas as pd
 
 from rig.analysis.comparison import compare_run
-from rig.commands import add_command
+from rig.commands import DB_HELP, add_command
 from rig.errors import InputError
 from rig.io.json_output import print_json
 from rig.io.output import check_output_path
@@ -26,8 +26,9 @@ def register(subparsers) -> None:
     )
     parser.add_argument("a", metavar="A.csv", nargs="?")
     parser.add_argument("b", metavar="B.csv", nargs="?")
-    parser.add_argument("--db", metavar="PATH",
-                        help="compare a stored grid run's meter readings (instead of A, B)")
+    parser.add_argument("--db", metavar="DB",
+                        help="compare a stored grid run's meter readings (instead of A, B); "
+                        + DB_HELP)
     parser.add_argument("--run", type=int, metavar="GRID_RUN")
     parser.add_argument("--characterization", type=int, metavar="CHAR_RUN",
                         help="the characterisation run the grid run was simulated from")

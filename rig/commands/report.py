@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from rig.commands import add_command
+from rig.commands import DB_HELP, add_command
 from rig.report import write_report
 
 
@@ -13,7 +13,7 @@ def register(subparsers) -> None:
         "summary.json (schema: docs/report.md), one PNG per figure and a self-contained "
         "report.html into DIR.",
     )
-    parser.add_argument("--db", required=True, metavar="PATH", help="the measurement store")
+    parser.add_argument("--db", required=True, metavar="DB", help=DB_HELP)
     parser.add_argument("--run", required=True, type=int, metavar="GRID_RUN")
     parser.add_argument("--characterization", type=int, metavar="CHAR_RUN",
                         help="the characterisation run of the simulation (default: the only "

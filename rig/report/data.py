@@ -27,7 +27,8 @@ WHITE = "D65"
 class ReportData:
     """Everything the summary, the figures and the page are made from."""
 
-    store_path: Path
+    store_path: Path | str
+    """The store, as --db named it (a file, or a PostgreSQL URL)."""
     grid: RunRecord
     characterization: RunRecord
     compared: RunComparison

@@ -2,15 +2,15 @@
 
 ``start`` begins a new run; ``resume`` continues one from its stored record
 (the campaign, rig and lab text kept in the store, never the files, which
-may have changed since). A lock file beside the store, held with ``flock``
-for the life of the process, refuses a second runner on the same run; the
-kernel releases it when the process dies, even by ``kill -9``.
+may have changed since). The run's lock (:meth:`rig.store.store.Store.lock_run`:
+a ``flock``'d file beside an SQLite store, an advisory lock on a PostgreSQL
+server), held for the life of the process, refuses a second runner on the same
+run; it goes when the process dies, even by ``kill -9``. ``db`` is whatever
+``--db`` gave: the store picks its backend from it.
 """
 
 from __future__ import annotations
 
-import fcntl
-import os
 import sys
 from contextlib import contextmanager, nullcontext
 from pathlib import Path
@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, TextIO
 from rig.campaign.plan import Campaign
 from rig.config.campaigns import campaign_from_toml, check_campaign_rig
 from rig.config.rigs import RigConfig, rig_from_toml
-from rig.errors import RigError
+from rig.errors import RigError, RunLockedError
 from rig.run.devices import open_devices
 from rig.run.runner import Runner, RunOutcome
 from rig.store.store import Store
@@ -28,42 +28,19 @@ if TYPE_CHECKING:
     from rig.config.virtual_lab import VirtualLabConfig
 
 
-class RunLocked(RigError):
-    """Another process is running this run."""
-
-
-def lock_path(db_path: Path, run_id: int) -> Path:
-    return Path(f"{db_path}.run{run_id}.lock")
+RunLocked = RunLockedError
+"""Another process is running this run (raised by the store's lock)."""
 
 
 @contextmanager
-def run_lock(db_path: Path, run_id: int):
-    """Hold the run's lock file for the block; refuse if another process holds it.
-
-    The file is opened without following a symbolic link and without truncating, so a
-    link planted in its place cannot make the runner clobber the file it points to.
-    """
-    path = lock_path(db_path, run_id)
-    try:
-        fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, 0o644)
-    except OSError as error:
-        raise RigError(f"{db_path}: cannot use the lock file {path} ({error.strerror}); it "
-                       "must be a plain file (not a link) that this user can write") from None
-    try:
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            raise RunLocked(f"{db_path}: run {run_id} is being measured by another process "
-                            f"(lock {path}); wait for it or stop it first") from None
-        try:
-            yield
-        finally:
-            fcntl.flock(fd, fcntl.LOCK_UN)
-    finally:
-        os.close(fd)
+def run_lock(db: str | Path, run_id: int):
+    """Hold the lock of run ``run_id`` of the store ``db`` for the block, as a runner does;
+    refuse (:class:`RunLocked`) if another process holds it."""
+    with Store.existing(db) as store, store.lock_run(run_id):
+        yield
 
 
-def _execute(db_path: Path, campaign: Campaign, rig: RigConfig,
+def _execute(db: str | Path, campaign: Campaign, rig: RigConfig,
              lab_config: VirtualLabConfig | None,
              run_id: int | None, record_dir: Path | None, faults: dict[str, str] | None,
              progress: TextIO | None) -> RunOutcome:
@@ -74,17 +51,17 @@ def _execute(db_path: Path, campaign: Campaign, rig: RigConfig,
         from rig.config.virtual_lab import check_campaign_lab
 
         check_campaign_lab(campaign, lab_config)
-    with Store(db_path) as store:
+    with Store(db) as store:
         if run_id is None:
-            return _measure(store, db_path, campaign, rig, lab_config, None, record_dir,
-                            faults, progress)
-        with run_lock(db_path, run_id):
+            return _measure(store, campaign, rig, lab_config, None, record_dir, faults,
+                            progress)
+        with store.lock_run(run_id):
             store.resume_run(run_id)
-            return _measure(store, db_path, campaign, rig, lab_config, run_id, record_dir,
-                            faults, progress)
+            return _measure(store, campaign, rig, lab_config, run_id, record_dir, faults,
+                            progress)
 
 
-def _measure(store: Store, db_path: Path, campaign: Campaign, rig: RigConfig,
+def _measure(store: Store, campaign: Campaign, rig: RigConfig,
              lab_config: VirtualLabConfig | None, run_id: int | None,
              record_dir: Path | None,
              faults: dict[str, str] | None, progress: TextIO | None) -> RunOutcome:
@@ -113,7 +90,7 @@ def _measure(store: Store, db_path: Path, campaign: Campaign, rig: RigConfig,
                 rig_toml=rig.toml_text, streams=campaign.instruments, virtual=virtual,
                 device_identities=identities, plan_steps=campaign.step_count(),
                 lab_toml=lab_config.toml_text if lab else None)
-            with run_lock(db_path, run_id):
+            with store.lock_run(run_id):
                 return (outcome := _run(store, run_id, campaign, devices, lab, progress))
         finally:
             devices.close(strict=outcome is not None and outcome.status == "completed")
@@ -156,13 +133,12 @@ def _lab_config(rig: RigConfig, lab_path=None, lab_toml: str | None = None,
 def start(db_path, campaign: Campaign, rig: RigConfig, *, lab_path=None,
           record_dir: Path | None = None, faults: dict[str, str] | None = None,
           progress: TextIO | None = STDERR) -> RunOutcome:
-    return _execute(Path(db_path), campaign, rig, _lab_config(rig, lab_path), None,
+    return _execute(db_path, campaign, rig, _lab_config(rig, lab_path), None,
                     record_dir, faults, _progress_stream(progress))
 
 
 def resume(db_path, run_id: int | None = None, *, faults: dict[str, str] | None = None,
            progress: TextIO | None = STDERR) -> RunOutcome:
-    db_path = Path(db_path)
     with Store.existing(db_path) as store:
         if run_id is None:
             unfinished = [r for r in store.runs() if r.status != "completed"]

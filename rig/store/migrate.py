@@ -7,34 +7,42 @@ older schema and names this command. The upgrade first copies the file
 in one transaction, rewrites each run's descriptors to the current data keys
 (keys the old schema lacked are marked nullable: older rows hold NULL there),
 and records the step in the ``migrations`` table. Nothing measured is changed.
+
+A PostgreSQL store (``--db postgresql://...``) is upgraded the same way, its DDL
+rendered for PostgreSQL, in one transaction (PostgreSQL's DDL is transactional, so a
+failed upgrade leaves the store as it was); there is no file to copy, so the backup is
+the lab's (``pg_dump``), taken before. It runs as the role that owns the tables.
 """
 
 from __future__ import annotations
 
 import json
 import sqlite3
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from rig import __version__
 from rig.errors import InputError, NotAStoreError, StoreError
 from rig.store.schema import (
     ADDED_IN_2,
     METER_DATA_KEYS,
-    MIGRATIONS,
     SCHEMA_VERSION,
+    migrations_sql,
     spectrometer_data_keys,
 )
-from rig.store.store import BUSY_TIMEOUT_S, timestamp
+from rig.store.store import BUSY_TIMEOUT_S, is_server_target, timestamp
 
 
 @dataclass(frozen=True)
 class Upgrade:
-    path: Path
+    path: Path | str
     from_version: int
     to_version: int
     backup: Path | None
-    """The copy of the file as it was; None when nothing needed doing."""
+    """The copy of the file as it was; None when nothing needed doing (and for a
+    PostgreSQL store, whose backup is the lab's)."""
 
 
 def _version(db: sqlite3.Connection, path: Path) -> int:
@@ -58,21 +66,32 @@ def _descriptor_v2(stream: str, old: dict) -> dict:
     return new
 
 
-def _to_2(db: sqlite3.Connection) -> None:
-    for statement in MIGRATIONS[1]:
-        db.execute(statement)
-    rows = db.execute("SELECT run_id, stream, data_keys FROM descriptors").fetchall()
+def _to_2(execute: Callable[[str, tuple], Any], dialect: str) -> None:
+    for statement in migrations_sql(dialect)[1]:
+        execute(statement, ())
+    rows = execute("SELECT run_id, stream, data_keys FROM descriptors", ()).fetchall()
     for run_id, stream, keys in rows:
-        db.execute("UPDATE descriptors SET data_keys = ? WHERE run_id = ? AND stream = ?",
-                   (json.dumps(_descriptor_v2(stream, json.loads(keys)), sort_keys=True),
-                    run_id, stream))
+        execute("UPDATE descriptors SET data_keys = ? WHERE run_id = ? AND stream = ?",
+                (json.dumps(_descriptor_v2(stream, json.loads(keys)), sort_keys=True),
+                 run_id, stream))
 
 
 STEPS = {1: _to_2}
 
 
+def _apply(execute: Callable[[str, tuple], Any], version: int, dialect: str) -> None:
+    for step in range(version, SCHEMA_VERSION):
+        STEPS[step](execute, dialect)
+        execute("INSERT INTO migrations VALUES (?, ?, ?, ?)",
+                (step, step + 1, __version__, timestamp()))
+    execute("UPDATE schema_version SET version = ?", (SCHEMA_VERSION,))
+
+
 def upgrade_store(path: str | Path) -> Upgrade:
-    """Upgrade the store at ``path`` to :data:`SCHEMA_VERSION`, keeping a backup."""
+    """Upgrade the store at ``path`` (a file, or a PostgreSQL URL) to
+    :data:`SCHEMA_VERSION`, keeping a backup of a file."""
+    if is_server_target(path):
+        return _upgrade_server(str(path))
     path = Path(path)
     if not path.is_file() or path.stat().st_size == 0:
         raise InputError(f"--db {path}: no such store" if not path.exists()
@@ -97,11 +116,7 @@ def upgrade_store(path: str | Path) -> Upgrade:
         copy.close()
         db.execute("BEGIN IMMEDIATE")
         try:
-            for step in range(version, SCHEMA_VERSION):
-                STEPS[step](db)
-                db.execute("INSERT INTO migrations VALUES (?, ?, ?, ?)",
-                           (step, step + 1, __version__, timestamp()))
-            db.execute("UPDATE schema_version SET version = ?", (SCHEMA_VERSION,))
+            _apply(db.execute, version, "sqlite")
             db.execute("COMMIT")
         except BaseException:
             db.execute("ROLLBACK")
@@ -112,5 +127,42 @@ def upgrade_store(path: str | Path) -> Upgrade:
             raise NotAStoreError(f"{path}: not a spectral-rig store ({error}); nothing was "
                                  "changed") from None
         raise StoreError(f"{path}: upgrade failed, nothing was changed ({error})") from None
+    finally:
+        db.close()
+
+
+def _upgrade_server(target: str) -> Upgrade:
+    import psycopg
+
+    from rig.store.postgres import connect
+
+    db = connect(target)
+
+    def execute(sql: str, params: tuple) -> Any:
+        return db.execute(sql.replace("?", "%s"), params)
+
+    try:
+        with db.transaction():
+            tables = {r[0] for r in execute("SELECT table_name FROM information_schema.tables "
+                                            "WHERE table_schema = current_schema()", ())}
+            if "schema_version" not in tables:
+                raise NotAStoreError(f"{target}: not a spectral-rig store (no schema_version "
+                                     "table); nothing was changed")
+            # one upgrade at a time, and no store opened meanwhile sees half of one
+            execute("LOCK TABLE schema_version IN ACCESS EXCLUSIVE MODE", ())
+            versions = [r[0] for r in execute("SELECT version FROM schema_version", ())]
+            if len(versions) != 1 or not isinstance(versions[0], int):
+                raise StoreError(f"{target}: damaged store: schema_version holds {versions!r}")
+            version = versions[0]
+            if version > SCHEMA_VERSION:
+                raise NotAStoreError(f"{target}: schema version {version} is newer than this "
+                                     f"spectral-rig's ({SCHEMA_VERSION}); nothing was changed")
+            if version < SCHEMA_VERSION:
+                _apply(execute, version, "postgresql")
+        return Upgrade(target, version, SCHEMA_VERSION, None)
+    except psycopg.Error as error:
+        text = " ".join(str(error).split())
+        raise StoreError(f"{target}: upgrade failed, nothing was changed ({text}); run it as "
+                         "the role that owns the tables") from None
     finally:
         db.close()

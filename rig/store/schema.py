@@ -1,7 +1,7 @@
 """The store's schema as data: tables, columns, the streams' data keys, and their SQL.
 
 One definition serves every SQL dialect the store speaks: :func:`schema_sql`
-renders it for a dialect (today ``sqlite``). The event tables are not written
+renders it for a dialect (``sqlite``, ``postgresql``). The event tables are not written
 out by hand: each stream's columns follow from its data keys
 (:data:`STREAM_DATA_KEYS`), the same keys its descriptor stores and every
 event is checked against. Column by column, with units: ``docs/storage.md``.
@@ -134,13 +134,21 @@ _EVENT_HEAD = (
 _MEASURED_AT = Column("measured_at", "text", not_null=True)
 
 
+ADDED_IN_2 = {"meter": ("battery_low",), "spectrometer": ("averages", "saturated")}
+"""Data keys that version 2 added, per stream: NULL in rows written before it."""
+
+
 def _event_table(stream: str) -> Table:
     checks = ()
     if stream == "spectrometer":
         checks = ("{octet_length}(spectral_values) = wavelength_count * "
                   "CASE value_dtype WHEN '<f4' THEN 4 ELSE 8 END",)
-    return Table(STREAM_TABLES[stream],
-                 _EVENT_HEAD + event_columns(STREAM_DATA_KEYS[stream]) + (_MEASURED_AT,),
+    # The columns version 2 added take NULL in every store, new or upgraded, as an upgraded
+    # one's older rows hold it: one table definition, so rows move between stores (`rig
+    # sync`); a new run's descriptor still requires them.
+    columns = tuple(Column(c.name, c.type) if c.name in ADDED_IN_2[stream] else c
+                    for c in event_columns(STREAM_DATA_KEYS[stream]))
+    return Table(STREAM_TABLES[stream], _EVENT_HEAD + columns + (_MEASURED_AT,),
                  unique=(("run_id", "step_index", "repeat"),), checks=checks)
 
 
@@ -190,14 +198,26 @@ TABLES = (
         unique=(("grid_run_id", "char_run_id", "step_index"),)),
 )
 TABLE_NAMES = tuple(t.name for t in TABLES)
+TABLES_BY_NAME = {t.name: t for t in TABLES}
+COLUMN_NAMES = {c.name.lower(): c.name for t in TABLES for c in t.columns}
+"""Lower-case column name -> its spelling in the schema (``x`` -> ``X``)."""
 
 DIALECTS = {
     "sqlite": {"integer": "INTEGER", "real": "REAL", "text": "TEXT", "blob": "BLOB",
                "boolean": "INTEGER", "key": "INTEGER PRIMARY KEY AUTOINCREMENT",
                "octet_length": "length"},
+    "postgresql": {"integer": "BIGINT", "real": "DOUBLE PRECISION", "text": "TEXT",
+                   "blob": "BYTEA", "boolean": "BOOLEAN",
+                   "key": "BIGINT GENERATED ALWAYS AS IDENTITY PRIMARY KEY",
+                   "octet_length": "octet_length"},
 }
 """Per dialect: the SQL type of each column type, of a self-numbering key, and the name
-of the byte-length function. SQLite keeps booleans as 0/1 integers."""
+of the byte-length function. SQLite keeps booleans as 0/1 integers; PostgreSQL's integers
+are 64-bit as SQLite's are, and its keys, like AUTOINCREMENT's, are never reused.
+
+Column names are written unquoted, so PostgreSQL folds them to lower case (``X`` is
+``x`` there); :data:`COLUMN_NAMES` gives each its spelling here, for the names a query
+returns."""
 
 
 def column_sql(column: Column, dialect: str) -> str:
@@ -235,14 +255,17 @@ def add_column_sql(table: str, column: Column, dialect: str = "sqlite") -> str:
     return f"ALTER TABLE {table} ADD COLUMN {column_sql(column, dialect)}"
 
 
-ADDED_IN_2 = {"meter": ("battery_low",), "spectrometer": ("averages", "saturated")}
-"""Data keys that version 2 added, per stream: NULL in rows written before it."""
-MIGRATIONS = {
-    1: [add_column_sql("meter_readings", Column("battery_low", "boolean")),
-        add_column_sql("spectra", Column("averages", "integer")),
-        add_column_sql("spectra", Column("saturated", "boolean")),
-        "CREATE TABLE migrations (from_version INTEGER NOT NULL, to_version INTEGER NOT NULL, "
-        "software_version TEXT NOT NULL, at TEXT NOT NULL)"],
-}
-"""Statements that take a store from version N to N + 1 (SQLite). A run's descriptors are
-rewritten by the migration too (the keys added, nullable, since older rows lack them)."""
+def migrations_sql(dialect: str = "sqlite") -> dict[int, list[str]]:
+    """Statements that take a store from version N to N + 1, in ``dialect``. A run's
+    descriptors are rewritten by the migration too (the keys added, nullable, since older
+    rows lack them)."""
+    return {
+        1: [add_column_sql("meter_readings", Column("battery_low", "boolean"), dialect),
+            add_column_sql("spectra", Column("averages", "integer"), dialect),
+            add_column_sql("spectra", Column("saturated", "boolean"), dialect),
+            table_sql(TABLES_BY_NAME["migrations"], dialect)],
+    }
+
+
+MIGRATIONS = migrations_sql("sqlite")
+"""The migrations of an SQLite store (see :func:`migrations_sql`)."""

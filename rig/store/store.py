@@ -1,4 +1,4 @@
-"""The measurement store: one SQLite file, written as the run goes, safe to kill.
+"""The measurement store: written as the run goes, safe to kill; SQLite or PostgreSQL.
 
 Tables follow the start / descriptor / event / stop document model: a row of
 ``runs`` is the start (and, once finished, the stop) of a run; ``descriptors``
@@ -10,27 +10,35 @@ schema is in :mod:`rig.store.schema`; column by column, with units, in
 ``docs/storage.md``. Tables as pandas frames: :mod:`rig.store.readers` (this
 module imports no pandas, so the runner's path stays light).
 
-Durability: WAL journal, ``synchronous = FULL``, and one transaction per
-event, committed before the record call returns. A ``kill -9`` loses at most
-the measurement in flight, and a power cut loses nothing that was committed.
+``Store(db)`` is the one entry point: ``db`` is an SQLite file's path
+(:class:`rig.store.sqlite.SQLiteStore`, the embedded default) or a PostgreSQL
+server's ``postgresql://`` URL or libpq ``service=NAME``
+(:class:`rig.store.postgres.PostgresStore`); both keep the interface of this
+class, so nothing above the store knows which database it has.
+
+Durability: one transaction per event, committed (and, on SQLite with WAL and
+``synchronous = FULL``, on PostgreSQL with ``synchronous_commit = on``, flushed
+to disk) before the record call returns. A ``kill -9`` loses at most the
+measurement in flight, and a power cut loses nothing that was committed.
 
 Recording a step again (same run, step index, repeat) is a no-op that
 returns ``False``, so a resumed run may re-record freely; it is an error if
 the stored row has other levels or kind, since then the plan has changed.
 
-Opening never writes into a file that is not a spectral-rig store: a file
-that is not SQLite, a foreign SQLite file, an empty file, a store missing a
-table, or a store of another schema version is refused with one line, before
-anything (WAL mode included) is written.
+Opening never writes into a file or database that is not a spectral-rig store:
+a file that is not SQLite, a foreign SQLite file or database, an empty file, a
+store missing a table, or a store of another schema version is refused with
+one line, before anything (WAL mode included) is written.
 """
 
 from __future__ import annotations
 
 import json
 import math
-import sqlite3
+import re
 import uuid
 from collections.abc import Iterable, Mapping, Sequence
+from contextlib import AbstractContextManager
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -39,7 +47,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from rig import __version__
-from rig.errors import InputError, NotAStoreError, StoreError, UnknownRunError
+from rig.errors import NotAStoreError, StoreError, UnknownRunError
 from rig.store.schema import (
     BLOB_DTYPES,
     BUSY_TIMEOUT_S,
@@ -52,9 +60,11 @@ from rig.store.schema import (
     STREAMS,
     TABLE_NAMES,
     event_columns,
-    schema_sql,
     spectrometer_data_keys,
 )
+
+__all__ = ["BUSY_TIMEOUT_S", "RunRecord", "StepLike", "Store", "encode_event",
+           "check_schema_version", "is_server_target", "timestamp"]
 
 
 class StepLike(Protocol):
@@ -100,60 +110,72 @@ def timestamp(at: datetime | None = None) -> str:
     return at.astimezone(UTC).isoformat(timespec="microseconds")
 
 
-def _sqlite_error(path: Path, error: sqlite3.Error) -> StoreError:
-    text = str(error)
-    if "readonly" in text or "read-only" in text:
-        return StoreError(f"{path}: the store is read-only ({text}); make the file and its "
-                          "folder writable, or use a command that only reads it")
-    if "not a database" in text:
-        return NotAStoreError(f"{path}: not a spectral-rig store ({text}); nothing was "
-                              "written into it")
-    if "malformed" in text:
-        return StoreError(f"{path}: damaged store ({text})")
-    return StoreError(f"{path}: store error ({text})")
+def check_schema_version(where: Path | str, versions: list, tables: set[str],
+                         upgrade_note: str) -> None:
+    """Refuse a store whose ``schema_version`` rows are not this code's version, or that
+    misses a table: before anything is written into it."""
+    if len(versions) != 1 or not isinstance(versions[0], int):
+        raise StoreError(f"{where}: damaged store: schema_version holds {versions!r}, "
+                         "expected one version number")
+    version = versions[0]
+    if version < SCHEMA_VERSION:
+        raise NotAStoreError(
+            f"{where}: store schema version {version}, older than the version "
+            f"{SCHEMA_VERSION} spectral-rig {__version__} reads; upgrade it with: rig store "
+            f"upgrade --db {where} ({upgrade_note})")
+    if version > SCHEMA_VERSION:
+        raise NotAStoreError(
+            f"{where}: store schema version {version}, newer than the version "
+            f"{SCHEMA_VERSION} spectral-rig {__version__} reads; open it with the "
+            "spectral-rig version that wrote it")
+    missing = [t for t in TABLE_NAMES if t not in tables]
+    if missing:
+        raise StoreError(f"{where}: damaged store: missing table(s) {', '.join(missing)}")
+
+
+_SERVER_URL = re.compile(r"^postgres(ql)?://", re.IGNORECASE)
+_CONNINFO = re.compile(r"^\s*(service|host|hostaddr|dbname|user|port)\s*=")
+
+
+def is_server_target(db: str | Path) -> bool:
+    """Whether ``--db`` names a PostgreSQL server (a ``postgresql://`` or ``postgres://``
+    URL, or a libpq ``key=value`` string such as ``service=lab``) rather than a file."""
+    return isinstance(db, str) and bool(_SERVER_URL.match(db) or _CONNINFO.match(db))
 
 
 class Store:
-    """A measurement store in the SQLite file ``path``.
-
-    ``Store(path)`` opens it for writing, creating it when the path does not exist;
+    """A measurement store: ``Store(db)`` opens it for writing, creating it when it does
+    not exist yet (an SQLite file; the tables in an empty PostgreSQL database);
     :meth:`existing` opens one that must exist, read-only if asked.
+
+    ``db`` chooses the backend (:func:`is_server_target`): the object is a
+    :class:`rig.store.sqlite.SQLiteStore` or a :class:`rig.store.postgres.PostgresStore`,
+    each a ``Store`` with this interface.
     """
 
-    @classmethod
-    def existing(cls, path: str | Path, *, read_only: bool = False) -> Store:
-        """Open a store that must already exist: reading a mistyped path must not create one."""
-        if not Path(path).is_file():
-            raise InputError(f"--db {path}: no such store")
-        return cls(path, read_only=read_only)
+    path: Path | str
+    """Where the store is, as messages name it: the file, or the URL / service (which
+    never holds a password: one is refused)."""
+    read_only: bool
 
-    def __init__(self, path: str | Path, *, read_only: bool = False) -> None:
-        self.path = Path(path)
-        self.read_only = read_only
-        self._descriptors: dict[tuple[int, str], dict[str, dict[str, Any]]] = {}
-        if self.path.exists() and not self.path.is_file():
-            raise NotAStoreError(f"{self.path}: is a folder, not a store file")
-        if self.path.is_file() and self.path.stat().st_size == 0:
-            raise NotAStoreError(f"{self.path}: an empty file (0 bytes), not a spectral-rig "
-                             "store; nothing was written into it: delete it or give another "
-                             "path")
-        try:
-            if read_only:
-                self._db = sqlite3.connect(f"file:{self.path}?mode=ro", uri=True,
-                                           timeout=BUSY_TIMEOUT_S, isolation_level=None)
+    def __new__(cls, db: str | Path, *args: Any, **kwargs: Any) -> Store:
+        if cls is Store:
+            if is_server_target(db):
+                from rig.store.postgres import PostgresStore
+                cls = PostgresStore
             else:
-                self._db = sqlite3.connect(self.path, timeout=BUSY_TIMEOUT_S,
-                                           isolation_level=None)  # autocommit: we say BEGIN
-        except sqlite3.Error as error:
-            raise StoreError(f"{self.path}: cannot be opened as a store ({error})") from None
-        try:
-            self._configure()
-        except sqlite3.Error as error:
-            self._db.close()
-            raise _sqlite_error(self.path, error) from None
-        except StoreError:
-            self._db.close()
-            raise
+                from rig.store.sqlite import SQLiteStore
+                cls = SQLiteStore
+        return super().__new__(cls)
+
+    @classmethod
+    def existing(cls, db: str | Path, *, read_only: bool = False) -> Store:
+        """Open a store that must already exist: reading a mistyped path must not create one."""
+        return cls(db, read_only=read_only, create=False)
+
+    def __init__(self, db: str | Path, *, read_only: bool = False,
+                 create: bool = True) -> None:
+        raise NotImplementedError  # pragma: no cover - __new__ picks a backend
 
     def __enter__(self) -> Store:
         return self
@@ -162,59 +184,30 @@ class Store:
         self.close()
 
     def close(self) -> None:
-        self._db.close()
+        raise NotImplementedError
 
-    def _configure(self) -> None:
-        tables = {r[0] for r in self._db.execute("SELECT name FROM sqlite_master "
-                                                 "WHERE type = 'table'")}
-        if tables:
-            self._check_schema(tables)  # before any write: a foreign file stays untouched
-        if self.read_only:
-            self._db.execute("PRAGMA query_only = ON")
-            return
-        self._db.execute("PRAGMA foreign_keys = ON")
-        mode = self._db.execute("PRAGMA journal_mode = WAL").fetchone()[0]
-        if mode != "wal":
-            raise StoreError(f"{self.path}: the file system refused WAL mode (got {mode!r}); "
-                             "put the store on a local disk")
-        self._db.execute("PRAGMA synchronous = FULL")
-        if not tables:
-            self._create()
+    # -- what each backend provides ------------------------------------------------------
 
-    def _create(self) -> None:
-        self._db.execute("BEGIN IMMEDIATE")  # a second process creating at once waits
-        if not self._db.execute("SELECT 1 FROM sqlite_master").fetchone():
-            # executescript() would commit the open transaction first; run each
-            # statement inside it instead, so the schema appears all at once.
-            for statement in schema_sql("sqlite"):
-                self._db.execute(statement)
-            self._db.execute("INSERT INTO schema_version VALUES (?, ?)",
-                             (SCHEMA_VERSION, timestamp()))
-        self._db.execute("COMMIT")
+    def _execute(self, sql: str, params: Sequence[Any] = ()) -> Any:
+        """Run one statement (``?`` placeholders) and return its cursor; a database error
+        is raised as a :class:`StoreError` naming the store."""
+        raise NotImplementedError
 
-    def _check_schema(self, tables: set[str]) -> None:
-        if "schema_version" not in tables:
-            raise NotAStoreError(f"{self.path}: an SQLite file but not a spectral-rig store "
-                             "(no schema_version table); nothing was written into it")
-        versions = [r[0] for r in self._db.execute("SELECT version FROM schema_version")]
-        if len(versions) != 1 or not isinstance(versions[0], int):
-            raise StoreError(f"{self.path}: damaged store: schema_version holds {versions!r}, "
-                             "expected one version number")
-        version = versions[0]
-        if version < SCHEMA_VERSION:
-            raise NotAStoreError(
-                f"{self.path}: store schema version {version}, older than the version "
-                f"{SCHEMA_VERSION} spectral-rig {__version__} reads; upgrade it with: rig store "
-                f"upgrade --db {self.path} (a backup of the file is kept)")
-        if version > SCHEMA_VERSION:
-            raise NotAStoreError(
-                f"{self.path}: store schema version {version}, newer than the version "
-                f"{SCHEMA_VERSION} spectral-rig {__version__} reads; open it with the "
-                "spectral-rig version that wrote it")
-        missing = [t for t in TABLE_NAMES if t not in tables]
-        if missing:
-            raise StoreError(f"{self.path}: damaged store: missing table(s) "
-                             f"{', '.join(missing)}")
+    def _executemany(self, sql: str, rows: Iterable[Sequence[Any]]) -> None:
+        raise NotImplementedError
+
+    def _transaction(self) -> AbstractContextManager[None]:
+        """A block whose statements commit together, or not at all when it raises."""
+        raise NotImplementedError
+
+    def lock_run(self, run_id: int) -> AbstractContextManager[None]:
+        """Hold the run's lock for the block, refusing (:class:`rig.errors.RunLockedError`)
+        when another process holds it: one runner per run. The lock goes when the process
+        dies, even by ``kill -9``."""
+        raise NotImplementedError
+
+    def _column_names(self, cursor: Any) -> list[str]:
+        return [d[0] for d in cursor.description]
 
     # -- start, resume, stop ------------------------------------------------------------
 
@@ -236,15 +229,14 @@ class Store:
         keys = {**STREAM_DATA_KEYS, "spectrometer": spectrometer_data_keys(spectral_unit)}
         now = timestamp()
         with self._transaction():
-            cursor = self._db.execute(
+            run_id = int(self._execute(
                 "INSERT INTO runs (uid, campaign_name, campaign_toml, rig_toml, "
                 "software_version, device_identities, virtual, plan_steps, started_at, status, "
-                "lab_toml) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, 'running', ?)",
+                "lab_toml) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, 'running', ?) RETURNING run_id",
                 (str(uuid.uuid4()), campaign_name, campaign_toml, rig_toml, software_version,
-                 json.dumps(dict(device_identities or {}), sort_keys=True), int(virtual),
-                 plan_steps, now, lab_toml))
-            run_id = int(cursor.lastrowid)
-            self._db.executemany(
+                 json.dumps(dict(device_identities or {}), sort_keys=True), bool(virtual),
+                 plan_steps, now, lab_toml)).fetchone()[0])
+            self._executemany(
                 "INSERT INTO descriptors VALUES (?, ?, ?, ?)",
                 [(run_id, s, json.dumps(keys[s], sort_keys=True), now) for s in streams])
             self._log(run_id, "started")
@@ -258,7 +250,7 @@ class Store:
         was = f"resumed (was {record.status}" + (f": {record.stop_reason})"
                                                  if record.stop_reason else ")")
         with self._transaction():
-            self._db.execute("UPDATE runs SET status = 'running', stopped_at = NULL, "
+            self._execute("UPDATE runs SET status = 'running', stopped_at = NULL, "
                              "stop_reason = NULL WHERE run_id = ?", (run_id,))
             self._log(run_id, was)
 
@@ -267,7 +259,7 @@ class Store:
         if status not in FINAL_STATUSES:
             raise StoreError(f"status {status!r}: expected one of {', '.join(FINAL_STATUSES)}")
         with self._transaction():
-            updated = self._db.execute(
+            updated = self._execute(
                 "UPDATE runs SET status = ?, stop_reason = ?, stopped_at = ? "
                 "WHERE run_id = ? AND status = 'running'",
                 (status, reason or None, timestamp(), run_id)).rowcount
@@ -292,16 +284,22 @@ class Store:
         index, repeat).
         """
         keys = self._recording_keys(run_id, stream)
+        columns, values = self._event_values(run_id, stream, keys, data, measured_at)
+        return self._insert_event(STREAM_TABLES[stream], run_id, step, columns, values)
+
+    def _event_values(self, run_id: int, stream: str, keys: Mapping[str, dict[str, Any]],
+                      data: Mapping[str, Any], measured_at: datetime | None
+                      ) -> tuple[list[str], tuple]:
+        """The storage columns and values of an event, checked against ``keys``."""
         values = encode_event(keys, data, f"{self.path}: run {run_id} {stream} event")
         columns = [c.name for c in event_columns(keys)]
-        return self._insert_event(STREAM_TABLES[stream], run_id, step,
-                                  [*columns, "measured_at"],
-                                  (*(values[c] for c in columns), timestamp(measured_at)))
+        return ([*columns, "measured_at"],
+                (*(values[c] for c in columns), timestamp(measured_at)))
 
     def record_failure(self, run_id: int, step: StepLike, *, device: str, command: str,
                        message: str, at: datetime | None = None) -> None:
         """Record a device failure at a step (the ``skip`` policy, or each failed retry)."""
-        self._db.execute(
+        self._execute(
             "INSERT INTO failures (run_id, step_index, repeat, device, command, message, at) "
             "VALUES (?, ?, ?, ?, ?, ?, ?)",
             (run_id, step.index, step.repeat, device, command, message, timestamp(at)))
@@ -314,7 +312,7 @@ class Store:
         streams = [stream] if stream else self.run(run_id).streams
         done: set[tuple[int, int]] | None = None
         for name in streams:
-            rows = set(self._db.execute(f"SELECT step_index, repeat FROM {STREAM_TABLES[name]} "
+            rows = set(self._execute(f"SELECT step_index, repeat FROM {STREAM_TABLES[name]} "
                                         "WHERE run_id = ?", (run_id,)))
             done = rows if done is None else done & rows
         return done or set()
@@ -322,17 +320,17 @@ class Store:
     # -- reading ------------------------------------------------------------------------
 
     def runs(self) -> list[RunRecord]:
-        return [self.run(r[0]) for r in self._db.execute("SELECT run_id FROM runs "
+        return [self.run(r[0]) for r in self._execute("SELECT run_id FROM runs "
                                                          "ORDER BY run_id")]
 
     def run(self, run_id: int) -> RunRecord:
-        row = self._db.execute(
+        row = self._execute(
             "SELECT run_id, uid, campaign_name, campaign_toml, rig_toml, software_version, "
             "device_identities, virtual, plan_steps, started_at, stopped_at, status, "
             "stop_reason, lab_toml FROM runs WHERE run_id = ?", (run_id,)).fetchone()
         if row is None:
             self._require_runs(run_id)
-        streams = tuple(r[0] for r in self._db.execute(
+        streams = tuple(r[0] for r in self._execute(
             "SELECT stream FROM descriptors WHERE run_id = ? ORDER BY stream", (run_id,)))
         try:
             return RunRecord(row[0], row[1], row[2], row[3], row[4], row[5], json.loads(row[6]),
@@ -347,7 +345,7 @@ class Store:
         """Per stream: data key -> {dtype, shape, units, nullable, ...}."""
         self._require_runs(run_id)
         found = {}
-        for stream, keys in self._db.execute(
+        for stream, keys in self._execute(
                 "SELECT stream, data_keys FROM descriptors WHERE run_id = ?", (run_id,)):
             try:
                 found[stream] = json.loads(keys)
@@ -362,7 +360,7 @@ class Store:
         run's spectra of ``kinds`` (default all), ordered by (step_index, repeat)."""
         self._require_runs(run_id)
         kinds = tuple(kinds or KINDS)
-        rows = self._db.execute(
+        rows = self._execute(
             f"SELECT {', '.join(LEVEL_COLUMNS)}, wavelength_start_nm, "
             f"wavelength_step_nm, wavelength_count, value_dtype, spectral_values FROM spectra "
             f"WHERE run_id = ? AND kind IN ({', '.join('?' * len(kinds))}) "
@@ -385,16 +383,14 @@ class Store:
 
     def run_log(self, run_id: int) -> list[tuple[str, str]]:
         """(time, message) of the run's log lines, in order."""
-        return list(self._db.execute("SELECT at, message FROM run_log WHERE run_id = ? "
+        return list(self._execute("SELECT at, message FROM run_log WHERE run_id = ? "
                                      "ORDER BY log_id", (run_id,)))
 
     def rows(self, sql: str, params: Sequence[Any] = ()) -> tuple[list[str], list[tuple]]:
-        """(column names, rows) of a query: what the readers build frames from."""
-        try:
-            cursor = self._db.execute(sql, tuple(params))
-        except sqlite3.Error as error:
-            raise _sqlite_error(self.path, error) from None
-        return [d[0] for d in cursor.description], cursor.fetchall()
+        """(column names, rows) of a query (``?`` placeholders): what the readers build
+        frames from. Names are spelled as in the schema (``X``), on every backend."""
+        cursor = self._execute(sql, tuple(params))
+        return self._column_names(cursor), cursor.fetchall()
 
     def require_runs(self, *run_ids: int) -> None:
         """Refuse a run id that is not here, so a reader never mistakes it for an empty run."""
@@ -413,36 +409,36 @@ class Store:
         if XYZ.shape != (step_index.size, 3) or step_index.ndim != 1:
             raise StoreError(f"step_index {step_index.shape} and XYZ {XYZ.shape}: expected "
                              "(N,) and (N, 3)")
+        if np.unique(step_index).size != step_index.size:
+            raise StoreError(f"{self.path}: simulated XYZ of run {grid_run_id}: step_index "
+                             "holds a step twice; give each step once")
         self._require_runs(grid_run_id, char_run_id)
         now = timestamp()
         rows = [(grid_run_id, char_run_id, int(i),
                  *(float(v) if math.isfinite(v) else None for v in xyz), software_version, now)
                 for i, xyz in zip(step_index, XYZ, strict=True)]
         with self._transaction():
-            self._db.execute("DELETE FROM simulated_xyz WHERE grid_run_id = ? "
+            self._execute("DELETE FROM simulated_xyz WHERE grid_run_id = ? "
                              "AND char_run_id = ?", (grid_run_id, char_run_id))
-            self._db.executemany("INSERT INTO simulated_xyz VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
-                                 rows)
+            self._executemany("INSERT INTO simulated_xyz VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
+                              rows)
         return len(rows)
 
     # -- internals ----------------------------------------------------------------------
 
-    def _transaction(self) -> _Transaction:
-        return _Transaction(self._db, self.path)
-
     def _log(self, run_id: int, message: str) -> None:
-        self._db.execute("INSERT INTO run_log (run_id, at, message) VALUES (?, ?, ?)",
+        self._execute("INSERT INTO run_log (run_id, at, message) VALUES (?, ?, ?)",
                          (run_id, timestamp(), message))
 
     def _status(self, run_id: int) -> str:
-        row = self._db.execute("SELECT status FROM runs WHERE run_id = ?", (run_id,)).fetchone()
+        row = self._execute("SELECT status FROM runs WHERE run_id = ?", (run_id,)).fetchone()
         return f"status {row[0]}" if row else "no such run"
 
     def _recording_keys(self, run_id: int, stream: str) -> dict[str, dict[str, Any]]:
         """The stream's data keys, after checking the run records now and has the stream."""
         if stream not in STREAMS:
             raise StoreError(f"stream {stream!r}: expected one of {', '.join(STREAMS)}")
-        row = self._db.execute("SELECT status FROM runs WHERE run_id = ?", (run_id,)).fetchone()
+        row = self._execute("SELECT status FROM runs WHERE run_id = ?", (run_id,)).fetchone()
         if row is None:
             raise StoreError(f"{self.path}: no run {run_id}")
         if row[0] != "running":
@@ -458,56 +454,46 @@ class Store:
 
     def _insert_event(self, table: str, run_id: int, step: StepLike, columns: list[str],
                       values: tuple) -> bool:
+        return self._insert_row(table, self._event_head(run_id, step), columns, values)
+
+    @staticmethod
+    def _event_head(run_id: int, step: StepLike) -> tuple:
+        """(run_id, step_index, repeat, kind, level_R, level_G, level_B, level_Y)."""
         if step.kind not in KINDS:
             raise StoreError(f"step kind {step.kind!r}: expected one of {', '.join(KINDS)}")
         levels = tuple(int(v) for v in step.levels)
         if len(levels) != 4:
             raise StoreError(f"step levels {step.levels!r}: expected (R, G, B, Y)")
-        head = (run_id, step.index, step.repeat, step.kind, *levels)
+        return (run_id, int(step.index), int(step.repeat), step.kind, *levels)
+
+    def _insert_row(self, table: str, head: tuple, columns: list[str], values: tuple) -> bool:
+        """Insert one event row; False (nothing written) when its step is stored already."""
         marks = ", ".join("?" * (len(head) + len(values)))
         # One statement in autocommit mode: one transaction, committed on return.
-        try:
-            inserted = self._db.execute(
-                f"INSERT INTO {table} (run_id, step_index, repeat, kind, "
-                f"{', '.join(LEVEL_COLUMNS)}, {', '.join(columns)}) VALUES ({marks}) "
-                "ON CONFLICT (run_id, step_index, repeat) DO NOTHING", head + values).rowcount
-        except sqlite3.Error as error:
-            raise _sqlite_error(self.path, error) from None
+        inserted = self._execute(
+            f"INSERT INTO {table} (run_id, step_index, repeat, kind, "
+            f"{', '.join(LEVEL_COLUMNS)}, {', '.join(columns)}) VALUES ({marks}) "
+            "ON CONFLICT (run_id, step_index, repeat) DO NOTHING", head + values).rowcount
         if inserted:
             return True
-        stored = self._db.execute(
+        run_id, index, repeat, kind, *levels = head
+        stored = self._execute(
             f"SELECT kind, {', '.join(LEVEL_COLUMNS)} FROM {table} WHERE run_id = ? "
-            "AND step_index = ? AND repeat = ?", (run_id, step.index, step.repeat)).fetchone()
-        if tuple(stored) != (step.kind, *levels):
+            "AND step_index = ? AND repeat = ?", (run_id, index, repeat)).fetchone()
+        if tuple(stored) != (kind, *levels):
             raise StoreError(
-                f"{self.path}: run {run_id} step {step.index} repeat {step.repeat} is stored as "
-                f"{stored[0]} {stored[1:]}, now given as {step.kind} {levels}: the plan has "
-                "changed since the run started; resume from the campaign text in the run record"
-            )
+                f"{self.path}: run {run_id} step {index} repeat {repeat} is stored as "
+                f"{stored[0]} {tuple(stored[1:])}, now given as {kind} {tuple(levels)}: the plan "
+                "has changed since the run started; resume from the campaign text in the run "
+                "record")
         return False
 
     def _require_runs(self, *run_ids: int) -> None:
-        ids = [r[0] for r in self._db.execute("SELECT run_id FROM runs ORDER BY run_id")]
+        ids = [r[0] for r in self._execute("SELECT run_id FROM runs ORDER BY run_id")]
         for run_id in run_ids:
             if run_id not in ids:
                 raise UnknownRunError(f"{self.path}: no run {run_id} (runs here: "
                                       f"{', '.join(map(str, ids)) or 'none'})")
-
-
-class _Transaction:
-    """``BEGIN IMMEDIATE`` ... ``COMMIT``, or ``ROLLBACK`` when the block raises."""
-
-    def __init__(self, db: sqlite3.Connection, path: Path) -> None:
-        self._db, self._path = db, path
-
-    def __enter__(self) -> None:
-        try:
-            self._db.execute("BEGIN IMMEDIATE")
-        except sqlite3.Error as error:
-            raise _sqlite_error(self._path, error) from None
-
-    def __exit__(self, exc_type, exc, tb) -> None:
-        self._db.execute("ROLLBACK" if exc_type else "COMMIT")
 
 
 # -- checking and encoding an event against its descriptor ------------------------------
@@ -522,7 +508,7 @@ def _check_scalar(key: dict[str, Any], value: Any) -> Any:
     if dtype == "boolean":
         if not isinstance(value, bool | np.bool_):
             raise ValueError(f"{value!r} is not a boolean")
-        return int(bool(value))
+        return bool(value)
     if dtype == "integer":
         if isinstance(value, bool | np.bool_) or not isinstance(value, int | np.integer):
             raise ValueError(f"{value!r} is not an integer")

@@ -116,13 +116,15 @@ def test_skip_policy_records_the_failure_and_goes_on(tmp_path):
     assert "over range" in failures.loc[0, "message"]
 
 
-def test_a_second_runner_on_the_same_run_is_refused(tmp_path):
-    db = tmp_path / "lab.sqlite"
-    with run_lock(db, 1):
+def test_a_second_runner_on_the_same_run_is_refused(db):
+    with Store(db) as store:
+        run_id = store.start_run(campaign_name="c", campaign_toml="", rig_toml="",
+                                 streams=("meter",), virtual=True)
+    with run_lock(db, run_id):
         with pytest.raises(RunLocked, match="another process"):
-            with run_lock(db, 1):
+            with run_lock(db, run_id):
                 pass
-    with run_lock(db, 1):  # released
+    with run_lock(db, run_id):  # released
         pass
 
 

@@ -18,8 +18,8 @@ STEP = Step(0, "pattern", (1, 2, 3, 4), 0)
 
 
 @pytest.fixture
-def store(tmp_path):
-    with Store(tmp_path / "s.sqlite") as opened:
+def store(db):
+    with Store(db) as opened:
         yield opened
 
 

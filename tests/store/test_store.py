@@ -1,4 +1,5 @@
-"""The measurement store on real SQLite files: modes, uniqueness, round trips, refusals."""
+"""The measurement store on both backends (an SQLite file, a real PostgreSQL server): modes,
+uniqueness, round trips, refusals."""
 
 import sqlite3
 from datetime import UTC, datetime
@@ -15,6 +16,7 @@ from rig.store.readers import failures_frame, meter_frame, simulated_frame
 from rig.store.schema import SCHEMA_VERSION
 from rig.store.store import Store
 from tests.store.events import meter_data, spectrum_data
+from tests.stores import count, execute
 
 
 def new_run(store: Store, streams=("meter",), virtual=True) -> int:
@@ -39,21 +41,18 @@ def test_wal_mode_and_full_sync_on_every_connection(tmp_path):
     assert sqlite3.connect(path).execute("PRAGMA journal_mode").fetchone() == ("wal",)
 
 
-def test_a_committed_row_is_visible_to_a_second_connection_at_once(tmp_path):
-    path = tmp_path / "s.sqlite"
-    with Store(path) as store:
+def test_a_committed_row_is_visible_to_a_second_connection_at_once(db):
+    with Store(db) as store:
         run_id = new_run(store)
-        other = sqlite3.connect(path)
-        assert other.execute("SELECT count(*) FROM meter_readings").fetchone() == (0,)
+        assert count(db, "meter_readings") == 0
         meter(store, run_id, 0)
-        assert other.execute("SELECT count(*) FROM meter_readings").fetchone() == (1,)
-        other.close()
-        with Store(path) as reader:
+        assert count(db, "meter_readings") == 1  # another connection, at once
+        with Store.existing(db, read_only=True) as reader:
             assert reader.done_steps(run_id) == {(0, 0)}
 
 
-def test_recording_a_step_again_is_a_no_op_but_a_changed_plan_is_an_error(tmp_path):
-    with Store(tmp_path / "s.sqlite") as store:
+def test_recording_a_step_again_is_a_no_op_but_a_changed_plan_is_an_error(db):
+    with Store(db) as store:
         run_id = new_run(store)
         assert meter(store, run_id, 3) is True
         assert meter(store, run_id, 3, X=99.0) is False
@@ -66,8 +65,8 @@ def test_recording_a_step_again_is_a_no_op_but_a_changed_plan_is_an_error(tmp_pa
                                meter_data())
 
 
-def test_done_steps_needs_every_stream_of_the_run(tmp_path):
-    with Store(tmp_path / "s.sqlite") as store:
+def test_done_steps_needs_every_stream_of_the_run(db):
+    with Store(db) as store:
         run_id = new_run(store, streams=("meter", "spectrometer"))
         meter(store, run_id, 0)
         meter(store, run_id, 1)
@@ -77,11 +76,11 @@ def test_done_steps_needs_every_stream_of_the_run(tmp_path):
         assert store.done_steps(run_id, "meter") == {(0, 0), (1, 0)}
 
 
-def test_spectra_round_trip_bit_exactly(tmp_path):
+def test_spectra_round_trip_bit_exactly(db):
     rng = np.random.default_rng(5)
     spectra = rng.normal(size=(4, 401)) * 10.0 ** rng.integers(-300, 300, size=(4, 401))
     spectra[0, :4] = [np.nan, np.inf, -0.0, 5e-324]  # NaN, inf, negative zero, subnormal
-    with Store(tmp_path / "s.sqlite") as store:
+    with Store(db) as store:
         run_id = new_run(store, streams=("spectrometer",))
         for i, values in enumerate(spectra):
             store.record_event(run_id, "spectrometer", Step(i, "pattern", (i, 0, 0, 0), 0),
@@ -92,8 +91,8 @@ def test_spectra_round_trip_bit_exactly(tmp_path):
     assert levels.tolist() == [[i, 0, 0, 0] for i in range(4)]
 
 
-def test_meter_export_round_trips_through_csv_and_parquet(tmp_path):
-    with Store(tmp_path / "s.sqlite") as store:
+def test_meter_export_round_trips_through_csv_and_parquet(db, tmp_path):
+    with Store(db) as store:
         run_id = new_run(store)
         for i in range(5):
             meter(store, run_id, i, raw_frames=f"frame, {i}\n\"quoted\"")
@@ -115,9 +114,9 @@ def test_meter_export_round_trips_through_csv_and_parquet(tmp_path):
     assert back["error_code"].iloc[5] == "5" and back["battery_low"].iloc[5]
 
 
-def test_spectra_export_has_one_column_per_wavelength(tmp_path):
+def test_spectra_export_has_one_column_per_wavelength(db, tmp_path):
     spectra = np.arange(12, dtype=np.float64).reshape(3, 4) / 7
-    with Store(tmp_path / "s.sqlite") as store:
+    with Store(db) as store:
         run_id = new_run(store, streams=("spectrometer",))
         for i, values in enumerate(spectra):
             store.record_event(run_id, "spectrometer", Step(i, "pattern", (0, i, 0, 0), 0),
@@ -131,8 +130,8 @@ def test_spectra_export_has_one_column_per_wavelength(tmp_path):
         assert back["level_G"].tolist() == [0, 1, 2]
 
 
-def test_run_record_lifecycle_and_log(tmp_path):
-    with Store(tmp_path / "s.sqlite") as store:
+def test_run_record_lifecycle_and_log(db):
+    with Store(db) as store:
         run_id = new_run(store, virtual=False)
         record = store.run(run_id)
         assert (record.status, record.virtual, record.plan_steps) == ("running", False, 81)
@@ -153,8 +152,8 @@ def test_run_record_lifecycle_and_log(tmp_path):
             store.run(7)
 
 
-def test_failures_are_recorded_with_their_step(tmp_path):
-    with Store(tmp_path / "s.sqlite") as store:
+def test_failures_are_recorded_with_their_step(db):
+    with Store(db) as store:
         run_id = new_run(store)
         at = datetime(2025, 1, 2, 3, 4, 5, tzinfo=UTC)
         store.record_failure(run_id, Step(4, "pattern", (1, 1, 1, 1), 0), device="meter",
@@ -165,8 +164,8 @@ def test_failures_are_recorded_with_their_step(tmp_path):
                                          "at": "2025-01-02T03:04:05.000000+00:00"}]
 
 
-def test_simulated_xyz_is_unique_per_pair_and_a_resimulation_replaces_it(tmp_path):
-    with Store(tmp_path / "s.sqlite") as store:
+def test_simulated_xyz_is_unique_per_pair_and_a_resimulation_replaces_it(db):
+    with Store(db) as store:
         grid, char = new_run(store), new_run(store, streams=("spectrometer",))
         store.store_simulated(grid, char, [0, 1, 2], np.arange(9.0).reshape(3, 3))
         store.store_simulated(grid, char, [0, 1], [[1.0, 2.0, np.nan], [4.0, 5.0, 6.0]])
@@ -174,19 +173,27 @@ def test_simulated_xyz_is_unique_per_pair_and_a_resimulation_replaces_it(tmp_pat
         assert frame["step_index"].tolist() == [0, 1]
         assert np.array_equal(frame[["X", "Y", "Z"]].to_numpy(),
                               [[1.0, 2.0, np.nan], [4.0, 5.0, 6.0]], equal_nan=True)
-        with pytest.raises(sqlite3.IntegrityError):  # the schema itself forbids duplicates
+        with pytest.raises(StoreError, match="step_index holds a step twice"):
             store.store_simulated(grid, char, [3, 3], np.ones((2, 3)))
-        assert len(simulated_frame(store, grid, char)) == 2  # the failed one rolled back
+        assert len(simulated_frame(store, grid, char)) == 2
+    # the schema itself forbids duplicates
+    with pytest.raises(Exception, match="(?i)unique"):
+        execute(db, "INSERT INTO simulated_xyz SELECT * FROM simulated_xyz")
 
 
-def test_unknown_schema_version_and_foreign_files_are_refused(tmp_path):
-    path = tmp_path / "s.sqlite"
-    Store(path).close()
-    with sqlite3.connect(path) as db:
-        db.execute("UPDATE schema_version SET version = ?", (SCHEMA_VERSION + 1,))
+def test_unknown_schema_version_is_refused(db):
+    Store(db).close()
+    execute(db, "UPDATE schema_version SET version = ?", (SCHEMA_VERSION + 1,))
     with pytest.raises(NotAStoreError, match=f"schema version {SCHEMA_VERSION + 1}, newer "
                        f"than the version {SCHEMA_VERSION} spectral-rig .* reads"):
-        Store(path)
+        Store(db)
+    execute(db, "UPDATE schema_version SET version = 1")
+    with pytest.raises(NotAStoreError, match="older than .* upgrade it with: rig store "
+                       "upgrade --db"):
+        Store.existing(db, read_only=True)
+
+
+def test_foreign_files_are_refused(tmp_path):
     other = tmp_path / "other.sqlite"
     with sqlite3.connect(other) as db:
         db.execute("CREATE TABLE t (x)")
@@ -198,8 +205,8 @@ def test_unknown_schema_version_and_foreign_files_are_refused(tmp_path):
         Store(text)
 
 
-def test_export_needs_a_stream_when_the_run_has_two(tmp_path):
-    with Store(tmp_path / "s.sqlite") as store:
+def test_export_needs_a_stream_when_the_run_has_two(db, tmp_path):
+    with Store(db) as store:
         run_id = new_run(store, streams=("meter", "spectrometer"))
         with pytest.raises(InputError, match="choose one with --stream"):
             export_run(store, run_id, tmp_path / "x.csv", "csv")

@@ -1,4 +1,5 @@
-"""A writer killed with SIGKILL mid-run leaves a sound store holding what it committed."""
+"""A writer killed with SIGKILL mid-run leaves a sound store holding what it committed, on
+both backends."""
 
 import os
 import signal
@@ -11,7 +12,7 @@ import numpy as np
 import pytest
 
 from rig.campaign.plan import Step
-from rig.store.store import Store
+from rig.store.store import Store, is_server_target
 from tests.store.events import spectrum_data
 
 WAVELENGTHS = 401
@@ -44,8 +45,8 @@ def expected_values(n: int) -> np.ndarray:
 
 @pytest.mark.skipif(not hasattr(signal, "SIGKILL"), reason="needs POSIX SIGKILL")
 @pytest.mark.parametrize("kill_after", [5, 60])
-def test_sigkill_mid_run_loses_at_most_the_row_in_flight(tmp_path, kill_after):
-    path = tmp_path / "run.sqlite"
+def test_sigkill_mid_run_loses_at_most_the_row_in_flight(db, kill_after):
+    path = db
     with Store(path) as store:
         run_id = store.start_run(campaign_name="crash", campaign_toml="", rig_toml="",
                                  streams=("spectrometer",), virtual=True)
@@ -60,8 +61,9 @@ def test_sigkill_mid_run_loses_at_most_the_row_in_flight(tmp_path, kill_after):
         printed = max([printed, *map(int, child.stdout.read().split())])
         assert child.wait() == -signal.SIGKILL
 
-    with sqlite3.connect(path) as db:
-        assert db.execute("PRAGMA integrity_check").fetchall() == [("ok",)]
+    if not is_server_target(path):
+        with sqlite3.connect(path) as connection:
+            assert connection.execute("PRAGMA integrity_check").fetchall() == [("ok",)]
     with Store(path) as store:
         stored = sorted(i for i, _ in store.done_steps(run_id))
         # every row it said it committed, in order, plus at most the one committed
