@@ -141,6 +141,9 @@ class PostgresStore(Store):
         self._descriptors = {}
         self._uids: dict[int, str] = {}
         self._locks: set[int] = set()
+        self._running: set[int] = set()
+        """Runs locked by this store and seen running: only the lock's holder records
+        into a run or stops it, so their status needs no asking per reading."""
         self._retry_s = retry_seconds()
         self._sleep: Callable[[float], None] = time.sleep
         self._db = connect(self._target, read_only=read_only)
@@ -263,6 +266,7 @@ class PostgresStore(Store):
             yield
         finally:
             self._locks.discard(run_id)
+            self._running.discard(run_id)
             if not (self._db.broken or self._db.closed):
                 try:
                     self._execute("SELECT pg_advisory_unlock(?::int4, ?::int4)",
@@ -341,7 +345,10 @@ class PostgresStore(Store):
         spool = self._spool(run_id)
         if not spool.path.exists():  # else earlier readings wait there: keep their order
             try:
-                self._recording_keys(run_id, stream)  # the run is still running
+                if run_id not in self._running:
+                    self._recording_keys(run_id, stream)  # the run is running
+                    if run_id in self._locks:
+                        self._running.add(run_id)
                 return self._insert_row(table, head, columns, values)
             except _ConnectionLost:
                 pass
@@ -374,6 +381,7 @@ class PostgresStore(Store):
                     return
             if run_id in self._uids:
                 self._deliver(run_id)
+            self._running.discard(run_id)
             Store.finish_run(self, run_id, status, reason)
 
         self._retrying(f"recording the stop of run {run_id}", finish)

@@ -223,3 +223,19 @@ def test_the_roles_of_docs_storage_md_do_what_it_says(pg_server, rig, tmp_path):
         with pytest.raises(psycopg.errors.InsufficientPrivilege):
             execute(pc, statement)
     assert count(owner, "meter_readings") == 2 * 81
+
+
+def test_a_locked_run_stopped_by_its_holder_takes_no_more_readings(pg_url):
+    with Store(pg_url) as store:
+        run_id = new_run(store)
+        with store.lock_run(run_id):
+            assert store.record_event(run_id, "meter", Step(0, "pattern", (1, 1, 1, 1), 0),
+                                      meter_data())
+            store.finish_run(run_id, "stopped", "test")
+            with pytest.raises(StoreError, match=f"run {run_id} is stopped; resume_run"):
+                store.record_event(run_id, "meter", Step(1, "pattern", (1, 1, 1, 1), 0),
+                                   meter_data())
+            store.resume_run(run_id)
+            assert store.record_event(run_id, "meter", Step(1, "pattern", (1, 1, 1, 1), 0),
+                                      meter_data())
+        assert store.done_steps(run_id) == {(0, 0), (1, 0)}
