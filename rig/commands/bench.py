@@ -29,6 +29,13 @@ def register(subparsers) -> None:
                                  help="default: campaigns/rgby-grid.toml (10^4 patterns)")
     campaign_parser.add_argument("--rig", default="virtual",
                                  help="a built-in virtual rig (virtual, virtual-serial)")
+    campaign_parser.add_argument("--db", metavar="DB",
+                                 help="a store to run into (default: a temporary SQLite file); "
+                                 "a postgresql:// URL (a scratch database: the runs stay) "
+                                 "runs SQLite, then PostgreSQL, then --runners at once")
+    campaign_parser.add_argument("--runners", type=int, default=3,
+                                 help="with a PostgreSQL --db: runners at once, each on its "
+                                 "own run (default 3; 1: none)")
     campaign_parser.add_argument("--json", action="store_true")
     campaign_parser.set_defaults(func=run_campaign)
     render_parser = which.add_parser(
@@ -125,7 +132,10 @@ def run_campaign(args) -> int:
 
     if not load_rig(args.rig).virtual:
         raise InputError(f"--rig {args.rig}: the benchmark runs on a virtual rig only")
-    result = run_benchmark(args.campaign or DEFAULT_CAMPAIGN, args.rig)
+    if args.runners < 1:
+        raise InputError(f"--runners {args.runners}: expected 1 or more")
+    result = run_benchmark(args.campaign or DEFAULT_CAMPAIGN, args.rig, db=args.db,
+                           runners=args.runners)
     return show(args, result, "virtual lab: simulated instruments", format_result)
 
 

@@ -1,6 +1,8 @@
 import json
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -82,3 +84,22 @@ def test_bench_patterns_writes_every_image_and_reports_its_error(rig):
 def test_bench_patterns_needs_the_store_and_the_run_together(rig, tmp_path):
     status, _, err = rig("bench", "patterns", "--db", tmp_path / "x.sqlite")
     assert status == 2 and "--db and --characterization go together" in err
+
+
+def test_bench_campaign_into_postgresql_runs_sqlite_then_the_server_then_runners_at_once(
+        rig, pg_url):
+    from tests.stores import count
+
+    status, out, err = rig("bench", "campaign", "--campaign", "quick", "--db", pg_url,
+                           "--runners", "2", "--json")
+    assert status == 0, err
+    result = json.loads(out)
+    for backend in ("sqlite", "postgresql"):
+        assert result[backend]["status"] == "completed" and result[backend]["steps"] == 81
+        assert 0 < result[backend]["device_s"] < result[backend]["run_s"]
+    assert result["postgresql_over_sqlite"] == pytest.approx(
+        result["postgresql"]["run_s"] / result["sqlite"]["run_s"], rel=1e-12)
+    runners = result["concurrent"]["runners"]
+    assert [r["status"] for r in runners] == ["completed"] * 2
+    assert sorted(r["run_id"] for r in runners) == [2, 3]  # each its own run, at once
+    assert count(pg_url, "meter_readings") == 3 * 81 and count(pg_url, "runs") == 3
