@@ -279,6 +279,7 @@ class PostgresStore(Store):
     def _reconnect(self) -> None:
         self._db.close()
         self._db = connect(self._target, read_only=self.read_only)
+        self._running.clear()  # the lock was free meanwhile: ask each run's status again
         for run_id in sorted(self._locks):
             if not self._try_lock(run_id):
                 self._locks.discard(run_id)
