@@ -72,7 +72,8 @@ class PgServer:
         command = [str(self.bin / tool), *map(str, args)]
         if self.as_user:
             command = ["runuser", "-u", self.as_user, "--", *command]
-        done = subprocess.run(command, capture_output=True, text=True, timeout=60)
+        done = subprocess.run(command, capture_output=True, text=True, timeout=60,
+                              cwd=self.dir)  # a folder the server's user can enter
         if done.returncode != 0:
             log = self.log.read_text()[-1500:] if self.log.exists() else ""
             raise RuntimeError(f"{tool} failed ({done.returncode}): "

@@ -56,6 +56,8 @@ T = TypeVar("T")
 LOCK_CLASS = 0x52494701
 """The first key of spectral-rig's advisory locks (the second is the run id; 0 guards
 the creation of the schema), so they cannot clash with another application's."""
+LOCK_GRACE_S = 1.0
+"""How long taking a run's lock tries before it refuses."""
 RETRY_ENV = "RIG_STORE_RETRY_S"
 RETRY_DEFAULT_S = 600.0
 """How long a run waits for a server that went away before it stops (10 minutes)."""
@@ -246,7 +248,12 @@ class PostgresStore(Store):
     def lock_run(self, run_id: int) -> Iterator[None]:
         """Hold the run's advisory lock on the server for the block."""
         self.require_runs(run_id)
-        if not self._try_lock(run_id):
+        # a runner that just died may still hold it for a moment, until the server has
+        # seen its connection end: a resume right after a kill waits that long, no more
+        deadline = time.monotonic() + LOCK_GRACE_S
+        while not (locked := self._try_lock(run_id)) and time.monotonic() < deadline:
+            self._sleep(0.05)
+        if not locked:
             holder = self._execute(
                 "SELECT pid FROM pg_locks WHERE locktype = 'advisory' AND granted "
                 "AND classid = ?::int4::oid AND objid = ?::int4::oid AND objsubid = 2 "

@@ -3,6 +3,7 @@ password anywhere, TLS options passed to libpq, the advisory run lock, the upgra
 
 import re
 import shutil
+import time
 from pathlib import Path
 
 import pandas as pd
@@ -136,7 +137,12 @@ def test_the_run_lock_is_the_server_s_and_goes_with_the_connection(pg_url):
         with pytest.raises(RunLockedError):
             with second.lock_run(run_id):
                 pass
+        backend = third._db.info.backend_pid
         third.close()  # ... but its connection ends (as when its process dies): lock gone
+        deadline = time.monotonic() + 30  # once the server's process for it has ended
+        while execute(pg_url, f"SELECT 1 FROM pg_stat_activity WHERE pid = {backend}"):
+            assert time.monotonic() < deadline, "the server kept the closed connection"
+            time.sleep(0.01)
         with second.lock_run(run_id):
             pass
 
