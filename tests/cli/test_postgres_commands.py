@@ -77,3 +77,24 @@ def test_resume_upgrade_and_an_unknown_run_answer_as_on_sqlite(stores, rig):
         status, _, err = rig("export", "--db", db, "--run", 9, "--format", "csv",
                              "--out", "/dev/null")
         assert status == 2 and "no run 9 (runs here: 1, 2)" in err
+
+
+def test_renders_come_out_the_same_from_either_store(stores, rig, tmp_path):
+    """rig illuminance, rig render and rig render --run read the characterisation (and the
+    grid run) from a PostgreSQL store as from an SQLite file."""
+    scene = ROOT / "fixtures" / "scenes" / "virtual-lab-room.toml"
+    common = ("--quality", "draft", "--cache", tmp_path / "cache")
+    sensors, indexes = [], []
+    for name, db in zip(("sqlite", "postgresql"), stores, strict=True):
+        status, out, err = rig("illuminance", scene, "--db", db, "--characterization", 1,
+                               "--pattern", "R=300,G=1000,B=500,Y=800", "--json", *common)
+        assert status == 0, err
+        sensors.append([s["illuminance_lx"] for s in json.loads(out)["sensors"]])
+        status, _, err = rig("render", scene, "--db", db, "--run", 2, "--characterization", 1,
+                             "--patterns", "study;R=100,G=100,B=100,Y=100", "--out",
+                             tmp_path / name, *common)
+        assert status == 0, err
+        index = json.loads((tmp_path / name / "index.json").read_text())
+        indexes.append([(e["pattern"], e["mean_Y_cd_m2"]) for e in index["images"]])
+    assert sensors[0] == pytest.approx(sensors[1], rel=1e-12) and min(sensors[0]) > 0
+    assert indexes[0] == indexes[1] and len(indexes[0]) == 3
