@@ -148,7 +148,7 @@ def build_comparisons(sources: ImageSources, out_dir: Path, grid_run: int,
             figures.append(Image(
                 f"comparison-{stem}-{FILES[name].removesuffix('.png')}.png",
                 (folder / FILES[name]).read_bytes(), f"{what}, {caption}",
-                f"{what.capitalize()}: {escape(caption)}. Brightness ratio photo / render "
+                f"{what[0].upper()}{what[1:]}: {escape(caption)}. Brightness ratio photo / render "
                 f"{summary['brightness_ratio']:.3f}; ΔE00 median {stats['median']:.2f}, "
                 f"p95 {stats['p95']:.2f} over {stats['n']} pixels"
                 + (" (VIRTUAL photograph)" if summary["photo"]["virtual"] else "") + "."
