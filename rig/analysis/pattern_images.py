@@ -49,8 +49,9 @@ def pattern_name(levels) -> str:
     return "_".join(f"{c}{int(v):04d}" for c, v in zip(CHANNELS, levels, strict=True))
 
 
-def pattern_text(levels) -> str:
-    return ",".join(f"{c}={int(v)}" for c, v in zip(CHANNELS, levels, strict=True))
+def pattern_text(levels, names=CHANNELS) -> str:
+    """``R=600,G=1000,B=1000,Y=1000``: a pattern as ``--pattern`` takes it."""
+    return ",".join(f"{c}={int(v)}" for c, v in zip(names, levels, strict=True))
 
 
 @dataclass

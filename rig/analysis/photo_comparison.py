@@ -9,6 +9,7 @@ brightness ratio and the ΔE00 map. Rules and the summary's schema: docs/photogr
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -136,6 +137,13 @@ def compare_photo(render, photo, camera: str, *, region: str | None = None,
         "files": dict(FILES),
     }
     return summary, images
+
+
+def summary_text(summary: dict) -> str:
+    """``summary.json``'s text: strict JSON (no NaN), indented."""
+    from rig.io.json_output import plain
+
+    return json.dumps(plain(summary), indent=2, allow_nan=False) + "\n"
 
 
 def display_white_point(choice: str, photo, fit):

@@ -67,6 +67,7 @@ def photograph_pattern(solved, lab, levels, camera, *, seed: int,
     pattern ``levels`` through ``camera`` (:class:`sim.camera.Camera`); ``exposure_time_s``
     None: the camera's metering (:func:`sim.camera.auto_exposure_time_s`). The noise is
     drawn from ``(seed, *levels)``: one seed gives each pattern its own noise."""
+    from rig.analysis.pattern_images import pattern_text
     from sim.camera import auto_exposure_time_s, photograph
 
     names = lab.luminaire.names
@@ -80,8 +81,7 @@ def photograph_pattern(solved, lab, levels, camera, *, seed: int,
     # the noise of each pattern its own, and the same whatever else is photographed
     shot = photograph(camera, signal=signal,
                       seed=np.random.default_rng([int(seed), *(int(v) for v in levels)]))
-    metadata = {"pattern": ",".join(f"{n}={int(v)}" for n, v in zip(names, levels,
-                                                                     strict=True)),
+    metadata = {"pattern": pattern_text(levels, names),
                 "seed": int(seed),
                 "noise": "numpy default_rng([seed, *levels]): shot and read noise",
                 "light": "the virtual lab's luminaire, all channels on together, warmed up "

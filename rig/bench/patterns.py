@@ -69,13 +69,15 @@ def run_benchmark(size: int = 256, levels=GRID_LEVELS, progress=print, db=None,
     basis = synthesis.image_basis()
     basis_s = time.perf_counter() - started
     patterns = grid_patterns(levels)
-    emitters = sum(c.emission for c in solved.components).reshape(size, size) > 0
     full = synthesis.image(model.highest_level)
-    exposure = default_exposure(full, emitters)
+    exposure = default_exposure(full, solved.luminaire_pixels())
 
     checked = np.array([*STUDY_PATTERNS, patterns[0], patterns[-1]])
-    basis_error = max(float(np.abs(synthesis.image(p) - synthesis.image_XYZ_exact(p)).max()
-                            / np.abs(synthesis.image_XYZ_exact(p)).max()) for p in checked)
+    basis_error = 0.0
+    for p in checked:
+        exact = synthesis.image_XYZ_exact(p)
+        basis_error = max(basis_error, float(np.abs(synthesis.image(p) - exact).max()
+                                             / np.abs(exact).max()))
     encoder = Srgb8Encoder(exposure)
     exact8 = np.round(XYZ_to_display(full, exposure) * 255).astype(np.int16)
     encoder_steps = int(np.abs(encoder(full).astype(np.int16) - exact8).max())

@@ -64,8 +64,7 @@ def delta_E00(XYZ, reference, mask) -> np.ndarray:
 def _image(solved, model):
     synthesis = ChannelSynthesis(solved, model)
     XYZ = synthesis.image_XYZ_exact(PATTERN)  # errors measured on the 1 nm synthesis
-    emitters = sum(c.emission for c in solved.components).reshape(XYZ.shape[:2]) > 0
-    return synthesis, XYZ, ~emitters
+    return synthesis, XYZ, ~solved.luminaire_pixels()
 
 
 def _png_ms(XYZ, emitters) -> float:

@@ -13,12 +13,11 @@ Anything marked VIRTUAL says VIRTUAL in each of them and on stdout.
 
 from __future__ import annotations
 
-import json
 import sys
 
 from rig.commands import add_command
 from rig.errors import InputError
-from rig.io.json_output import plain, print_json
+from rig.io.json_output import print_json
 from rig.io.output import check_output_path, prepare_output_dir, write_output
 
 
@@ -64,7 +63,7 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from rig.analysis.photo_comparison import FILES, compare_photo, format_summary
+    from rig.analysis.photo_comparison import FILES, compare_photo, format_summary, summary_text
     from rig.report.photo_figures import write_figures
     from sim.errors import SimError
 
@@ -85,8 +84,7 @@ def run(args) -> int:
     for warning in summary["warnings"]:
         print(f"rig compare-image: warning: {warning}", file=sys.stderr)
     write_figures(out, summary, images)
-    text = json.dumps(plain(summary), indent=2, allow_nan=False) + "\n"
-    write_output(out / FILES["summary"], text)
+    write_output(out / FILES["summary"], summary_text(summary))
     if args.json:
         print_json(summary)
     else:

@@ -136,10 +136,9 @@ def _prepare(args, image: bool):
 
 
 def _pattern_text(pattern) -> str:
-    from sim.channel_model import CHANNELS
+    from rig.analysis.pattern_images import pattern_text
 
-    return "none" if pattern is None else ",".join(
-        f"{c}={int(v)}" for c, v in zip(CHANNELS, pattern, strict=True))
+    return "none" if pattern is None else pattern_text(pattern)
 
 
 def run_render(args) -> int:
@@ -158,12 +157,12 @@ def run_render(args) -> int:
         raise InputError(f"--exposure {args.exposure}: expected a luminance > 0 (cd/m^2)")
     scene, channels, pattern, solved, cached, spectra = _prepare(args, image=True)
     XYZ = solved.image_XYZ(spectra)
-    emitters = sum(c.emission for c in solved.components).reshape(XYZ.shape[:2]) > 0
-    exposure = args.exposure or default_exposure(XYZ, emitters)
+    exposure = args.exposure or default_exposure(XYZ, solved.luminaire_pixels())
     white = None
     if args.white == "pattern":
-        white = sum(np.asarray(S) for S in spectra) @ __import__(
-            "sim.datasets", fromlist=["cmfs_on"]).cmfs_on()
+        from sim.datasets import cmfs_on
+
+        white = sum(np.asarray(S) for S in spectra) @ cmfs_on()
     source = channels.label if channels is not None else "fixed spectra in the scene"
     metadata = {"scene": scene.name, "pattern": _pattern_text(pattern), "spectra": source,
                 "exposure_cd_m2": f"{exposure:.6g}",
@@ -290,9 +289,8 @@ def run_render_patterns(args) -> int:
     synthesis = ChannelSynthesis(solved, model)
     synthesis.image_basis()
     full = model.highest_level
-    exposure = args.exposure or default_exposure(
-        synthesis.image(full), sum(c.emission for c in solved.components).reshape(
-            solved.height, solved.width) > 0)
+    exposure = args.exposure or default_exposure(synthesis.image(full),
+                                                 solved.luminaire_pixels())
     virtual = channels.virtual or record.virtual
     metadata = {"scene": scene.name, "spectra": channels.label,
                 "grid_run": f"run {args.run} ({record.campaign_name}), {record.measured_by}",

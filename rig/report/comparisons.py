@@ -19,7 +19,6 @@ from html import escape
 from pathlib import Path
 
 from rig.errors import InputError
-from rig.io.json_output import plain
 from rig.io.output import prepare_output_dir, write_output
 from rig.report.html import Image, image_html, table_html
 
@@ -87,7 +86,7 @@ def build_comparisons(sources: ImageSources, out_dir: Path, grid_run: int,
     """Compare and write each shown pattern's images; returns the report's
     ``image_comparisons`` (plain values) with ``_images`` (HTML figures) for the page.
     The renders must come from ``grid_run`` and ``char_run``, the report's runs."""
-    from rig.analysis.photo_comparison import FILES, compare_photo
+    from rig.analysis.photo_comparison import FILES, compare_photo, summary_text
     from rig.report.photo_figures import write_figures
     from sim.camera import dataset_name
     from sim.errors import SimError
@@ -132,8 +131,7 @@ def build_comparisons(sources: ImageSources, out_dir: Path, grid_run: int,
             raise InputError(f"{photo}: {error}") from None
         folder = prepare_output_dir(out_dir / "comparisons" / stem)
         write_figures(folder, summary, images)
-        write_output(folder / FILES["summary"],
-                     json.dumps(plain(summary), indent=2, allow_nan=False) + "\n")
+        write_output(folder / FILES["summary"], summary_text(summary))
         row["warnings"] = [f"{photo.name} {w}" for w in summary["warnings"]]
         row["comparison"] = {"folder": str(folder),
                              "brightness_ratio": summary["brightness_ratio"],

@@ -82,6 +82,10 @@ class SolvedTransport:
     def has_image(self) -> bool:
         return self.width > 0 and self.height > 0
 
+    def luminaire_pixels(self) -> np.ndarray:
+        """(H, W) bool: the pixels that see a luminaire (left out of an image's exposure)."""
+        return sum(c.emission for c in self.components).reshape(self.height, self.width) > 0
+
     # -- weights ---------------------------------------------------------------------------
     def _columns(self) -> np.ndarray:
         return np.concatenate([[0], 1 + np.flatnonzero(self.band_keep)])

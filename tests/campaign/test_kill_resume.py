@@ -45,6 +45,17 @@ def wait_for(db, count: int, process, timeout_s: float = 60.0) -> None:
         time.sleep(0.002)
 
 
+def completed_once(db) -> list[str]:
+    """Run 1 of ``db`` is completed with each step's reading stored once; its log lines."""
+    with Store(db) as store:
+        record = store.run(1)
+        meter = meter_frame(store, 1)
+        log_lines = [message for _, message in store.run_log(1)]
+    assert record.status == "completed"
+    assert len(meter) == STEPS and not meter.duplicated(["step_index", "repeat"]).any()
+    return log_lines
+
+
 @pytest.fixture(scope="module")
 def uninterrupted(tmp_path_factory):
     db = tmp_path_factory.mktemp("uninterrupted") / "lab.sqlite"
@@ -68,12 +79,7 @@ def test_sigkill_at_ten_points_then_resume_equals_an_uninterrupted_run(uninterru
             assert process.wait(timeout=10) == -signal.SIGKILL
             process = rig_process("resume", "--db", db, log=log)
         assert process.wait(timeout=120) == 0, (tmp_path / "rig.log").read_text()[-2000:]
-    with Store(db) as store:
-        record = store.run(1)
-        meter = meter_frame(store, 1)
-        log_lines = [message for _, message in store.run_log(1)]
-    assert record.status == "completed"
-    assert len(meter) == STEPS and not meter.duplicated(["step_index", "repeat"]).any()
+    log_lines = completed_once(db)
     assert sum(line.startswith("resumed (was running") for line in log_lines) == kills
     assert_same_results(uninterrupted, db)
 
@@ -170,12 +176,7 @@ def test_the_server_restarted_mid_run_loses_and_duplicates_nothing(uninterrupted
         finally:
             pg_server.start()
         assert process.wait(timeout=120) == 0, (tmp_path / "rig.log").read_text()[-2000:]
-    with Store(db) as store:
-        record = store.run(1)
-        meter = meter_frame(store, 1)
-        log_lines = [message for _, message in store.run_log(1)]
-    assert record.status == "completed"
-    assert len(meter) == STEPS and not meter.duplicated(["step_index", "repeat"]).any()
+    log_lines = completed_once(db)
     assert count(db, "spectra") == STEPS
     assert any(line.startswith("store connection lost for") for line in log_lines)
     assert spooled(tmp_path / "spool") == 0  # delivered, and the spool file gone
@@ -205,11 +206,8 @@ def test_past_the_retry_time_the_run_stops_and_resume_delivers_the_spool(uninter
         resumed = subprocess.run([sys.executable, "-m", "rig.cli", "resume", "--db", db],
                                  stdout=log, stderr=subprocess.STDOUT, env=env, timeout=120)
     assert resumed.returncode == 0, (tmp_path / "resume.log").read_text()[-2000:]
-    with Store(db) as store:
-        log_lines = [message for _, message in store.run_log(1)]
-        meter = meter_frame(store, 1)
+    log_lines = completed_once(db)
     assert any(line.startswith(f"delivered {kept} reading(s) kept in the local spool")
                for line in log_lines)
-    assert len(meter) == STEPS and not meter.duplicated(["step_index", "repeat"]).any()
     assert spooled(tmp_path / "spool") == 0
     assert_same_results(uninterrupted, db)
