@@ -22,23 +22,16 @@ from __future__ import annotations
 import resource
 import tempfile
 import time
-from itertools import product
 from pathlib import Path
 
 import numpy as np
 
 from rig.analysis.pattern_images import STUDY_PATTERNS, Chosen, write_pattern_images
+from rig.bench.colour import GRID_LEVELS, grid_patterns
 from rig.bench.render import channel_model, scene_at
 from rig.io.images import Srgb8Encoder, XYZ_to_display, default_exposure
 from sim.render import solve_transport, transport_settings
 from sim.render.solved import ChannelSynthesis
-
-GRID_LEVELS = tuple(range(100, 1001, 100))
-
-
-def grid_patterns(levels=GRID_LEVELS) -> np.ndarray:
-    """(len(levels)^4, 4) patterns of the study's grid, R slowest."""
-    return np.array(list(product(levels, repeat=4)), dtype=np.int64)
 
 
 def peak_memory_mb() -> float:
