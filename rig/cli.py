@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import signal
 import sys
 
 EXIT_INPUT, EXIT_WORLD, EXIT_INTERRUPTED = 2, 1, 130
@@ -81,9 +82,15 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return _run(argv)
     except KeyboardInterrupt:
-        import signal
-
-        signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not cut this short
+        # a second Ctrl-C must not cut this short: ignore them from here on. The try comes
+        # first, so that one arriving before the call is caught, and signal is imported at
+        # the top: an import here would read from disk, a window for the next Ctrl-C
+        while True:
+            try:
+                signal.signal(signal.SIGINT, signal.SIG_IGN)
+                break
+            except KeyboardInterrupt:
+                continue
         word = _command_word(argv)
         print(f"rig{' ' + word if word else ''}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
