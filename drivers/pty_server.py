@@ -49,7 +49,8 @@ PACE_S = 0.002
 @dataclass(frozen=True)
 class Reply:
     """What an emulator sends for one request: chunks, each after a delay from the
-    previous one (the first from when the request was complete), or a disconnect."""
+    previous one (the first from when the emulator has handled the request), or a
+    disconnect."""
 
     chunks: tuple[tuple[float, bytes], ...] = ()
     disconnect: bool = False
@@ -73,7 +74,7 @@ def byte_time_s(baudrate: int, bits_per_byte: int = 10) -> float:
 def paced(data: bytes, byte_s: float, start_s: float = 0.0) -> list[tuple[float, bytes]]:
     """``data`` as Reply chunks that leave at the pace of the wire, ``byte_s`` a byte.
 
-    The first byte is complete ``start_s + byte_s`` after the request; bytes due
+    The first byte is complete ``start_s + byte_s`` after the request is handled; bytes due
     within :data:`PACE_S` of each other go together, so a long fast reply is not
     thousands of writes. The delays add up to ``start_s + len(data) * byte_s``.
     """
@@ -224,14 +225,16 @@ class PtyServer:
                     time.sleep(POLL_S)  # a hung-up pty polls at once: wait for a new client
             except (OSError, ValueError, termios.error):  # closed by disconnect()/stop()
                 return
-            arrived = time.monotonic()
             while (request := self.emulator.split_request(buffer)) is not None:
                 try:
                     reply = self.emulator.handle(request)
                 except Exception:  # an emulator bug must show, not kill the port silently
                     log.exception("emulator failed on request %r; no reply sent", request)
                     continue
-                self._schedule(arrived, reply)
+                # timed from when the request is handled, not from when it arrived: an
+                # emulator times its own state (a measurement's busy window) from inside
+                # handle(), and a reply timed from earlier could end that window early
+                self._schedule(time.monotonic(), reply)
             if not self._send_due():
                 return
 

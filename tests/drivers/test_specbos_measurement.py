@@ -26,6 +26,26 @@ def dim(wavelength_nm: np.ndarray) -> np.ndarray:
     return np.full(wavelength_nm.size, 1e-6)
 
 
+def slow_ramp(wavelength_nm: np.ndarray) -> np.ndarray:
+    """The ramp, taking the emulator 0.3 s to make: as a loaded machine delays it."""
+    import time
+
+    time.sleep(0.3)
+    return ramp(wavelength_nm)
+
+
+@pytest.mark.timeout(30)
+def test_a_slow_emulator_rings_bel_only_when_its_measurement_has_ended():
+    # the BEL and the busy window are timed from one instant: the reply leaves after the
+    # emulator has handled the request, so its work cannot make the BEL come early
+    emulator = SpecbosEmulator(slow_ramp, tristimulus=flat_xyz)
+    with emulator.serve() as server, Specbos(server.port, timeout_s=TIMEOUT_S) as spectro:
+        spectro.configure(step_nm=5, integration_ms=500.0)
+        reading = spectro.measure()
+    assert emulator.received.count(INIT) == 1 and emulator.busy_refused == []
+    assert reading.values.size == 81
+
+
 @pytest.mark.timeout(30)
 def test_a_fixed_measurement_of_several_seconds_is_waited_out():
     # 0.5 s + 2 x 1.5 s: longer than the timeout plus twice the integration time
