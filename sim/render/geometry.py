@@ -115,20 +115,24 @@ class Geometry:
         """(n,) the patch of the side each ray hit, :attr:`patch_count` where none (a miss,
         a black side): the gather's part of :meth:`resolve`, in float32. ``Ng`` (n, 3):
         the hit triangles' normals as Embree gave them (any length), else looked up."""
-        if getattr(self, "_normals32", None) is None:
-            self._normals32 = self.normals.astype(np.float32)
-            # 2 * prim + side -> patch, with one more entry for a miss (prim -1 -> -2 + 1)
+        lookup = getattr(self, "_patch_lookup", None)
+        if lookup is None:
+            # 2 * prim + side -> patch, with one more entry for a miss (prim -1 -> -2 + 1).
+            # Made whole, then set as one attribute: the gather's threads call this at once,
+            # and none may see half of it
             table = np.stack([np.where(self.front_patch >= 0, self.front_patch,
                                        self.patch_count),
                               np.where(self.back_patch >= 0, self.back_patch,
                                        self.patch_count)], axis=1).astype(np.int32)
-            self._patch_of = np.concatenate([table.reshape(-1),
-                                             [self.patch_count, self.patch_count]])
-        normal = self._normals32[np.maximum(prim, 0)] if Ng is None else Ng
+            lookup = (self.normals.astype(np.float32),
+                      np.concatenate([table.reshape(-1), [self.patch_count, self.patch_count]]))
+            self._patch_lookup = lookup
+        normals32, patch_of = lookup
+        normal = normals32[np.maximum(prim, 0)] if Ng is None else Ng
         back = np.einsum("ij,ij->i", directions, normal) >= 0
         index = 2 * prim.astype(np.intp) + back
         index[prim < 0] = -1  # the appended miss entries
-        return self._patch_of[index]
+        return patch_of[index]
 
     def hit_points(self, prim, u, v) -> np.ndarray:
         """(n, 3) float64 points from Embree's barycentrics (more precise than o + t d)."""
