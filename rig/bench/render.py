@@ -177,6 +177,32 @@ def ladder_row(name, quality, settings, scene, model, reference, ref_mask, ref_s
     }
 
 
+def executor_row(name, quality, settings, scene, model):
+    """The same solve through the compiled kernel and through embreex and numpy alone
+    (``sim.render.kernel``): seconds, and how far the two images differ."""
+    from sim.render.geometry import compile_scene
+    from sim.render.raytrace import RayTracer
+
+    geometry = compile_scene(scene, settings.patch_size_m, settings.threads,
+                             settings.patches_per_extent)
+    plain = replace(geometry, tracer=RayTracer(geometry.triangles, geometry.tracer.threads,
+                                               use_kernel=False))
+    seconds, images = {}, {}
+    for label, compiled in (("kernel", geometry), ("embreex", plain)):
+        best = None
+        for _ in range(TIMING_REPEATS):
+            started = time.perf_counter()
+            solved = solve_transport(scene, settings, geometry=compiled)
+            best = min(best or np.inf, time.perf_counter() - started)
+        seconds[label] = best
+        images[label], mask = _image(solved, model)[1:]
+    dE = delta_E00(images["kernel"], images["embreex"], mask)
+    return {"scene": name, "quality": quality, "kernel_tracer": geometry.tracer.executor,
+            "kernel_s": seconds["kernel"], "embreex_s": seconds["embreex"],
+            "speedup": seconds["embreex"] / seconds["kernel"],
+            "max_dE00_between": float(dE.max())}
+
+
 def band_rows(name, scene, model, quick: bool):
     settings = transport_settings("draft", spp=1, gather_rays=16)
     images = {}
@@ -268,8 +294,10 @@ def convergence_row(name, scene128, model):
 def run_benchmark(quick: bool = False, progress=print) -> dict:
     model = channel_model()
     size = 64 if quick else 256
-    result = {"pattern": "R=600,G=1000,B=1000,Y=1000", "size": size, "ladder": [],
-              "bands": [], "skips": [], "convergence": []}
+    from sim.render.kernel import kernel_status
+
+    result = {"pattern": "R=600,G=1000,B=1000,Y=1000", "size": size, "tracer": kernel_status(),
+              "ladder": [], "executors": [], "bands": [], "skips": [], "convergence": []}
     for name in ("cornell-box", "lab-room"):
         scene = scene_at(name, size, size)
         progress(f"{name}: reference")
@@ -284,6 +312,9 @@ def run_benchmark(quick: bool = False, progress=print) -> dict:
             progress(f"{name}: {quality}")
             result["ladder"].append(ladder_row(name, quality, transport_settings(quality),
                                                scene, model, reference, ref_mask, ref_sensors))
+        progress(f"{name}: the kernel against embreex alone")
+        result["executors"].append(executor_row(name, "normal", transport_settings("normal"),
+                                                scene, model))
         progress(f"{name}: bands")
         result["bands"] += band_rows(name, scene_at(name, size // 2, size // 2), model, quick)
         progress(f"{name}: skips")
@@ -296,7 +327,8 @@ def run_benchmark(quick: bool = False, progress=print) -> dict:
 
 def format_result(result: dict) -> str:
     lines = [f"pattern {result['pattern']}, images {result['size']} x {result['size']}; ΔE00 "
-             "against the reference (white D65 at its 99th percentile Y)", "",
+             "against the reference (white D65 at its 99th percentile Y)",
+             f"tracer: {result['tracer']}", "",
              f"{'scene':<12}{'quality':<8}{'s':>7}{'mean ΔE00':>10}{'p95':>7}{'sensor':>8}"
              f"{'img ms':>8}{'1nm ms':>8}{'png ms':>8}{'10^4 s':>8}{'Mray/s':>8}"
              f"{'tracer':>8}{'embreex':>8}{'solve/e':>8}"]
@@ -314,6 +346,12 @@ def format_result(result: dict) -> str:
         if r["quality"] == "normal") + f"; largest relative difference to the 1 nm synthesis "
         f"{max(r['image_basis_error'] for r in result['ladder']):.1e}); 1nm ms: the same "
         "image formed from the pattern's spectrum; png ms: sRGB mapping and PNG encoding"]
+    lines += ["", "the compiled kernel against embreex and numpy (same rays):"]
+    for r in result["executors"]:
+        lines.append(f"  {r['scene']:<12} {r['quality']}: {r['kernel_s']:.2f} s "
+                     f"({r['kernel_tracer']}) against {r['embreex_s']:.2f} s: "
+                     f"{r['speedup']:.2f}x; images differ by "
+                     f"ΔE00 {r['max_dE00_between']:.1e} at most")
     lines += ["", "reference seconds: " + ", ".join(
         f"{k} {v:.1f}" for k, v in result.get("reference_seconds", {}).items())]
     if result["convergence"]:

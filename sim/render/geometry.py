@@ -15,6 +15,7 @@ sensor's irradiance weights into the same form as a surface's.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -111,28 +112,17 @@ class Geometry:
         facing = np.where(front[:, None], normal, -normal)
         return patch, material, emitter, facing
 
-    def patch_hit(self, prim: np.ndarray, directions: np.ndarray, Ng=None) -> np.ndarray:
-        """(n,) the patch of the side each ray hit, :attr:`patch_count` where none (a miss,
-        a black side): the gather's part of :meth:`resolve`, in float32. ``Ng`` (n, 3):
-        the hit triangles' normals as Embree gave them (any length), else looked up."""
-        lookup = getattr(self, "_patch_lookup", None)
-        if lookup is None:
-            # 2 * prim + side -> patch, with one more entry for a miss (prim -1 -> -2 + 1).
-            # Made whole, then set as one attribute: the gather's threads call this at once,
-            # and none may see half of it
-            table = np.stack([np.where(self.front_patch >= 0, self.front_patch,
-                                       self.patch_count),
-                              np.where(self.back_patch >= 0, self.back_patch,
-                                       self.patch_count)], axis=1).astype(np.int32)
-            lookup = (self.normals.astype(np.float32),
-                      np.concatenate([table.reshape(-1), [self.patch_count, self.patch_count]]))
-            self._patch_lookup = lookup
-        normals32, patch_of = lookup
-        normal = normals32[np.maximum(prim, 0)] if Ng is None else Ng
-        back = np.einsum("ij,ij->i", directions, normal) >= 0
-        index = 2 * prim.astype(np.intp) + back
-        index[prim < 0] = -1  # the appended miss entries
-        return patch_of[index]
+    @cached_property
+    def side_patches(self) -> np.ndarray:
+        """(2 T,) int32: the patch of each triangle's front (``2 p``) and back (``2 p + 1``),
+        :attr:`patch_count` for a side that owns none (black): the labels of
+        :meth:`RayTracer.gather <sim.render.raytrace.RayTracer.gather>`, whose misses
+        get :attr:`patch_count` too. Made whole before it is set (the gather's threads ask
+        for it at once)."""
+        table = np.stack([np.where(self.front_patch >= 0, self.front_patch, self.patch_count),
+                          np.where(self.back_patch >= 0, self.back_patch, self.patch_count)],
+                         axis=1)
+        return np.ascontiguousarray(table.reshape(-1), dtype=np.int32)
 
     def hit_points(self, prim, u, v) -> np.ndarray:
         """(n, 3) float64 points from Embree's barycentrics (more precise than o + t d)."""

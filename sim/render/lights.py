@@ -243,7 +243,13 @@ def direct_irradiance(geometry: Geometry, scene: Scene, component: Component, po
             y, J = quad_samples(lum.corners, stratified(n, samples, rng) if uv is None else uv)
         estimate = np.zeros(n)
         rest = np.arange(n)
-        if analytic and isinstance(lum.distribution, Isotropic):
+        if (analytic and isinstance(lum.distribution, Isotropic)
+                and geometry.tracer.kernel is not None):
+            # the same estimator, each point's work in the tracing loop (sim.render.kernel)
+            estimate, state = geometry.tracer.direct_quad(points, normals, eps, lum.corners,
+                                                          lum.normal, y, J)
+            rest = np.flatnonzero(state == 1)
+        elif analytic and isinstance(lum.distribution, Isotropic):
             exact, above, below = polygon_irradiance(lum.corners, points, normals)
             front = (points - lum.corners[0]) @ lum.normal > 0
             seen = above & front
@@ -267,13 +273,7 @@ def _visible_share(geometry, points, normals, y, J, exact, light_normal) -> np.n
         return np.zeros(0)
     eps = geometry.eps
     origins = (points + eps * normals).astype(np.float32)
-    d = np.subtract(y, origins[:, None, :], dtype=np.float32)
-    dist = np.sqrt(np.einsum("nsk,nsk->ns", d, d))
-    d /= dist[..., None]
-    dist -= np.float32(3 * eps)
-    blocked = geometry.tracer.occluded(np.repeat(origins, S, axis=0), d.reshape(-1, 3),
-                                       dist.reshape(-1))
-    blocked = blocked.reshape(m, S)
+    blocked = geometry.tracer.shadow(origins, y, 3 * eps)
     hidden = blocked.sum(axis=1)
     out = np.where(hidden == S, 0.0, exact)
     mixed = np.flatnonzero((hidden > 0) & (hidden < S))

@@ -47,9 +47,9 @@ class PathIndirect:
         self.M = len(geometry.material_names)
 
     def __call__(self, points, normals, rays: int, rng, owner=None, owners: int = 0,
-                 local=None):
-        """As :meth:`RadiosityIndirect.__call__` (``local`` is not used: paths draw their
-        own directions)."""
+                 local=None, pick=None):
+        """As :meth:`RadiosityIndirect.__call__` (``local`` and ``pick`` are not used: paths
+        draw their own directions)."""
         out = self._at_points(points, normals, rays, rng)
         if owner is None:
             return out

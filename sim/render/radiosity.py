@@ -35,8 +35,9 @@ import numpy as np
 from scipy import sparse
 
 from sim.render.geometry import Geometry
+from sim.render.kernel import csr_times_dense
 from sim.render.lights import direct_irradiance, quad_samples
-from sim.render.sampling import SampleSets, cosine_hemisphere, stratified, to_world_f32
+from sim.render.sampling import SampleSets, cosine_hemisphere, frames_f32, stratified
 from sim.render.scene import AreaLuminaire
 
 
@@ -55,8 +56,19 @@ DIRECT_POINTS = 32
 """Points per patch of its direct light (each with form_factor_rays / 32 shadow rays)."""
 
 
+PARTS_MULTIPLE = 8
+"""Jobs come in multiples of this (the most threads a tracer uses), equal in size: no
+thread is left with a remnant while the others wait, and the jobs (whose random draws
+are seeded by their place) do not depend on the thread count."""
+
+
 def _parts(n: int, size: int) -> list[slice]:
-    return [slice(a, min(n, a + size)) for a in range(0, n, size)]
+    """Equal slices of at most about ``size`` items, a multiple of :data:`PARTS_MULTIPLE`
+    of them (fewer only when ``n`` is smaller)."""
+    count = max(1, -(-n // max(1, size)))
+    count = -(-count // PARTS_MULTIPLE) * PARTS_MULTIPLE
+    bounds = np.linspace(0, n, count + 1).astype(int)
+    return [slice(a, b) for a, b in zip(bounds[:-1], bounds[1:], strict=True) if b > a]
 
 
 def form_factors(geometry: Geometry, rays: int, rng: np.random.Generator,
@@ -72,6 +84,7 @@ def form_factors(geometry: Geometry, rays: int, rng: np.random.Generator,
     P = geometry.patch_count
     tri = geometry.triangles[geometry.patch_triangle]
     normals = geometry.patch_normals()
+    frames = frames_f32(normals)
     sets = SampleSets(1, rays, rng, count=min(1024, max(P, 1)))
     uv = sets.uv[:, 0]  # (K, rays, 2)
     su = np.sqrt(uv[..., 0])
@@ -86,19 +99,32 @@ def form_factors(geometry: Geometry, rays: int, rng: np.random.Generator,
         t, k = tri[part], pick[part]
         e1, e2 = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
         points = (t[:, None, 0] + b1[k][..., None] * e1[:, None] + b2[k][..., None] * e2[:, None])
-        origins = (points + eps * normals[part, None, :]).astype(np.float32).reshape(-1, 3)
-        directions = to_world_f32(local[k], normals[part]).reshape(-1, 3)
-        prim, _, _, _, ng = geometry.tracer.intersect(origins, directions,
-                                                      geometric_normal=True)
-        return geometry.patch_hit(prim, directions, ng), points[:, :keep]
+        origins = (points + eps * normals[part, None, :]).astype(np.float32)
+        hit = geometry.tracer.gather(origins, frames[part], local, k, geometry.side_patches,
+                                     P)
+        return _csr_rows(hit, P), points[:, :keep]
 
     results = geometry.tracer.map_parallel(job, parts)
-    hit = np.concatenate([r[0] for r in results])
-    points = np.concatenate([r[1] for r in results])
-    F = sparse.csr_matrix((np.full(P * rays, 1.0 / rays), hit, np.arange(0, P * rays + 1, rays)),
-                          shape=(P, P + 1))
-    F.sum_duplicates()
-    return F[:, :P].tocsr(), points
+    counts, columns, values = (np.concatenate([r[0][i] for r in results]) for i in range(3))
+    F = sparse.csr_matrix((values, columns, np.concatenate([[0], np.cumsum(counts)])),
+                          shape=(P, P))
+    F.has_sorted_indices = True  # and no duplicates: _csr_rows made them so
+    return F, np.concatenate([r[1] for r in results])
+
+
+def _csr_rows(hit: np.ndarray, P: int):
+    """CSR rows of form factors from each patch's hits (m, rays), ``P`` for a miss: per row
+    its entry count, then the sorted patches hit and the share of rays that hit each."""
+    m, rays = hit.shape
+    ordered = np.sort(hit, axis=1)
+    new = np.ones(ordered.shape, bool)
+    np.not_equal(ordered[:, 1:], ordered[:, :-1], out=new[:, 1:])
+    starts = np.flatnonzero(new)
+    lengths = np.diff(np.append(starts, ordered.size))
+    columns = ordered.reshape(-1)[starts]
+    kept = columns < P
+    counts = np.bincount(starts[kept] // rays, minlength=m)
+    return counts, columns[kept].astype(np.int32), lengths[kept] / rays
 
 
 def solve_field(F, E_direct: np.ndarray, rho: np.ndarray, areas: np.ndarray,
@@ -167,12 +193,14 @@ class RadiosityIndirect:
         rho = rho[:, keep]
         areas = geometry.areas[geometry.patch_triangle]
         self.B_ext = []
-        blocks = [F[part] for part in _parts(P, -(-P // max(1, geometry.tracer.threads)))]
+        bounds = np.linspace(0, P, max(1, geometry.tracer.threads) + 1).astype(int)
+        blocks = [F[a:b] for a, b in zip(bounds[:-1], bounds[1:], strict=True) if b > a]
         F32 = [block.astype(np.float32) for block in blocks]
 
         def matmul(X):  # F @ X by row blocks on the tracer's threads (float32 for bounces)
             parts = F32 if X.dtype == np.float32 else blocks
-            return np.vstack(geometry.tracer.map_parallel(lambda block: block @ X, parts))
+            return np.vstack(geometry.tracer.map_parallel(
+                lambda block: csr_times_dense(block, X), parts))
 
         # direct light per patch: the mean over the first (spread-out) points of each
         # patch's stratified set, a few stratified shadow rays each
@@ -202,11 +230,12 @@ class RadiosityIndirect:
         self.stats["tail_fraction"] = [f.tail_fraction for f in self.fields]
 
     def __call__(self, points, normals, rays: int, rng, owner=None, owners: int = 0,
-                 local=None):
+                 local=None, pick=None):
         """Per component the interreflected irradiance per unit spectrum: (n, nb) at the
         points, or with ``owner`` (n,) ints below ``owners`` the sums over each owner's
-        points (owners, nb). ``local`` (n, rays, 3): the gather's directions about +z
-        (a :class:`~sim.render.sampling.SampleSets` draw); else stratified ones.
+        points (owners, nb). ``local`` (count, rays, 3) and ``pick`` (n,): the gather's
+        directions about +z, set ``pick[i]`` for point ``i`` (a
+        :class:`~sim.render.sampling.SampleSets` draw); else stratified ones.
 
         The mean of ``B`` over each point's rays is one sparse product: a row per point
         (or owner) with ``1 / rays`` at each patch hit, times ``B``, never a
@@ -217,14 +246,12 @@ class RadiosityIndirect:
         if n == 0 or self.geometry.patch_count == 0:
             return [np.zeros((rows, B.shape[1])) for B in self.B_ext]
         if local is None:
-            local = cosine_hemisphere(stratified(n, rays, rng)).astype(np.float32)
+            local, pick = cosine_hemisphere(stratified(n, rays, rng)).astype(np.float32), None
         rays = local.shape[1]
-        directions = to_world_f32(local, normals).reshape(-1, 3)
-        origins = np.repeat((points + self.geometry.eps * normals).astype(np.float32), rays,
-                            axis=0)
-        prim, _, _, _, ng = self.geometry.tracer.intersect(origins, directions,
-                                                           geometric_normal=True)
-        patch = self.geometry.patch_hit(prim, directions, ng)
+        origins = (points + self.geometry.eps * normals).astype(np.float32)
+        patch = self.geometry.tracer.gather(origins, frames_f32(normals), local, pick,
+                                            self.geometry.side_patches,
+                                            self.geometry.patch_count).reshape(-1)
         # CSR rows straight from the rays, grouped by owner: no sort of the entries
         if owner is None:
             indptr = np.arange(0, n * rays + 1, rays)
@@ -234,4 +261,4 @@ class RadiosityIndirect:
             indptr = np.concatenate([[0], np.cumsum(np.bincount(owner, minlength=rows) * rays)])
         hits = sparse.csr_matrix((np.full(n * rays, 1.0 / rays, np.float32), patch, indptr),
                                  shape=(rows, self.geometry.patch_count + 1))
-        return [np.asarray(hits @ B, dtype=np.float64) for B in self.B_ext]
+        return [csr_times_dense(hits, B) for B in self.B_ext]  # float32, as the bands' B

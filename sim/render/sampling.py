@@ -101,7 +101,7 @@ class SampleSets:
 
     def cosine_directions(self) -> np.ndarray:
         """(count, groups, per_group, 3) float32 cosine-weighted directions about +z."""
-        return cosine_hemisphere(self.uv).astype(np.float32)
+        return cosine_hemisphere(self.uv.astype(np.float32))  # float32 throughout: as traced
 
     def pick(self, n_points: int, group, rng: np.random.Generator) -> np.ndarray:
         """(n,) flat indices into ``count * groups`` of a random set per point, its
@@ -109,9 +109,9 @@ class SampleSets:
         return rng.integers(0, self.count, n_points) * self.groups + group
 
 
-def to_world_f32(local: np.ndarray, normals: np.ndarray) -> np.ndarray:
-    """(n, k, 3) float32 directions of ``local`` (n, k, 3) about +z in the frames of
-    ``normals`` (n, 3): one batched 3 x 3 product per point."""
-    t, s = tangent_frames(np.asarray(normals, dtype=np.float64))
-    frame = np.stack([t, s, normals], axis=1).astype(np.float32)  # (n, 3, 3) rows t, s, n
-    return np.matmul(local, frame)
+def frames_f32(normals: np.ndarray) -> np.ndarray:
+    """(n, 3, 3) float32 frames of unit ``normals`` (n, 3), rows tangent, bitangent,
+    normal: ``local @ frames[i]`` turns directions about +z into point ``i``'s frame."""
+    normals = np.asarray(normals, dtype=np.float64)
+    t, s = tangent_frames(normals)
+    return np.stack([t, s, normals], axis=1).astype(np.float32)

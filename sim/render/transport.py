@@ -97,7 +97,7 @@ class TransportSettings:
 QUALITY = {
     "draft": TransportSettings(spp=1, shadow_rays=16, gather_rays=16, form_factor_rays=64,
                                patches_per_extent=16, sensor_shadow_rays=1024,
-                               sensor_gather_rays=4096),
+                               sensor_gather_rays=4096, bounce_tolerance=1e-3),
     "normal": TransportSettings(),
     "high": TransportSettings(spp=16, shadow_rays=16, gather_rays=32, form_factor_rays=256,
                               patches_per_extent=40),
@@ -152,13 +152,14 @@ def camera_rays(camera, spp: int, rows: slice, rng: np.random.Generator):
     r = np.arange(rows.start, rows.stop)
     pixel = (r[:, None] * W + np.arange(W)[None, :]).reshape(-1)
     jitter = stratified(pixel.size, spp, rng)  # (n_pixels, spp, 2)
-    col = (pixel % W)[:, None] + jitter[..., 0]
-    row = (pixel // W)[:, None] + jitter[..., 1]
-    x = (col - W / 2.0) * scale
-    y = (H / 2.0 - row) * scale
-    d = forward + x[..., None] * right + y[..., None] * up
-    d = (d / np.linalg.norm(d, axis=-1, keepdims=True)).reshape(-1, 3)
-    origins = np.broadcast_to(camera.position, d.shape)
+    # float32 from here, as Embree takes the rays
+    x = (((pixel % W)[:, None] + jitter[..., 0]) - W / 2.0).astype(np.float32) * np.float32(scale)
+    y = (H / 2.0 - ((pixel // W)[:, None] + jitter[..., 1])).astype(np.float32) \
+        * np.float32(scale)
+    basis = np.stack([right, up, forward]).astype(np.float32)
+    d = np.stack([x, y, np.ones_like(x)], axis=-1).reshape(-1, 3) @ basis
+    d /= np.sqrt(np.einsum("ij,ij->i", d, d))[:, None]
+    origins = np.broadcast_to(camera.position.astype(np.float32), d.shape)
     return origins, d, np.repeat(pixel, spp)
 
 
@@ -221,7 +222,7 @@ def _pixel_chunks(scene, settings, geometry, components, method, columns, keep, 
         gather_pick = gather_sets.pick(n_pixels, 0, crng)[local_pixel] + sub
         light_pick = light_sets.pick(n_pixels, 0, crng)[local_pixel] + sub
         indirect = method(points, normals, settings.gather_rays, crng, owner=fragment,
-                          owners=keys.size, local=gather_local[gather_pick])
+                          owners=keys.size, local=gather_local, pick=gather_pick)
         coefs = []
         for k, comp in enumerate(components):
             samples = {i: (light_points[i][0][light_pick], light_points[i][1][light_pick])
@@ -230,7 +231,8 @@ def _pixel_chunks(scene, settings, geometry, components, method, columns, keep, 
                                        settings.shadow_rays, crng, light_samples=samples)
             c = np.empty((keys.size, columns.size), np.float32)
             c[:, 0] = np.bincount(fragment, weights=direct, minlength=keys.size) / spp
-            c[:, 1:] = indirect[k][:, _kept_columns(indirect[k], keep)] / spp
+            np.multiply(indirect[k][:, _kept_columns(indirect[k], keep)], np.float32(1 / spp),
+                        out=c[:, 1:])
             coefs.append(c)
         counts = {"samples": int(prim.size), "background": int((prim < 0).sum()),
                   "black": int((~live).sum() - (prim < 0).sum())}
@@ -329,18 +331,20 @@ def solve_transport(scene: Scene, settings: TransportSettings | None = None, *,
                     emission[c][pixels] = seen[c]
         report("pixels", height, height)
 
+    # every component has the same fragments (the chunks' keys): one order, by material
+    if frags and frags[0]:
+        keys = np.concatenate([f[0] for f in frags[0]])
+        order = np.argsort((keys >> 32).astype(np.int16), kind="stable")
+        fp = (keys % (1 << 32)).astype(np.int32)[order]
+        fm = (keys >> 32).astype(np.int16)[order]
+    else:
+        order = None
+        fp, fm = np.zeros(0, np.int32), np.zeros(0, np.int16)
     solved_components = []
     for k, comp in enumerate(components):
-        if frags[k]:
-            keys = np.concatenate([f[0] for f in frags[k]])
-            fp = (keys % (1 << 32)).astype(np.int32)
-            fm = (keys >> 32).astype(np.int16)
-            fc = np.concatenate([f[1] for f in frags[k]])
-            order = np.argsort(fm, kind="stable")
-            fp, fm, fc = fp[order], fm[order], fc[order]
+        if order is not None:
+            fc = np.concatenate([f[1] for f in frags[k]])[order]
         else:
-            fp = np.zeros(0, np.int32)
-            fm = np.zeros(0, np.int16)
             fc = np.zeros((0, columns.size), np.float32)
         solved_components.append(ComponentTransport(
             comp.key, comp.spectrum, comp.photometric, fp, fm, fc, emission[k], sensor_coef[k]))
@@ -349,6 +353,7 @@ def solve_transport(scene: Scene, settings: TransportSettings | None = None, *,
              "rays": int(geometry.tracer.rays_traced - rays_before),
              "seconds_tracing": geometry.tracer.seconds_tracing - tracing_before,
              "band_error_bound": bound, "bands_kept": int(keep.sum()),
+             "tracer": geometry.tracer.executor,
              "triangles": int(geometry.triangles.shape[0]), **counts, **method.stats}
     return SolvedTransport(
         key=transport_key(scene, settings, keep), method=settings.method,

@@ -1,6 +1,7 @@
 """The package works installed from a wheel, outside the checkout: the demo finds its
 built-in campaigns, rigs and lab parameters as package data, not as source files."""
 
+import os
 import shutil
 import subprocess
 import sys
@@ -73,3 +74,17 @@ def test_rig_answers_help_and_version_without_loading_the_commands(installed):
          "'rig.store.store') if m in sys.modules))"],
         capture_output=True, text=True, cwd=where, check=True)
     assert loaded.stdout.strip() == "[]"
+
+
+@pytest.mark.skipif(not (shutil.which("cc") or shutil.which("gcc")), reason="no C compiler")
+def test_the_wheel_carries_the_ray_kernel_source_and_builds_it(installed, tmp_path):
+    venv, where = installed
+    probe = ("from sim.render.kernel import SOURCE, kernel_status\n"
+             f"print(SOURCE.is_file(), SOURCE.is_relative_to(r'{venv}'))\n"
+             "print(kernel_status())\n")
+    done = subprocess.run([venv / "bin" / "python", "-c", probe], capture_output=True,
+                          text=True, cwd=where, check=True, timeout=300,
+                          env={**os.environ, "XDG_CACHE_HOME": str(tmp_path)})
+    first, second = done.stdout.splitlines()[:2]
+    assert first == "True True" and second.startswith("compiled kernel on Embree 4."), done.stdout
+    assert list(tmp_path.glob("spectral-rig/kernel/librigkernel-*.so"))

@@ -1,4 +1,4 @@
-"""The gather's threads call Geometry.patch_hit at once on a fresh geometry."""
+"""The gather's threads ask a fresh geometry for its side patches at once."""
 
 import threading
 from pathlib import Path
@@ -11,17 +11,14 @@ from sim.render.geometry import compile_scene
 SCENES = Path(__file__).resolve().parents[2] / "fixtures" / "scenes"
 
 
-def test_patch_hit_from_many_threads_at_once_on_a_fresh_geometry():
+def test_side_patches_from_many_threads_at_once_on_a_fresh_geometry():
     scene = load_scene(SCENES / "cornell-box.toml")
-    reference = compile_scene(scene)
-    rng = np.random.default_rng(1)
-    prim = rng.integers(-1, reference.triangles.shape[0], 20000).astype(np.int32)
-    directions = rng.normal(size=(prim.size, 3)).astype(np.float32)
-    expected = reference.patch_hit(prim, directions)
+    expected = compile_scene(scene).side_patches
+
     def call(geometry, barrier, results, errors):
         barrier.wait()
         try:
-            results.append(geometry.patch_hit(prim, directions))
+            results.append(geometry.side_patches)
         except Exception as error:  # the race shows as any error
             errors.append(error)
 
@@ -35,3 +32,4 @@ def test_patch_hit_from_many_threads_at_once_on_a_fresh_geometry():
         for t in threads:
             t.join()
         assert errors == [] and all(np.array_equal(r, expected) for r in results)
+    assert expected.dtype == np.int32 and expected.size == 2 * geometry.triangles.shape[0]

@@ -1,0 +1,207 @@
+"""The compiled ray kernel (``kernel.c``): Embree 4 queries with the work around each ray.
+
+Tracing through embreex's ``run()`` leaves numpy to do the work around each
+ray (a direction per ray turned into a frame, origins repeated, shadow rays
+normalised, the side and patch of a hit picked), which cost about as much as
+Embree's traversal itself. ``kernel.c`` does that work in the tracing loop, on
+the Embree library that embreex bundles (bound with ``dlopen``; no Embree
+headers are needed).
+
+It is compiled at first use with the system C compiler (``$CC``, else ``cc``)
+into ``$XDG_CACHE_HOME/spectral-rig/kernel`` (or ``~/.cache/...``; a temporary
+folder where that is not writable), named by a hash of its source, the
+compiler and the Embree library, and loaded through ``ctypes`` (whose calls
+release the GIL). Where there is no compiler, or ``SPECTRAL_RIG_KERNEL=off``,
+:func:`load_kernel` gives ``None`` and :class:`~sim.render.raytrace.RayTracer`
+does the same queries through embreex and numpy: the same rays and the same
+hits, only slower (a test holds the two to each other).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+import threading
+from pathlib import Path
+
+import numpy as np
+
+SOURCE = Path(__file__).with_name("kernel.c")
+SWITCH = "SPECTRAL_RIG_KERNEL"
+"""Environment variable: ``off`` (or ``0``) traces through embreex and numpy instead."""
+EMBREE_MAJOR = 4
+
+_lock = threading.Lock()
+_loaded: dict = {}
+
+
+class KernelError(RuntimeError):
+    """The kernel could not be built or bound (the tracer then uses embreex alone)."""
+
+
+def embree_library() -> Path:
+    """The Embree 4 shared library inside the installed embreex wheel."""
+    import embreex
+
+    package = Path(embreex.__file__).resolve().parent
+    found = sorted((package.parent / "embreex.libs").glob("libembree4*.so*")) + \
+        sorted(package.glob("libembree4*.so*"))
+    if not found:
+        raise KernelError(f"no libembree4 beside embreex in {package.parent}")
+    return found[0]
+
+
+def cache_folder() -> Path:
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "spectral-rig" / "kernel"
+
+
+def _compiler() -> str:
+    compiler = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
+    if not compiler:
+        raise KernelError("no C compiler (cc, gcc or $CC) to build sim/render/kernel.c")
+    return compiler
+
+
+def _build(compiler: str, library: Path) -> Path:
+    version = subprocess.run([compiler, "--version"], capture_output=True, text=True,
+                             timeout=30).stdout.splitlines()[:1]
+    key = hashlib.sha256(SOURCE.read_bytes() + repr((version, str(library))).encode())
+    name = f"librigkernel-{key.hexdigest()[:16]}.so"
+    for folder in (cache_folder(), Path(tempfile.gettempdir()) / f"spectral-rig-{os.getuid()}"):
+        target = folder / name
+        if target.exists():
+            return target
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            partial = folder / f"{name}.{os.getpid()}.{threading.get_ident()}.part"
+            done = subprocess.run(
+                [compiler, "-O3", "-shared", "-fPIC", "-o", str(partial), str(SOURCE),
+                 "-ldl", "-lm"], capture_output=True, text=True, timeout=120)
+            if done.returncode != 0:
+                raise KernelError(f"{compiler} could not build {SOURCE}: "
+                                  f"{done.stderr.strip()[-400:]}")
+            os.replace(partial, target)  # whole or not at all: other processes may race
+            return target
+        except OSError:
+            continue
+    raise KernelError(f"no writable folder for the kernel (tried {cache_folder()})")
+
+
+class Kernel:
+    """The bound kernel: scenes and the four queries, on numpy arrays."""
+
+    def __init__(self, path: Path, library: Path):
+        lib = ctypes.CDLL(str(path))
+        p, n, i32 = ctypes.c_void_p, ctypes.c_long, ctypes.c_int32
+        lib.rig_bind.argtypes = [ctypes.c_char_p]
+        lib.rig_version.restype = ctypes.c_long
+        lib.rig_scene_new.argtypes = [p, n]
+        lib.rig_scene_new.restype = p
+        lib.rig_scene_release.argtypes = [p]
+        lib.rig_intersect.argtypes = [p, n, p, p, p, p, p, p, p, p]
+        lib.rig_occluded.argtypes = [p, n, p, p, p, p]
+        lib.rig_shadow.argtypes = [p, n, n, p, p, ctypes.c_float, p]
+        lib.rig_gather.argtypes = [p, n, n, p, ctypes.c_int, p, p, p, p, i32, p]
+        lib.rig_csr_dense.argtypes = [n, p, p, p, p, n, p]
+        lib.rig_direct_quad.argtypes = [p, n, n, p, p, ctypes.c_double, p, p, p, p, p, p]
+        status = lib.rig_bind(str(library).encode())
+        if status != 0:
+            raise KernelError(f"{library}: {'does not open' if status == -1 else 'lacks a symbol'}")
+        version = lib.rig_version()
+        if version // 10000 != EMBREE_MAJOR:
+            raise KernelError(f"{library}: Embree {version}, expected {EMBREE_MAJOR}.x")
+        self.lib = lib
+        self.path = path
+        self.embree_version = f"{version // 10000}.{version // 100 % 100}.{version % 100}"
+
+    def scene(self, triangles: np.ndarray) -> int:
+        tris = np.ascontiguousarray(triangles, np.float32)
+        handle = self.lib.rig_scene_new(tris.ctypes.data, tris.shape[0])
+        if not handle:
+            raise KernelError(f"Embree refused a scene of {tris.shape[0]} triangles")
+        return handle
+
+    def release(self, handle: int) -> None:
+        self.lib.rig_scene_release(handle)
+
+    def intersect(self, handle, o, d, tmax, prim, t, u, v, ng) -> None:
+        self.lib.rig_intersect(handle, o.shape[0], o.ctypes.data, d.ctypes.data,
+                               None if tmax is None else tmax.ctypes.data, prim.ctypes.data,
+                               t.ctypes.data, u.ctypes.data, v.ctypes.data,
+                               None if ng is None else ng.ctypes.data)
+
+    def occluded(self, handle, o, d, tmax, out) -> None:
+        self.lib.rig_occluded(handle, o.shape[0], o.ctypes.data, d.ctypes.data,
+                              tmax.ctypes.data, out.ctypes.data)
+
+    def shadow(self, handle, origins, targets, shorten: float, out) -> None:
+        self.lib.rig_shadow(handle, targets.shape[0], targets.shape[1],
+                                   origins.ctypes.data, targets.ctypes.data, shorten,
+                                   out.ctypes.data)
+
+    def gather(self, handle, origins, per_ray: bool, frames, local, pick, patch_of, miss,
+               out) -> None:
+        n, rays = out.shape
+        self.lib.rig_gather(handle, n, rays, origins.ctypes.data, int(per_ray),
+                            frames.ctypes.data, local.ctypes.data,
+                            None if pick is None else pick.ctypes.data, patch_of.ctypes.data,
+                            int(miss), out.ctypes.data)
+
+    def direct_quad(self, handle, points, normals, eps, corners, light_normal, targets,
+                    jacobian, estimate, state) -> None:
+        n, k = targets.shape[:2]
+        self.lib.rig_direct_quad(handle, n, k, points.ctypes.data, normals.ctypes.data, eps,
+                                 corners.ctypes.data, light_normal.ctypes.data,
+                                 targets.ctypes.data, jacobian.ctypes.data,
+                                 estimate.ctypes.data, state.ctypes.data)
+
+    def csr_dense(self, indptr, indices, data, X, out) -> None:
+        self.lib.rig_csr_dense(out.shape[0], indptr.ctypes.data, indices.ctypes.data,
+                               data.ctypes.data, X.ctypes.data, X.shape[1], out.ctypes.data)
+
+
+def csr_times_dense(A, X: np.ndarray) -> np.ndarray:
+    """``A @ X`` for a scipy CSR matrix ``A`` and a dense ``X`` (n, k): in the kernel (GIL
+    released, float32 sums in the same order as scipy's) when both are float32 and the
+    kernel is loaded, else scipy's product."""
+    kernel = load_kernel()
+    if kernel is None or A.dtype != np.float32 or X.dtype != np.float32 or X.ndim != 2:
+        return A @ X
+    X = np.ascontiguousarray(X)
+    out = np.empty((A.shape[0], X.shape[1]), np.float32)
+    kernel.csr_dense(np.ascontiguousarray(A.indptr, np.int64),
+                     np.ascontiguousarray(A.indices, np.int32), np.ascontiguousarray(A.data), X,
+                     out)
+    return out
+
+
+def load_kernel() -> Kernel | None:
+    """The kernel, built and bound once per process; ``None`` where it is switched off or
+    cannot be built (:func:`kernel_status` says why)."""
+    if os.environ.get(SWITCH, "").strip().lower() in ("off", "0", "no", "false"):
+        return None
+    with _lock:
+        if "kernel" not in _loaded:
+            try:
+                library = embree_library()
+                _loaded["kernel"] = Kernel(_build(_compiler(), library), library)
+                _loaded["why"] = None
+            except (KernelError, OSError, subprocess.SubprocessError) as error:
+                _loaded["kernel"] = None
+                _loaded["why"] = str(error)
+        return _loaded["kernel"]
+
+
+def kernel_status() -> str:
+    """One line: which path the tracer takes, and why."""
+    kernel = load_kernel()
+    if kernel is not None:
+        return f"compiled kernel on Embree {kernel.embree_version} ({kernel.path.name})"
+    if os.environ.get(SWITCH, "").strip().lower() in ("off", "0", "no", "false"):
+        return f"embreex and numpy ({SWITCH} is off)"
+    return f"embreex and numpy (no kernel: {_loaded.get('why')})"
