@@ -77,8 +77,48 @@ def _run(argv: list[str]) -> int:
         return 0
 
 
+def _interrupting(previous):
+    """A ``sys.unraisablehook``: a Ctrl-C that lands where Python cannot raise it (a weakref
+    callback of the import system, a ``__del__``) is printed as a traceback and dropped.
+    This hook drops it silently and raises it again 10 ms later, from a timer (the hook
+    itself cannot raise either), in the main flow, where :func:`main` catches it; anything
+    else goes to ``previous``."""
+
+    def hook(unraisable):
+        if (issubclass(unraisable.exc_type, KeyboardInterrupt) and hasattr(signal, "setitimer")
+                and signal.getsignal(signal.SIGINT) is signal.default_int_handler):
+            try:
+                signal.signal(signal.SIGALRM, _interrupt)
+                signal.setitimer(signal.ITIMER_REAL, 0.01)
+                _timer_armed.append(True)
+                return
+            except ValueError:  # not the main thread: no signal handler can be set here
+                pass
+        previous(unraisable)
+
+    return hook
+
+
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+_timer_armed: list[bool] = []
+"""Non-empty once the hook has armed its timer (then :func:`main` disarms it before it
+returns: a timer firing after the interpreter restores SIGALRM's default would kill it)."""
+
+
+def _disarm() -> None:
+    if _timer_armed:
+        signal.signal(signal.SIGALRM, signal.SIG_IGN)  # a tripped, unhandled one too
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        _timer_armed.clear()
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
+    previous = sys.unraisablehook
+    sys.unraisablehook = _interrupting(previous)
     try:
         return _run(argv)
     except KeyboardInterrupt:
@@ -88,12 +128,16 @@ def main(argv: list[str] | None = None) -> int:
         while True:
             try:
                 signal.signal(signal.SIGINT, signal.SIG_IGN)
+                _disarm()
                 break
             except KeyboardInterrupt:
                 continue
         word = _command_word(argv)
         print(f"rig{' ' + word if word else ''}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+    finally:
+        sys.unraisablehook = previous
+        _disarm()
 
 
 if __name__ == "__main__":

@@ -397,6 +397,33 @@ def test_ctrl_c_while_starting_exits_130_without_a_traceback(tmp_path, library):
     assert "Traceback" not in err and "interrupted" in err
 
 
+def test_ctrl_c_inside_a_callback_python_cannot_raise_from_still_interrupts(tmp_path):
+    """Seen once in a loaded full run: the Ctrl-C landed in a weakref callback of the
+    import system, which Python prints as 'Exception ignored in ... Traceback' and drops.
+    The command must stop with 130 and its one line, not print a traceback and go on."""
+    script = tmp_path / "callback.py"
+    script.write_text(
+        "import sys, time, weakref\n"
+        "from rig import cli\n"
+        "class Thing:\n"
+        "    pass\n"
+        "def interrupted_in_a_callback(argv):\n"
+        "    def callback(_):\n"
+        "        raise KeyboardInterrupt\n"
+        "    thing = Thing()\n"
+        "    ref = weakref.ref(thing, callback)\n"
+        "    del thing\n"
+        "    for _ in range(100):\n"
+        "        time.sleep(0.05)\n"
+        "    return 0\n"
+        "cli._run = interrupted_in_a_callback\n"
+        "sys.exit(cli.main(['demo']))\n")
+    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                          timeout=60)
+    assert done.returncode == 130, done.stderr
+    assert "Traceback" not in done.stderr and "rig demo: interrupted" in done.stderr
+
+
 def test_emulate_on_a_port_out_of_range(rig):
     code, _, err = rig("emulate", "dimmer", "--port", 70000, "--duration", 1)
     assert code == 2 and "allowed 0..65535" in one_line(err)
