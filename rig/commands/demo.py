@@ -11,7 +11,10 @@
 6. photograph the room under the same patterns with the virtual camera
    (``rig photograph --index``: ``photos/``, 16-bit TIFFs marked VIRTUAL);
 7. write the tolerance report (``rig report``) with its section of renders against
-   photographs, and print where it is.
+   photographs;
+8. end by rendering the room for one pattern, the study's R=600,G=1000,B=1000,Y=1000
+   (``rig render --pattern``: ``lab-room.png`` and ``lab-room.exr``, Y in cd/m^2), and
+   print where everything is.
 
 Every reading comes from the virtual lab's simulated instruments, and the
 output says so. The store is written afresh in ``--out``. ``--quick`` takes
@@ -103,7 +106,9 @@ def run(args) -> int:
     renders, photos = _renders_and_photos(args, db, grid_run, char_run, out)
     report = write_report(db, grid_run, char_run, out / "report",
                           ImageSources(renders, photos))
+    image, xyz = _render_one(args, db, char_run, out)
     print(f"\nreport: {report}  (with renders set against VIRTUAL photographs)")
+    print(f"render: {image}, XYZ {xyz}  (pattern {ONE_PATTERN})")
     print(f"store: {db}  (rig runs --db {db})")
     print(f"compare again: rig compare --db {db} --run {grid_run} --characterization {char_run}")
     return 0
@@ -119,6 +124,23 @@ def _command(module: str, argv: list[str]) -> int:
     importlib.import_module(module).register(parser.add_subparsers(dest="command"))
     args = parser.parse_args([str(a) for a in argv])
     return int(args.func(args) or 0)
+
+
+ONE_PATTERN = "R=600,G=1000,B=1000,Y=1000"
+"""The pattern the demo ends by rendering: the study's own (yellow and green high, red at 600)."""
+
+
+def _render_one(args, db: Path, char_run: int, out: Path):
+    from rig.builtin import builtin_file
+
+    scene = args.scene or str(builtin_file("scenes", DEMO_SCENE))
+    image, xyz = out / "lab-room.png", out / "lab-room.exr"
+    print(f"\nrendering {Path(scene).name} for one pattern, {ONE_PATTERN}, from the VIRTUAL "
+          f"characterisation (run {char_run})", flush=True)
+    _command("rig.commands.render", ["render", scene, "--db", db, "--characterization",
+                                     char_run, "--pattern", ONE_PATTERN, "--out", image,
+                                     "--xyz", xyz, "--no-cache"])
+    return image, xyz
 
 
 def _renders_and_photos(args, db: Path, grid_run: int, char_run: int, out: Path):

@@ -56,6 +56,13 @@ def test_demo_runs_the_study_on_the_virtual_lab(rig, tmp_path):
                 / "delta_e00.png").is_file()
     page = (tmp_path / "report" / "report.html").read_text()
     assert 'id="images"' in page and 'id="image-comparisons"' in page
+    # and it ends by rendering the room for one pattern: a PNG and an EXR of XYZ
+    assert out.rstrip().splitlines()[-3] == (f"render: {tmp_path / 'lab-room.png'}, XYZ "
+                                            f"{tmp_path / 'lab-room.exr'}  (pattern "
+                                            "R=600,G=1000,B=1000,Y=1000)")
+    one = Image.open(tmp_path / "lab-room.png")
+    assert "R=600,G=1000,B=1000,Y=1000" in one.text["pattern"] and "VIRTUAL" in one.text["spectra"]
+    assert (tmp_path / "lab-room.exr").stat().st_size > 0
     status, out, _ = rig("compare", "--db", tmp_path / "lab.sqlite", "--run", 2,
                          "--characterization", 1, "--json")
     summary = json.loads(out)
