@@ -301,6 +301,34 @@ def write_pattern_images(synthesis, chosen: list[Chosen], out_dir: Path, *, expo
     return WrittenImages(done, index_json, index_csv, seconds)
 
 
+def read_index(path: Path, option: str, channels=CHANNELS, hint: str = "") -> dict:
+    """The ``index.json`` that :func:`write_pattern_images` writes, checked for what its
+    readers take (``rig photograph --index``, ``rig report --renders``): a list ``images``
+    whose entries name their ``pattern`` and ``png`` and give a whole level for each of
+    ``channels``. Anything else is one :class:`InputError` naming ``option``, the file and
+    what is wrong (``hint`` added where the file cannot be read)."""
+    wrong = f"{option} {path}: not the index.json of rig render --run"
+    try:
+        index = json.loads(path.read_text(encoding="utf-8"))
+    except OSError as error:
+        raise InputError(f"{option} {path}: cannot read {path.name} ({error.strerror})"
+                         f"{hint}") from None
+    except ValueError as error:
+        raise InputError(f"{wrong} ({error})") from None
+    images = index.get("images") if isinstance(index, dict) else None
+    if not isinstance(images, list):
+        raise InputError(f"{wrong} (no list 'images')")
+    for number, entry in enumerate(images, start=1):
+        if not (isinstance(entry, dict) and isinstance(entry.get("png"), str)
+                and isinstance(entry.get("pattern"), str)
+                and all(isinstance(entry.get(c), int) and not isinstance(entry.get(c), bool)
+                        for c in channels)):
+            raise InputError(f"{option} {path}: image {number} has no 'pattern' and 'png' and "
+                             f"whole levels {', '.join(channels)} (not the index.json of rig "
+                             "render --run)")
+    return index
+
+
 INDEX_COLUMNS = ("pattern", *CHANNELS, "roles", "delta_e_1976", "delta_e_2000", "png", "exr",
                  "mean_Y_cd_m2", "steps")
 

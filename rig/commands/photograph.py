@@ -4,7 +4,6 @@ luminaire, as a raw-like 16-bit TIFF marked VIRTUAL (docs/photographs.md,
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 
@@ -48,22 +47,14 @@ def register(subparsers) -> None:
 
 def _patterns(args, names) -> list[tuple[str, list[int]]]:
     """(file stem, levels) of each pattern to photograph."""
-    from rig.analysis.pattern_images import pattern_name
+    from rig.analysis.pattern_images import pattern_name, read_index
     from rig.analysis.rendering import parse_pattern
 
     if args.pattern is not None:
         return [(Path(args.out).stem, [int(v) for v in parse_pattern(args.pattern)])]
-    path = Path(args.index)
-    try:
-        index = json.loads(path.read_text(encoding="utf-8"))
-        images = index["images"]
-        return [(pattern_name([e[n] for n in names]), [int(e[n]) for n in names])
-                for e in images]
-    except OSError as error:
-        raise InputError(f"--index {path}: cannot read it ({error.strerror})") from None
-    except (ValueError, KeyError, TypeError) as error:
-        raise InputError(f"--index {path}: not the index.json of rig render --run (expected "
-                         f"images with levels {', '.join(names)}; {error!r})") from None
+    index = read_index(Path(args.index), "--index", names)
+    return [(pattern_name([e[n] for n in names]), [e[n] for n in names])
+            for e in index["images"]]
 
 
 def run(args) -> int:

@@ -13,11 +13,11 @@ render alone.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from html import escape
 from pathlib import Path
 
+from rig.analysis.pattern_images import read_index
 from rig.errors import InputError
 from rig.io.output import prepare_output_dir, write_output
 from rig.report.html import Image, image_html, table_html
@@ -39,37 +39,12 @@ class ImageSources:
     """The camera of the photographs (its sensitivities, for the chart fit)."""
 
 
-def _index(renders: Path) -> dict:
-    path = renders / "index.json"
-    try:
-        index = json.loads(path.read_text(encoding="utf-8"))
-        if not isinstance(index.get("images"), list):
-            raise ValueError("no list 'images'")
-        return index
-    except OSError as error:
-        raise InputError(f"--renders {renders}: cannot read {path.name} ({error.strerror}); "
-                         "give the --out folder of rig render --run") from None
-    except ValueError as error:
-        raise InputError(f"--renders {path}: not the index.json of rig render --run "
-                         f"({error})") from None
-
-
 def _photo(photos: Path | None, stem: str) -> Path | None:
     if photos is None:
         return None
     found = [photos / f"{stem}{suffix}" for suffix in PHOTO_SUFFIXES
              if (photos / f"{stem}{suffix}").is_file()]
     return found[0] if found else None
-
-
-def _entries(index: dict, renders: Path) -> list[dict]:
-    """The index's image entries, each checked for what the section reads."""
-    for number, entry in enumerate(index["images"], start=1):
-        if not (isinstance(entry, dict) and isinstance(entry.get("png"), str)
-                and isinstance(entry.get("pattern"), str)):
-            raise InputError(f"--renders {renders / 'index.json'}: image {number} has no "
-                             "'pattern' and 'png' (not the index.json of rig render --run)")
-    return index["images"]
 
 
 def _check_runs(index: dict, renders: Path, grid_run: int, char_run: int) -> None:
@@ -99,9 +74,10 @@ def build_comparisons(sources: ImageSources, out_dir: Path, grid_run: int,
     photos = None if sources.photos is None else Path(sources.photos)
     if photos is not None and not photos.is_dir():
         raise InputError(f"--photos {photos}: not a folder")
-    index = _index(renders)
+    index = read_index(renders / "index.json", "--renders",
+                       hint="; give the --out folder of rig render --run")
     _check_runs(index, renders, grid_run, char_run)
-    entries = _entries(index, renders)
+    entries = index["images"]
     shown, figures = [], []
     for entry in entries[:MAX_SHOWN]:
         stem = Path(entry["png"]).stem

@@ -102,7 +102,7 @@ def test_each_pattern_of_a_render_folder(rig, cache, lab_store, tmp_path):
     (("--pattern", PATTERN, "--exposure-time", "-1"), "--exposure-time -1.0: expected seconds"),
     (("--pattern", "R=1001"), "expected 4 levels, 0 to R 1000"),
     (("--pattern", PATTERN, "--camera", "leica"), "--camera/--iso:"),
-    (("--index", "missing.json"), "--index missing.json: cannot read it"),
+    (("--index", "missing.json"), "--index missing.json: cannot read missing.json"),
 ])
 def test_bad_input_is_one_line_and_status_2(rig, cache, tmp_path, extra, message):
     status, _, err = photograph(rig, cache, tmp_path / "x.tif", *extra)

@@ -53,6 +53,29 @@ def test_the_default_selection_is_the_study_pair_and_the_worst_and_best(rig, lab
     assert (tmp_path / "index.csv").read_text().splitlines()[0].startswith("pattern,R,G,B,Y")
 
 
+def test_the_index_reads_back_and_a_damaged_one_is_named(rig, lab_store, cache, tmp_path):
+    """One reader serves rig photograph --index and rig report --renders."""
+    from rig.analysis.pattern_images import read_index
+    from rig.errors import InputError
+
+    status, _, err = render_run(rig, lab_store, cache, tmp_path)
+    assert status == 0, err
+    path = tmp_path / "index.json"
+    index = read_index(path, "--index")
+    assert index == json.loads(path.read_text()) and len(index["images"]) == 4
+    damaged = json.loads(path.read_text())
+    damaged["images"][2]["G"] = 550.5
+    path.write_text(json.dumps(damaged))
+    with pytest.raises(InputError, match=r"--index .*index.json: image 3 has no 'pattern' and "
+                                         r"'png' and whole levels R, G, B, Y"):
+        read_index(path, "--index")
+    path.write_text("{")
+    with pytest.raises(InputError, match="not the index.json of rig render --run"):
+        read_index(path, "--renders")
+    with pytest.raises(InputError, match=r"cannot read missing.json \(.*\); see"):
+        read_index(tmp_path / "missing.json", "--renders", hint="; see")
+
+
 def test_a_pattern_of_the_run_is_the_single_pattern_render(rig, lab_store, cache, tmp_path):
     """The basis images of the run's render agree with the 1 nm render of one pattern."""
     path, _, char = lab_store
