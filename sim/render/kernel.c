@@ -230,7 +230,7 @@ void rig_occluded(void *handle, long n, const float *o, const float *d, const fl
 }
 
 /* The shadow segments from n origins (n, 3) to k targets each (n, k, 3), flattened to
- * r = i * k + j, of the points with live[i] (all when live is NULL): blocked[r] when
+ * r = i * k + j, of the points with live[i]: blocked[r] when
  * something lies on the segment shortened by `shorten` at its far end (a segment no
  * longer than that, or of a point not live, is never blocked). */
 static void shadow_segments(RTCScene scene, long n, long k, const float *origins,
@@ -243,17 +243,12 @@ static void shadow_segments(RTCScene scene, long n, long k, const float *origins
         int m = total - base < LANES ? (int)(total - base) : LANES;
         for (int q = 0; q < LANES; q++) {
             long r = base + (q < m ? q : 0);
-            set_segment(&ray, valid, q, q < m && (!live || live[r / k]), origins + 3 * (r / k),
+            set_segment(&ray, valid, q, q < m && live[r / k], origins + 3 * (r / k),
                         targets + 3 * r, shorten);
         }
         occluded8(valid, scene, &ray, NULL);
         for (int q = 0; q < m; q++) blocked[base + q] = valid[q] && ray.tfar[q] == -INFINITY;
     }
-}
-
-void rig_shadow(void *handle, long n, long k, const float *origins, const float *targets,
-                float shorten, uint8_t *blocked) {
-    shadow_segments(scene_of(handle), n, k, origins, targets, shorten, NULL, blocked);
 }
 
 /* The label of the side each of `rays` rays per point hits, flattened to r = i * rays + j:

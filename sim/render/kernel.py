@@ -55,9 +55,16 @@ def embree_library() -> Path:
     return found[0]
 
 
-def cache_folder() -> Path:
+def user_cache(name: str) -> Path:
+    """spectral-rig's cache folder ``name`` for this user: ``$XDG_CACHE_HOME/spectral-rig/
+    NAME``, else ``~/.cache/spectral-rig/NAME`` (the kernel's here, the transports' in
+    ``rig.analysis.rendering.cache_folder``)."""
     base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "spectral-rig" / "kernel"
+    return Path(base) / "spectral-rig" / name
+
+
+def cache_folder() -> Path:
+    return user_cache("kernel")
 
 
 def _compiler() -> str:
@@ -93,7 +100,7 @@ def _build(compiler: str, library: Path) -> Path:
 
 
 class Kernel:
-    """The bound kernel: scenes and the four queries, on numpy arrays."""
+    """The bound kernel: scenes, their queries and the sparse products, on numpy arrays."""
 
     def __init__(self, path: Path, library: Path):
         lib = ctypes.CDLL(str(path))
@@ -105,7 +112,6 @@ class Kernel:
         lib.rig_scene_release.argtypes = [p]
         lib.rig_intersect.argtypes = [p, n, p, p, p, p, p, p, p, p]
         lib.rig_occluded.argtypes = [p, n, p, p, p, p]
-        lib.rig_shadow.argtypes = [p, n, n, p, p, ctypes.c_float, p]
         lib.rig_gather.argtypes = [p, n, n, p, ctypes.c_int, p, p, p, p, i32, p]
         lib.rig_csr_dense.argtypes = [n, p, p, p, p, n, p]
         lib.rig_direct_quad.argtypes = [p, n, n, p, p, ctypes.c_double, p, p, p, p, p, p]
@@ -138,11 +144,6 @@ class Kernel:
     def occluded(self, handle, o, d, tmax, out) -> None:
         self.lib.rig_occluded(handle, o.shape[0], o.ctypes.data, d.ctypes.data,
                               tmax.ctypes.data, out.ctypes.data)
-
-    def shadow(self, handle, origins, targets, shorten: float, out) -> None:
-        self.lib.rig_shadow(handle, targets.shape[0], targets.shape[1],
-                                   origins.ctypes.data, targets.ctypes.data, shorten,
-                                   out.ctypes.data)
 
     def gather(self, handle, origins, per_ray: bool, frames, local, pick, patch_of, miss,
                out) -> None:

@@ -192,19 +192,8 @@ class RayTracer:
         k ``targets`` (n, k, 3), the segment ``shorten`` shorter at the target's end."""
         o = np.ascontiguousarray(origins, dtype=np.float32)
         y = np.ascontiguousarray(targets, dtype=np.float32)
-        n, k = y.shape[:2]
-        if self.kernel is None:
-            rays, directions, far = shadow_rays(o, y, shorten)
-            return self.occluded(rays, directions, far).reshape(n, k)
-        blocked = np.empty((n, k), np.uint8)
-
-        def work(part):
-            self.kernel.shadow(self._handle, o[part], y[part], shorten, blocked[part])
-
-        started = time.perf_counter()
-        self._map(work, self._split(n, k))
-        self._account("OCCLUDED", lambda: shadow_rays(o, y, shorten), n * k, started)
-        return blocked.view(bool)
+        rays, directions, far = shadow_rays(o, y, shorten)
+        return self.occluded(rays, directions, far).reshape(y.shape[:2])
 
     def direct_quad(self, points, normals, eps: float, corners, light_normal, targets,
                     jacobian):
