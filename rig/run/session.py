@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, TextIO
 from rig.campaign.plan import Campaign
 from rig.config.campaigns import campaign_from_toml, check_campaign_rig
 from rig.config.rigs import RigConfig, rig_from_toml
-from rig.errors import RigError, RunLockedError
+from rig.errors import RigError
 from rig.run.devices import open_devices
 from rig.run.runner import Runner, RunOutcome
 from rig.store.store import Store
@@ -28,14 +28,10 @@ if TYPE_CHECKING:
     from rig.config.virtual_lab import VirtualLabConfig
 
 
-RunLocked = RunLockedError
-"""Another process is running this run (raised by the store's lock)."""
-
-
 @contextmanager
 def run_lock(db: str | Path, run_id: int):
     """Hold the lock of run ``run_id`` of the store ``db`` for the block, as a runner does;
-    refuse (:class:`RunLocked`) if another process holds it."""
+    refuse (:class:`rig.errors.RunLockedError`) if another process holds it."""
     with Store.existing(db) as store, store.lock_run(run_id):
         yield
 

@@ -134,17 +134,16 @@ def upgrade_store(path: str | Path) -> Upgrade:
 def _upgrade_server(target: str) -> Upgrade:
     import psycopg
 
-    from rig.store.postgres import connect
+    from rig.store.postgres import USER_TABLES, connect, one_line, pg_sql
 
     db = connect(target)
 
     def execute(sql: str, params: tuple) -> Any:
-        return db.execute(sql.replace("?", "%s"), params)
+        return db.execute(pg_sql(sql), params)
 
     try:
         with db.transaction():
-            tables = {r[0] for r in execute("SELECT table_name FROM information_schema.tables "
-                                            "WHERE table_schema = current_schema()", ())}
+            tables = {r[0] for r in execute(USER_TABLES, ())}
             if "schema_version" not in tables:
                 raise NotAStoreError(f"{target}: not a spectral-rig store (no schema_version "
                                      "table); nothing was changed")
@@ -161,8 +160,7 @@ def _upgrade_server(target: str) -> Upgrade:
                 _apply(execute, version, "postgresql")
         return Upgrade(target, version, SCHEMA_VERSION, None)
     except psycopg.Error as error:
-        text = " ".join(str(error).split())
-        raise StoreError(f"{target}: upgrade failed, nothing was changed ({text}); run it as "
-                         "the role that owns the tables") from None
+        raise StoreError(f"{target}: upgrade failed, nothing was changed ({one_line(error)}); "
+                         "run it as the role that owns the tables") from None
     finally:
         db.close()

@@ -78,7 +78,7 @@ def check_target(target: str) -> dict[str, str]:
         options = conninfo_to_dict(target)
     except psycopg.ProgrammingError as error:
         raise InputError(f"--db: not a PostgreSQL URL or libpq connection string "
-                         f"({_one_line(error)})") from None
+                         f"({one_line(error)})") from None
     if "password" in options:
         raise InputError(f"--db: a password in the URL would show in the process list, "
                          f"the shell's history and messages; {_PASSWORD_HINT}")
@@ -98,7 +98,18 @@ def retry_seconds() -> float:
     return value
 
 
-def _one_line(error: BaseException) -> str:
+USER_TABLES = ("SELECT table_name FROM information_schema.tables "
+               "WHERE table_schema = current_schema()")
+"""The tables of the connection's schema: where a store's tables are, or none."""
+
+
+def pg_sql(sql: str) -> str:
+    """A statement written with ``?`` placeholders (as every store's SQL is) in psycopg's
+    ``%s`` style, a literal ``%`` doubled."""
+    return sql.replace("%", "%%").replace("?", "%s")
+
+
+def one_line(error: BaseException) -> str:
     return re.sub(r"\s+", " ", str(error)).strip() or type(error).__name__
 
 
@@ -110,7 +121,7 @@ def connect(target: str, *, read_only: bool = False) -> psycopg.Connection:
     try:
         connection = psycopg.connect(target, autocommit=True, **extra)
     except psycopg.OperationalError as error:
-        text = _one_line(error)
+        text = one_line(error)
         if re.search(r'database "[^"]*" does not exist', text):
             raise InputError(f"--db {target}: {text}; create it first (createdb, or CREATE "
                              "DATABASE as in docs/storage.md)") from None
@@ -125,7 +136,7 @@ def connect(target: str, *, read_only: bool = False) -> psycopg.Connection:
             connection.execute("SET default_transaction_read_only = on")
     except psycopg.Error as error:
         connection.close()
-        raise _ConnectionLost(f"{target}: the connection failed ({_one_line(error)})") from None
+        raise _ConnectionLost(f"{target}: the connection failed ({one_line(error)})") from None
     return connection
 
 
@@ -160,12 +171,8 @@ class PostgresStore(Store):
 
     # -- statements ---------------------------------------------------------------------
 
-    @staticmethod
-    def _sql(sql: str) -> str:
-        return sql.replace("%", "%%").replace("?", "%s")
-
     def _mapped(self, error: psycopg.Error) -> StoreError:
-        text = _one_line(error)
+        text = one_line(error)
         if self._db.broken or self._db.closed or isinstance(error, pg_errors.AdminShutdown):
             return _ConnectionLost(f"{self.path}: the connection to the server was lost "
                                    f"({text})")
@@ -181,14 +188,14 @@ class PostgresStore(Store):
 
     def _execute(self, sql: str, params: Sequence[Any] = ()) -> psycopg.Cursor:
         try:
-            return self._db.execute(self._sql(sql), tuple(params))
+            return self._db.execute(pg_sql(sql), tuple(params))
         except psycopg.Error as error:
             raise self._mapped(error) from None
 
     def _executemany(self, sql: str, rows: Iterable[Sequence[Any]]) -> None:
         try:
             with self._db.cursor() as cursor:
-                cursor.executemany(self._sql(sql), [tuple(r) for r in rows])
+                cursor.executemany(pg_sql(sql), [tuple(r) for r in rows])
         except psycopg.Error as error:
             raise self._mapped(error) from None
 
@@ -206,9 +213,7 @@ class PostgresStore(Store):
     # -- opening ------------------------------------------------------------------------
 
     def _tables(self) -> set[str]:
-        return {r[0] for r in self._execute(
-            "SELECT table_name FROM information_schema.tables "
-            "WHERE table_schema = current_schema()")}
+        return {r[0] for r in self._execute(USER_TABLES)}
 
     def _configure(self, create: bool) -> None:
         tables = self._tables()

@@ -50,6 +50,13 @@ def _as_stored(table: Table, columns: list[str], row: tuple) -> tuple:
                  for name, v in zip(columns, row, strict=True))
 
 
+def _insert_rows(target: Store, table: str, columns: list[str], rows: list[tuple]) -> None:
+    """Insert ``rows`` (run_id first, then ``columns``) into ``table`` of ``target``."""
+    if rows:
+        target._executemany(f"INSERT INTO {table} (run_id, {', '.join(columns)}) VALUES "
+                            f"({', '.join('?' * (len(columns) + 1))})", rows)
+
+
 def _copy_run(source: Store, target: Store, run_id: int) -> SyncedRun:
     runs = TABLES_BY_NAME["runs"]
     record_columns = _columns(runs, without=("run_id",))
@@ -70,9 +77,7 @@ def _copy_run(source: Store, target: Store, run_id: int) -> SyncedRun:
             columns = _columns(table, without=("run_id",))
             _, rows = source.rows(f"SELECT {', '.join(columns)} FROM descriptors "
                                   "WHERE run_id = ?", (run_id,))
-            target._executemany(f"INSERT INTO descriptors (run_id, {', '.join(columns)}) "
-                                f"VALUES (?, {', '.join('?' * len(columns))})",
-                                [(target_id, *row) for row in rows])
+            _insert_rows(target, "descriptors", columns, [(target_id, *row) for row in rows])
             copied["runs"] = 1
         else:
             target_id = int(found[0])
@@ -100,9 +105,7 @@ def _copy_events(source: Store, target: Store, table: Table, run_id: int,
                           "ORDER BY step_index, repeat", (run_id,))
     new = [(target_id, *_as_stored(table, columns, row)) for row in rows
            if (row[0], row[1]) not in have]
-    if new:
-        target._executemany(f"INSERT INTO {table.name} (run_id, {', '.join(columns)}) VALUES "
-                            f"({', '.join('?' * (len(columns) + 1))})", new)
+    _insert_rows(target, table.name, columns, new)
     return len(new)
 
 
@@ -114,9 +117,7 @@ def _copy_appended(source: Store, target: Store, table: Table, order: str, run_i
     _, rows = source.rows(f"SELECT {', '.join(columns)} FROM {table.name} WHERE run_id = ? "
                           f"ORDER BY {order}", (run_id,))
     new = [(target_id, *row) for row in rows[already:]]
-    if new:
-        target._executemany(f"INSERT INTO {table.name} (run_id, {', '.join(columns)}) VALUES "
-                            f"({', '.join('?' * (len(columns) + 1))})", new)
+    _insert_rows(target, table.name, columns, new)
     return len(new)
 
 

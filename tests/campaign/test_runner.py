@@ -4,8 +4,9 @@ import numpy as np
 import pytest
 
 from rig.config.rigs import load_rig
+from rig.errors import RunLockedError
 from rig.run import session
-from rig.run.session import RunLocked, run_lock
+from rig.run.session import run_lock
 from rig.store.readers import failures_frame, meter_frame
 from rig.store.store import Store
 from tests.campaign.runs import assert_same_results, campaign, quick_timeouts_rig
@@ -121,7 +122,7 @@ def test_a_second_runner_on_the_same_run_is_refused(db):
         run_id = store.start_run(campaign_name="c", campaign_toml="", rig_toml="",
                                  streams=("meter",), virtual=True)
     with run_lock(db, run_id):
-        with pytest.raises(RunLocked, match="another process"):
+        with pytest.raises(RunLockedError, match="another process"):
             with run_lock(db, run_id):
                 pass
     with run_lock(db, run_id):  # released
