@@ -7,7 +7,7 @@ import os
 import platform
 import sys
 
-from rig.commands import add_command
+from rig.commands import DB_HELP, add_command
 from rig.io.json_output import print_json
 
 
@@ -51,9 +51,10 @@ def register(subparsers) -> None:
     patterns_parser.add_argument("--size", type=int, default=256, help="image side (pixels)")
     patterns_parser.add_argument("--quick", action="store_true",
                                  help="a 3-level grid (81 patterns) at the same size")
-    patterns_parser.add_argument("--db", metavar="PATH",
+    patterns_parser.add_argument("--db", metavar="DB",
                                  help="with --characterization: a stored characterisation's "
-                                      "channels instead of the synthetic luminaire")
+                                      "channels instead of the synthetic luminaire; "
+                                      + DB_HELP)
     patterns_parser.add_argument("--characterization", metavar="RUN", type=int)
     patterns_parser.set_defaults(func=run_patterns)
     peers_parser = which.add_parser(
@@ -149,6 +150,7 @@ def run_render(args) -> int:
 
 
 def run_patterns(args) -> int:
+    from rig.bench.colour import GRID_LEVELS
     from rig.bench.patterns import format_result, run_benchmark
     from rig.errors import InputError
 
@@ -157,7 +159,7 @@ def run_patterns(args) -> int:
     if (args.db is None) != (args.characterization is None):
         raise InputError("--db and --characterization go together: the store and the "
                          "characterisation run in it")
-    levels = (100, 550, 1000) if args.quick else tuple(range(100, 1001, 100))
+    levels = (100, 550, 1000) if args.quick else GRID_LEVELS
     result = run_benchmark(args.size, levels,
                            progress=lambda text: print(f"rig bench patterns: {text}",
                                                        file=sys.stderr, flush=True),

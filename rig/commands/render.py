@@ -8,7 +8,7 @@ import sys
 
 import numpy as np
 
-from rig.commands import add_command
+from rig.commands import DB_HELP, add_command
 from rig.errors import InputError
 from rig.io.json_output import print_json
 
@@ -23,7 +23,8 @@ def _common(parser) -> None:
     parser.add_argument("--quality", choices=QUALITIES, default="normal")
     parser.add_argument("--method", choices=("radiosity", "pathtrace"), default="radiosity",
                         help="transport of the interreflected light (default radiosity)")
-    parser.add_argument("--db", metavar="PATH", help="store holding the characterisation run")
+    parser.add_argument("--db", metavar="DB",
+                        help=DB_HELP + "; it holds the characterisation run")
     parser.add_argument("--characterization", metavar="RUN", type=int,
                         help="characterisation run id in --db")
     parser.add_argument("--channels", metavar="CSV",
