@@ -325,12 +325,13 @@ class ChannelSynthesis:
                 image += solved.weights_image(k, weights * factors[k], self.observer)
             return image
 
-        constant = channel_image(solved.weights(dark, observer=self.observer))
+        dark_weights = solved.weights(dark, observer=self.observer)
+        constant = channel_image(dark_weights)
         for k, comp in enumerate(solved.components):
             if k not in channel_components:
                 constant += solved.component_image(k, comp.spectrum * factors[k],
                                                    self.observer)
-        shape = solved.weights(dark, observer=self.observer).shape
+        shape = dark_weights.shape
         vectors, coefficients, ranks, residual = [], [], [], 0.0
         for c in range(table.shape[0]):
             net = solved.weights(table[c] - dark, observer=self.observer).reshape(
