@@ -30,6 +30,7 @@ import time
 from pathlib import Path
 
 from rig.analysis.comparison import compare_run
+from rig.analysis.pattern_images import STUDY_PATTERNS, pattern_text
 from rig.analysis.simulation import simulate_run
 from rig.commands import add_command
 from rig.config.campaigns import load_campaign
@@ -103,10 +104,13 @@ def run(args) -> int:
     print(f"ΔE*ab mean {s['mean']:.2f}  median {s['median']:.2f}  p95 {s['p95']:.2f}  "
           f"max {s['max']:.2f}\n")
     print(format_table(summary["classes"]))
-    renders, photos = _renders_and_photos(args, db, grid_run, char_run, out)
+    from rig.builtin import builtin_file
+
+    scene = args.scene or str(builtin_file("scenes", DEMO_SCENE))
+    renders, photos = _renders_and_photos(args, scene, db, grid_run, char_run, out)
     report = write_report(db, grid_run, char_run, out / "report",
                           ImageSources(renders, photos))
-    image, xyz = _render_one(args, db, char_run, out)
+    image, xyz = _render_one(scene, db, char_run, out)
     print(f"\nreport: {report}  (with renders set against VIRTUAL photographs)")
     print(f"render: {image}, XYZ {xyz}  (pattern {ONE_PATTERN})")
     print(f"store: {db}  (rig runs --db {db})")
@@ -126,14 +130,11 @@ def _command(module: str, argv: list[str]) -> int:
     return int(args.func(args) or 0)
 
 
-ONE_PATTERN = "R=600,G=1000,B=1000,Y=1000"
-"""The pattern the demo ends by rendering: the study's own (yellow and green high, red at 600)."""
+ONE_PATTERN = pattern_text(STUDY_PATTERNS[1])
+"""The pattern the demo ends by rendering: the study's R=600,G=1000,B=1000,Y=1000."""
 
 
-def _render_one(args, db: Path, char_run: int, out: Path):
-    from rig.builtin import builtin_file
-
-    scene = args.scene or str(builtin_file("scenes", DEMO_SCENE))
+def _render_one(scene: str, db: Path, char_run: int, out: Path):
     image, xyz = out / "lab-room.png", out / "lab-room.exr"
     print(f"\nrendering {Path(scene).name} for one pattern, {ONE_PATTERN}, from the VIRTUAL "
           f"characterisation (run {char_run})", flush=True)
@@ -143,10 +144,7 @@ def _render_one(args, db: Path, char_run: int, out: Path):
     return image, xyz
 
 
-def _renders_and_photos(args, db: Path, grid_run: int, char_run: int, out: Path):
-    from rig.builtin import builtin_file
-
-    scene = args.scene or str(builtin_file("scenes", DEMO_SCENE))
+def _renders_and_photos(args, scene: str, db: Path, grid_run: int, char_run: int, out: Path):
     renders, photos = out / "renders", out / "photos"
     print(f"\nrendering {Path(scene).name} for the patterns {args.patterns!r} of run "
           f"{grid_run} from the VIRTUAL characterisation (run {char_run})", flush=True)
