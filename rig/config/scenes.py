@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from rig.config.meshes import MESH_KEYS, mesh_surface
 from rig.config.toml import TomlSection, read_toml
 from rig.errors import InputError
 from sim.errors import SimError
@@ -41,7 +42,7 @@ SHAPE_KEYS = {
     "cube": ("center", "size", "rotate_y_deg"),
     "quad": ("corners",),
     "sphere": ("center", "radius", "subdivisions", "inside"),
-    "mesh": ("file", "translate", "scale", "rotate_x_deg", "rotate_y_deg", "rotate_z_deg"),
+    "mesh": MESH_KEYS,
 }
 
 
@@ -214,7 +215,9 @@ def load_scene(path: str | Path) -> Scene:
         shape = s.choice("shape", SHAPES)
         s.only(("name", "shape", "material") + SHAPE_KEYS[shape])
         surface_name = s.string("name", f"surface{i}")
-        material = material_of(s, "material")
+        # a mesh may take its materials from its file instead (rig.config.meshes)
+        material = (None if shape == "mesh" and not s.has("material")
+                    else material_of(s, "material"))
         try:
             surfaces.append(_surface(reader, s, shape, surface_name, material, material_of))
         except SimError as error:
@@ -315,36 +318,4 @@ def _surface(reader: _Reader, s: TomlSection, shape: str, name: str, material: i
                               s.number("radius", 0, low_open=True), material,
                               s.integer("subdivisions", 0, 7, default=3),
                               s.boolean("inside", default=False))
-    file = s.string("file")
-    mesh_path = (reader.folder / file).resolve()
-    vertices, faces = load_mesh(mesh_path, s)
-    scale = s.data.get("scale", 1.0)
-    if isinstance(scale, list):
-        scale = reader.vector(s, "scale")
-    else:
-        scale = s.number("scale", 0.0, default=1.0, low_open=True)
-    return meshing.mesh(name, vertices, faces, material,
-                        translate=reader.vector(s, "translate", default=[0.0, 0.0, 0.0]),
-                        scale=scale,
-                        rotate_x_deg=reader.number(s, "rotate_x_deg", 0.0),
-                        rotate_y_deg=reader.number(s, "rotate_y_deg", 0.0),
-                        rotate_z_deg=reader.number(s, "rotate_z_deg", 0.0))
-
-
-def load_mesh(path: Path, section: TomlSection):
-    """(vertices (V, 3), faces (F, 3)) of an OBJ or PLY file, through trimesh."""
-    if path.suffix.lower() not in (".obj", ".ply"):
-        raise section.error("file", f"mesh {str(path)!r}: expected an .obj or .ply file")
-    if not path.is_file():
-        raise section.error("file", f"mesh {str(path)!r}: no such file")
-    import trimesh
-
-    try:
-        mesh = trimesh.load(path, force="mesh", process=False)
-    except Exception as error:  # trimesh raises many kinds for a broken file
-        raise section.error("file", f"mesh {str(path)!r} does not load: {error}") from None
-    vertices = np.asarray(getattr(mesh, "vertices", np.zeros((0, 3))), dtype=np.float64)
-    faces = np.asarray(getattr(mesh, "faces", np.zeros((0, 3))))
-    if faces.ndim != 2 or faces.shape[0] == 0 or faces.shape[1] != 3:
-        raise section.error("file", f"mesh {str(path)!r} has no triangles")
-    return vertices, faces
+    return mesh_surface(reader, s, name, material, material_of)
