@@ -352,3 +352,22 @@ def test_the_example_of_docs_scenes_md_loads(tmp_path):
     desk_surface = next(s for s in scene.surfaces if s.name == "desk")
     assert [names[i] for i in np.unique(desk_surface.material)] == ["oak", "steel"]
     assert desk_surface.one_sided and desk_surface.triangles.shape == (60, 3, 3)
+
+
+def closed_by_sets(faces) -> bool:
+    """The definition, slowly: every directed edge once, and its reverse there too."""
+    directed = [(f[i], f[(i + 1) % 3]) for f in faces.tolist() for i in range(3)]
+    forward = set(directed)
+    return bool(directed) and len(forward) == len(directed) and all(
+        (b, a) in forward for a, b in forward)
+
+
+@given(st.lists(st.lists(st.integers(0, 5), min_size=3, max_size=3), max_size=12),
+       st.booleans())
+def test_is_closed_is_its_definition(faces, on_an_icosahedron):
+    from sim.render.meshing import icosphere, is_closed
+
+    faces = np.array(faces, dtype=np.int64).reshape(-1, 3)
+    if on_an_icosahedron:  # a closed base, perturbed by the drawn faces
+        faces = np.concatenate([icosphere(0)[1], faces])
+    assert is_closed(faces) == closed_by_sets(faces)
