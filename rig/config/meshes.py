@@ -148,8 +148,8 @@ def read_mesh_file(path: Path, s: TomlSection, need_names: bool = False) -> Mesh
     """A mesh file through trimesh, every geometry of it placed by its node's transform.
 
     Faces come in the file's order of meshes (an OBJ's: of its ``usemtl`` groups), each in
-    its own order. With ``need_names`` each
-    ``usemtl`` name must be defined in its MTL (trimesh drops names it cannot define).
+    its own order. With ``need_names`` each ``usemtl`` name must be defined in its MTL
+    (trimesh drops the names it cannot define).
     Every failure is one :class:`InputError` naming the scene's key and the file.
     """
     def error(problem: str) -> InputError:
