@@ -371,3 +371,37 @@ def test_is_closed_is_its_definition(faces, on_an_icosahedron):
     if on_an_icosahedron:  # a closed base, perturbed by the drawn faces
         faces = np.concatenate([icosphere(0)[1], faces])
     assert is_closed(faces) == closed_by_sets(faces)
+
+
+def test_gltf_node_hierarchy_mirrors_and_unnamed_materials(tmp_path):
+    import trimesh
+    from trimesh.transformations import rotation_matrix, translation_matrix
+    from trimesh.visual import TextureVisuals
+    from trimesh.visual.material import PBRMaterial
+
+    cube = trimesh.creation.box([0.2, 0.2, 0.2])
+    named = trimesh.Trimesh(cube.vertices, cube.faces, process=False)
+    named.visual = TextureVisuals(material=PBRMaterial(name="Steel"))
+    unnamed = trimesh.Trimesh(cube.vertices, cube.faces, process=False)
+    unnamed.visual = TextureVisuals(material=PBRMaterial())
+    scene = trimesh.Scene()
+    # a parent turned 90 degrees about y, its child 1 m along the parent's x: at world -z
+    scene.graph.update(frame_to="parent", frame_from=scene.graph.base_frame,
+                       matrix=rotation_matrix(np.pi / 2, [0, 1, 0]))
+    scene.add_geometry(named, geom_name="steel", node_name="child", parent_node_name="parent",
+                       transform=translation_matrix([1, 0, 0]))
+    scene.add_geometry(unnamed, geom_name="plain", node_name="mirrored",
+                       transform=translation_matrix([0, 1, 0]) @ np.diag([1, 1, -1, 1.0]))
+    scene_with(tmp_path, "")
+    (tmp_path / "meshes" / "nodes.glb").write_bytes(scene.export(file_type="glb"))
+    mapping = 'file = "meshes/nodes.glb"\nmaterials = { Steel = "steel" }'
+    assert "12 triangles have no material in the file; give 'material' for them" in \
+        read_error(tmp_path, mapping)
+    surface = desk(tmp_path, mapping + '\nmaterial = "oak"')
+    steel, plain = surface.triangles[surface.material == 1], surface.triangles[
+        surface.material == 0]
+    np.testing.assert_allclose(steel.reshape(-1, 3).mean(axis=0), [0, 0, -1], atol=1e-6)
+    np.testing.assert_allclose(plain.reshape(-1, 3).mean(axis=0), [0, 1, 0], atol=1e-6)
+    # both cubes face outward, the mirrored one too
+    assert signed_volume(steel) == pytest.approx(0.008) and signed_volume(plain) == \
+        pytest.approx(0.008)
