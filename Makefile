@@ -6,7 +6,8 @@ STAMP := $(VENV)/.installed
 
 .PHONY: test demo lint bench bench-peers clean
 
-$(STAMP): pyproject.toml
+# setup.py builds the ray kernel (sim/render/kernel.c) into the package: an edit reinstalls
+$(STAMP): pyproject.toml setup.py sim/render/kernel.c
 	$(PYTHON) -c 'import sys; sys.exit(sys.version_info < (3, 11))' || \
 	  { echo "spectral-rig needs Python >= 3.11 (PYTHON=$(PYTHON))"; exit 1; }
 	$(PYTHON) -m venv $(VENV)
@@ -35,4 +36,4 @@ bench-peers: $(STAMP)
 	DRJIT_LIBLLVM_PATH=$(LLVM_LIB) $(VENV)/bin/rig bench peers
 
 clean:
-	rm -rf $(VENV) build *.egg-info .pytest_cache
+	rm -rf $(VENV) build *.egg-info .pytest_cache sim/render/librigkernel.*

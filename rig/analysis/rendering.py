@@ -169,9 +169,10 @@ def scene_channel_model(scene, channels: Channels, scene_path="SCENE") -> Channe
 def cache_folder(override=None) -> Path:
     """``override``, else ``$XDG_CACHE_HOME/spectral-rig/transport``, else
     ``~/.cache/spectral-rig/transport``."""
-    from sim.render.kernel import user_cache
-
-    return Path(override) if override else user_cache("transport")
+    if override:
+        return Path(override)
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "spectral-rig" / "transport"
 
 
 class Progress:

@@ -1,7 +1,7 @@
 /* Ray queries on Embree 4, in packets of 8, with the work around each ray in the same loop.
  *
- * Built by sim/render/kernel.py (the system C compiler, at first use) and called
- * through ctypes, which releases the GIL: each of the tracer's threads runs one call.
+ * Built with the package (setup.py, into librigkernel.so beside sim/render/kernel.py) and
+ * called through ctypes, which releases the GIL: each of the tracer's threads runs one call.
  * Embree is the library embreex bundles, bound at run time with dlopen, so no
  * Embree headers are needed; the declarations below follow Embree 4's documented
  * C API (rtcore.h, rtcore_ray.h), and rig_bind() and rig_version() check the library.

@@ -7,30 +7,35 @@ Embree's traversal itself. ``kernel.c`` does that work in the tracing loop, on
 the Embree library that embreex bundles (bound with ``dlopen``; no Embree
 headers are needed).
 
-It is compiled at first use with the system C compiler (``$CC``, else ``cc``)
-into ``$XDG_CACHE_HOME/spectral-rig/kernel`` (or ``~/.cache/...``; a temporary
-folder where that is not writable), named by a hash of its source, the
-compiler and the Embree library, and loaded through ``ctypes`` (whose calls
-release the GIL). Where there is no compiler, or ``SPECTRAL_RIG_KERNEL=off``,
-:func:`load_kernel` gives ``None`` and :class:`~sim.render.raytrace.RayTracer`
-does the same queries through embreex and numpy: the same rays and the same
-hits, only slower (a test holds the two to each other).
+It is built when the package is built (``setup.py``: ``pip install``, the wheel,
+the editable install), into ``librigkernel.so`` (``.dylib`` on macOS) beside this
+module, with a record of its SHA-256 and of the ``kernel.c`` it came from; no
+compiler runs when the package is used. :func:`load_kernel` opens that file and
+no other, and only after :func:`sim.render.kernel_files.verify` passes (this
+user's or root's, writable by no one else, the recorded hashes), then loads it
+through ``ctypes`` (whose calls release the GIL). Where it was not built (no
+compiler at install), fails a check or fails to bind (any error), or with
+``SPECTRAL_RIG_KERNEL=off``, :func:`load_kernel` gives ``None`` and
+:class:`~sim.render.raytrace.RayTracer` does the same queries through embreex and
+numpy: the same rays and the same hits, only slower (a test holds the two to each
+other); :func:`kernel_status` says which, and why.
 """
 
 from __future__ import annotations
 
 import ctypes
-import hashlib
 import os
-import shutil
-import subprocess
-import tempfile
+import sys
 import threading
 from pathlib import Path
 
 import numpy as np
 
+from sim.render.kernel_files import library_name, verify
+
 SOURCE = Path(__file__).with_name("kernel.c")
+LIBRARY = Path(__file__).with_name(library_name())
+"""The built kernel: beside this module, where the package build put it (and nowhere else)."""
 SWITCH = "SPECTRAL_RIG_KERNEL"
 """Environment variable: ``off`` (or ``0``) traces through embreex and numpy instead."""
 EMBREE_MAJOR = 4
@@ -40,63 +45,21 @@ _loaded: dict = {}
 
 
 class KernelError(RuntimeError):
-    """The kernel could not be built or bound (the tracer then uses embreex alone)."""
+    """The kernel could not be loaded or bound (the tracer then uses embreex alone)."""
 
 
 def embree_library() -> Path:
-    """The Embree 4 shared library inside the installed embreex wheel."""
+    """The Embree 4 shared library inside the installed embreex wheel (auditwheel puts it in
+    ``embreex.libs``, delocate in ``embreex/.dylibs``)."""
     import embreex
 
     package = Path(embreex.__file__).resolve().parent
-    found = sorted((package.parent / "embreex.libs").glob("libembree4*.so*")) + \
-        sorted(package.glob("libembree4*.so*"))
+    pattern = "libembree4*.dylib" if sys.platform == "darwin" else "libembree4*.so*"
+    found = [path for folder in (package.parent / "embreex.libs", package / ".dylibs", package)
+             for path in sorted(folder.glob(pattern))]
     if not found:
         raise KernelError(f"no libembree4 beside embreex in {package.parent}")
     return found[0]
-
-
-def user_cache(name: str) -> Path:
-    """spectral-rig's cache folder ``name`` for this user: ``$XDG_CACHE_HOME/spectral-rig/
-    NAME``, else ``~/.cache/spectral-rig/NAME`` (the kernel's here, the transports' in
-    ``rig.analysis.rendering.cache_folder``)."""
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "spectral-rig" / name
-
-
-def cache_folder() -> Path:
-    return user_cache("kernel")
-
-
-def _compiler() -> str:
-    compiler = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
-    if not compiler:
-        raise KernelError("no C compiler (cc, gcc or $CC) to build sim/render/kernel.c")
-    return compiler
-
-
-def _build(compiler: str, library: Path) -> Path:
-    version = subprocess.run([compiler, "--version"], capture_output=True, text=True,
-                             timeout=30).stdout.splitlines()[:1]
-    key = hashlib.sha256(SOURCE.read_bytes() + repr((version, str(library))).encode())
-    name = f"librigkernel-{key.hexdigest()[:16]}.so"
-    for folder in (cache_folder(), Path(tempfile.gettempdir()) / f"spectral-rig-{os.getuid()}"):
-        target = folder / name
-        if target.exists():
-            return target
-        try:
-            folder.mkdir(parents=True, exist_ok=True)
-            partial = folder / f"{name}.{os.getpid()}.{threading.get_ident()}.part"
-            done = subprocess.run(
-                [compiler, "-O3", "-shared", "-fPIC", "-o", str(partial), str(SOURCE),
-                 "-ldl", "-lm"], capture_output=True, text=True, timeout=120)
-            if done.returncode != 0:
-                raise KernelError(f"{compiler} could not build {SOURCE}: "
-                                  f"{done.stderr.strip()[-400:]}")
-            os.replace(partial, target)  # whole or not at all: other processes may race
-            return target
-        except OSError:
-            continue
-    raise KernelError(f"no writable folder for the kernel (tried {cache_folder()})")
 
 
 class Kernel:
@@ -182,27 +145,32 @@ def csr_times_dense(A, X: np.ndarray) -> np.ndarray:
 
 
 def load_kernel() -> Kernel | None:
-    """The kernel, built and bound once per process; ``None`` where it is switched off or
-    cannot be built (:func:`kernel_status` says why)."""
-    if os.environ.get(SWITCH, "").strip().lower() in ("off", "0", "no", "false"):
+    """The kernel, checked and bound once per process; ``None`` where it is switched off,
+    was not built, or fails a check or its binding (:func:`kernel_status` says why)."""
+    if _switched_off():
         return None
     with _lock:
         if "kernel" not in _loaded:
             try:
-                library = embree_library()
-                _loaded["kernel"] = Kernel(_build(_compiler(), library), library)
+                verify(LIBRARY, SOURCE)
+                _loaded["kernel"] = Kernel(LIBRARY, embree_library())
                 _loaded["why"] = None
-            except (KernelError, OSError, subprocess.SubprocessError) as error:
+            except Exception as error:  # noqa: BLE001 - any failure leaves embreex, with why
                 _loaded["kernel"] = None
-                _loaded["why"] = str(error)
+                _loaded["why"] = f"{type(error).__name__}: {error}" \
+                    if not isinstance(error, (KernelError, RuntimeError)) else str(error)
         return _loaded["kernel"]
+
+
+def _switched_off() -> bool:
+    return os.environ.get(SWITCH, "").strip().lower() in ("off", "0", "no", "false")
 
 
 def kernel_status() -> str:
     """One line: which path the tracer takes, and why."""
     kernel = load_kernel()
     if kernel is not None:
-        return f"compiled kernel on Embree {kernel.embree_version} ({kernel.path.name})"
-    if os.environ.get(SWITCH, "").strip().lower() in ("off", "0", "no", "false"):
+        return f"compiled kernel on Embree {kernel.embree_version} ({kernel.path})"
+    if _switched_off():
         return f"embreex and numpy ({SWITCH} is off)"
     return f"embreex and numpy (no kernel: {_loaded.get('why')})"

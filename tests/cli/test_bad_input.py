@@ -22,6 +22,7 @@ import pandas as pd
 import pytest
 
 from rig.io.tables import read_spectra_csv
+from tests.unprivileged import child_folder, give, run_as_child
 
 ROOT = Path(__file__).resolve().parents[2]
 SPECTRA = ROOT / "fixtures" / "spectra" / "rgby-channels-synthetic.csv"
@@ -287,19 +288,23 @@ def test_a_read_only_store_refuses_writes_in_one_line(store_copy):
         store.store_simulated(2, 1, [0], [[1.0, 1.0, 1.0]])
 
 
-@pytest.mark.skipif(sys.platform != "linux" or __import__("os").geteuid() == 0,
-                    reason="file permissions do not bind root")
-def test_a_store_the_user_cannot_write(rig, store_copy):
-    store_copy.chmod(0o444)
-    store_copy.parent.chmod(0o555)
-    try:
-        code, out, _ = rig("runs", "--db", store_copy)
-        assert code == 0 and "run 1" in out  # reading works
-        code, _, err = rig("simulate", "--db", store_copy, "--run", 2, "--characterization", 1)
-        assert code == 1 and "read-only" in one_line(err)
-    finally:
-        store_copy.parent.chmod(0o755)
-        store_copy.chmod(0o644)
+@pytest.mark.skipif(sys.platform != "linux", reason="POSIX file permissions")
+def test_a_store_the_user_cannot_write(store_copy):
+    """Run as an unprivileged user (root, as CI runs, writes read-only files regardless)."""
+    with child_folder() as folder:
+        store = folder / "lab" / "lab.sqlite"
+        store.parent.mkdir()
+        shutil.copy(store_copy, store)
+        give(folder)
+        store.chmod(0o444)
+        store.parent.chmod(0o555)
+        rig = [sys.executable, "-m", "rig.cli"]
+        done = run_as_child([*rig, "runs", "--db", store], folder)
+        assert done.returncode == 0 and "run 1" in done.stdout, done.stderr  # reading works
+        done = run_as_child([*rig, "simulate", "--db", store, "--run", 2,
+                             "--characterization", 1], folder)
+        assert done.returncode == 1
+        assert f"{store}: the store is read-only" in one_line(done.stderr)
 
 
 # -- cassettes -----------------------------------------------------------------------

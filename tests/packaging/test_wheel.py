@@ -6,12 +6,14 @@ import shutil
 import subprocess
 import sys
 import sysconfig
+import zipfile
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-SOURCES = ("pyproject.toml", "README.md", "rig", "drivers", "sim", "campaigns", "fixtures")
+SOURCES = ("pyproject.toml", "setup.py", "README.md", "rig", "drivers", "sim", "campaigns",
+           "fixtures")
 """What a wheel is built from (the package data's links point into campaigns/ and
 fixtures/); copied first, so a build leaves nothing in the checkout and
 two test runs at once do not share a build folder."""
@@ -27,7 +29,7 @@ def installed(tmp_path_factory):
     for name in SOURCES:
         if (ROOT / name).is_dir():
             shutil.copytree(ROOT / name, source / name, symlinks=True,
-                            ignore=shutil.ignore_patterns("__pycache__"))
+                            ignore=shutil.ignore_patterns("__pycache__", "librigkernel.*"))
         else:
             shutil.copy2(ROOT / name, source / name)
     subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", str(source), "--no-deps",
@@ -76,15 +78,22 @@ def test_rig_answers_help_and_version_without_loading_the_commands(installed):
     assert loaded.stdout.strip() == "[]"
 
 
-@pytest.mark.skipif(not (shutil.which("cc") or shutil.which("gcc")), reason="no C compiler")
-def test_the_wheel_carries_the_ray_kernel_source_and_builds_it(installed, tmp_path):
+@pytest.mark.skipif(not (os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")),
+                    reason="no C compiler: the wheel is built without the ray kernel")
+def test_the_wheel_carries_the_built_ray_kernel_and_compiles_nothing(installed, tmp_path):
     venv, where = installed
-    probe = ("from sim.render.kernel import SOURCE, kernel_status\n"
-             f"print(SOURCE.is_file(), SOURCE.is_relative_to(r'{venv}'))\n"
-             "print(kernel_status())\n")
+    wheel = next((where / "dist").glob("spectral_rig-*.whl"))
+    carried = set(zipfile.ZipFile(wheel).namelist())
+    assert {"sim/render/librigkernel.so", "sim/render/librigkernel.json",
+            "sim/render/kernel.c"} <= carried
+    probe = "from sim.render.kernel import kernel_status\nprint(kernel_status())\n"
+    (tmp_path / "tmp").mkdir()
     done = subprocess.run([venv / "bin" / "python", "-c", probe], capture_output=True,
                           text=True, cwd=where, check=True, timeout=300,
-                          env={**os.environ, "XDG_CACHE_HOME": str(tmp_path)})
-    first, second = done.stdout.splitlines()[:2]
-    assert first == "True True" and second.startswith("compiled kernel on Embree 4."), done.stdout
-    assert list(tmp_path.glob("spectral-rig/kernel/librigkernel-*.so"))
+                          env={**os.environ, "XDG_CACHE_HOME": str(tmp_path / "cache"),
+                               "TMPDIR": str(tmp_path / "tmp"), "CC": "/bin/false"})
+    status = done.stdout.strip()
+    assert status.startswith("compiled kernel on Embree 4.") and str(venv) in status, status
+    # (matplotlib, imported on the way, may cache its fonts there)
+    assert not (tmp_path / "cache" / "spectral-rig").exists()
+    assert not list((tmp_path / "tmp").iterdir())

@@ -27,7 +27,8 @@ from .scenes import cornell_box
 pytestmark = pytest.mark.skipif(
     K.SWITCH in os.environ or not (os.environ.get("CC") or shutil.which("cc")
                                    or shutil.which("gcc")),
-    reason="no C compiler (or SPECTRAL_RIG_KERNEL set): the tracer uses embreex alone")
+    reason="no C compiler to build the kernel with the package (or SPECTRAL_RIG_KERNEL set): "
+           "the tracer uses embreex alone")
 
 
 @pytest.fixture(scope="module")
@@ -186,11 +187,14 @@ def test_switched_off_the_tracer_uses_embreex(monkeypatch):
     assert "SPECTRAL_RIG_KERNEL is off" in K.kernel_status()
 
 
-def test_a_kernel_that_does_not_build_leaves_embreex_and_says_why(monkeypatch, tmp_path):
+def test_a_kernel_not_built_with_the_package_leaves_embreex_and_says_why(monkeypatch,
+                                                                         tmp_path):
+    """A source install without a compiler has no library beside kernel.py; nothing is built
+    at run time (tests/render/test_kernel_trust.py: what is found elsewhere is not loaded)."""
     monkeypatch.setattr(K, "_loaded", {})
-    monkeypatch.setenv("CC", shutil.which("false") or "/bin/false")
-    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    monkeypatch.setattr(K, "LIBRARY", tmp_path / K.LIBRARY.name)
     assert K.load_kernel() is None
-    assert "could not build" in K.kernel_status() and "kernel.c" in K.kernel_status()
+    assert f"{tmp_path / K.LIBRARY.name} was not built with the package" in K.kernel_status()
     tracer = RayTracer(np.array([[[0, 0, 1], [1, 0, 1], [0, 1, 1]]], np.float32), 1)
     assert tracer.executor == "embreex"
+    assert not list(tmp_path.iterdir())
