@@ -11,7 +11,10 @@
   luminaire spreads by its photometric file's shape, with no free factor;
 - :func:`solved_transport` solves a scene's transport once and keeps it in
   the cache folder (:func:`cache_folder`), keyed by the transport's hash, so a
-  second render of the same scene with another pattern traces no ray.
+  second render of the same scene with another pattern traces no ray. The hash
+  covers the renderer's own sources (:func:`sim.render.transport.code_digest`),
+  and each file holds its key, compared on load: an entry written by other code,
+  or copied under another name, is solved again, never served.
 """
 
 from __future__ import annotations
@@ -206,9 +209,9 @@ def solved_transport(scene, settings: TransportSettings, cache=None, use_cache=T
     path = cache_folder(cache) / f"{key}.npz"
     if use_cache and path.is_file():
         try:
-            return SolvedTransport.load(path), True
-        except (OSError, ValueError, KeyError):
-            path.unlink(missing_ok=True)  # a damaged entry: solve again
+            return SolvedTransport.load(path, key), True
+        except (OSError, ValueError, KeyError):  # (RenderError is a ValueError)
+            path.unlink(missing_ok=True)  # damaged, or another key's: solve again
     solved = solve_transport(scene, settings, progress=progress)
     if use_cache:
         path.parent.mkdir(parents=True, exist_ok=True)

@@ -70,7 +70,9 @@ def verify(library: Path, source: Path | None) -> None:
     files the record names."""
     library = Path(library)
     if not library.is_file():
-        raise KernelFileError(f"{library} was not built with the package")
+        raise KernelFileError(f"{library} was not built with the package (installed without "
+                              "a C compiler?): reinstall with one, or in a checkout run "
+                              "python setup.py build_ext --inplace")
     record_path = library.with_name(RECORD)
     for path in (library.parent, library, record_path):
         check_owned(path)

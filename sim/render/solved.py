@@ -187,12 +187,17 @@ class SolvedTransport:
             np.savez(handle, **arrays)
 
     @classmethod
-    def load(cls, path) -> SolvedTransport:
+    def load(cls, path, key: str | None = None) -> SolvedTransport:
+        """Read :meth:`save`'s file; with ``key``, refuse (:class:`RenderError`) a file that
+        holds the transport of another key (other code, another scene), whatever its name."""
         with np.load(path, allow_pickle=False) as data:
             meta = json.loads(bytes(data["meta"]).decode())
             if meta.get("format") != FORMAT_VERSION:
                 raise RenderError(f"{path}: transport format {meta.get('format')!r}, expected "
                                   f"{FORMAT_VERSION}; solve it again")
+            if key is not None and meta.get("key") != key:
+                raise RenderError(f"{path}: holds the transport of key "
+                                  f"{str(meta.get('key'))[:16]}, not {key[:16]}; solve it again")
             components = []
             for i, c in enumerate(meta["components"]):
                 spectrum = "channels" if c["channels"] else data[f"c{i}_spectrum"]

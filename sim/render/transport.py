@@ -22,8 +22,11 @@ dropped (see :func:`sim.render.bands.negligible_bands` for the bound).
 
 from __future__ import annotations
 
+import functools
+import hashlib
 import time
 from dataclasses import asdict, dataclass, replace
+from pathlib import Path
 
 import numpy as np
 
@@ -112,16 +115,29 @@ def transport_settings(quality: str = "normal", **overrides) -> TransportSetting
     return replace(QUALITY[quality], **overrides)
 
 
-ESTIMATORS = 2
-"""Raised when the same settings would draw other samples or estimate otherwise (2: the
-analytic direct light, shared sample sets, per-job generators), so that a cached
-transport of older estimators is solved again rather than mixed with new ones."""
+RENDER_SOURCES = Path(__file__).resolve().parent
+"""The renderer's sources, hashed by :func:`code_digest`."""
+
+
+@functools.cache
+def code_digest() -> str:
+    """SHA-256 of the renderer's own sources (every ``.py`` and ``.c`` under ``sim/render``,
+    by name and content): part of :func:`transport_key`, so that a transport cached by other
+    code (an older release, an edited checkout) is solved again, never served."""
+    h = hashlib.sha256()
+    for path in sorted(p for p in RENDER_SOURCES.rglob("*")
+                       if p.suffix in (".py", ".c") and "__pycache__" not in p.parts):
+        h.update(path.relative_to(RENDER_SOURCES).as_posix().encode() + b"\0")
+        h.update(path.read_bytes() + b"\0")
+    return h.hexdigest()
+
 
 
 def transport_key(scene: Scene, settings: TransportSettings, band_keep) -> str:
-    """The hash of everything a solved transport depends on: geometry, materials,
-    luminaires and their distributions, camera, sensors, settings and bands kept."""
-    parts = [scene.name, f"estimators {ESTIMATORS}"]
+    """The hash of everything a solved transport depends on: the renderer's code
+    (:func:`code_digest`), geometry, materials, luminaires and their distributions, camera,
+    sensors, settings and bands kept."""
+    parts = [scene.name, f"code {code_digest()}"]
     for m in scene.materials:
         parts += [m.name, m.reflectance]
     for s in scene.surfaces:

@@ -3,12 +3,15 @@ tracer on the Cornell box."""
 
 from __future__ import annotations
 
+import shutil
+
 import numpy as np
 import pytest
 
 from sim.channel_model import ChannelModel
 from sim.colour_difference import XYZ_to_Lab, delta_E
 from sim.datasets import illuminant_on
+from sim.errors import RenderError
 from sim.luminaire import DEFAULT_LUMINAIRE
 from sim.render import SolvedTransport, solve_transport, transport_settings
 from sim.render.bands import SpectralBands, spectrum_to_weights
@@ -90,6 +93,57 @@ def test_save_load_round_trip_and_key(tmp_path, model, cornell_solved):
     assert transport_key(scene, transport_settings("draft", seed=2), keep) != cornell_solved.key
     moved = cornell_box(32, 32, sensors=(Sensor("x", [0, 0, 0], [0, 1, 0]),))
     assert transport_key(moved, draft, keep) != cornell_solved.key
+
+
+def test_the_cache_serves_only_the_transport_of_its_key(tmp_path):
+    """Each entry holds its key, compared on load: a file under another key's name (left by
+    other code, or copied) is solved again, never served."""
+    from rig.analysis.rendering import solved_transport
+
+    draft = transport_settings("draft", image=False)
+    a = cornell_box(8, 8)
+    b = cornell_box(8, 8, sensors=(Sensor("x", [0, 0, 0], [0, 1, 0]),))
+    solved_a, cached = solved_transport(a, draft, tmp_path)
+    assert not cached
+    (entry,) = tmp_path.glob("*.npz")
+    assert entry.stem == solved_a.key and solved_transport(a, draft, tmp_path)[1]
+    key_b = transport_key(b, draft, np.ones(draft.band_count, bool))
+    with pytest.raises(RenderError, match=f"holds the transport of key {solved_a.key[:16]}, "
+                                          f"not {key_b[:16]}"):
+        SolvedTransport.load(entry, key_b)
+    shutil.copy(entry, tmp_path / f"{key_b}.npz")
+    solved_b, cached = solved_transport(b, draft, tmp_path)
+    assert not cached and solved_b.key == key_b and solved_b.sensor_names == ("x",)
+    assert SolvedTransport.load(tmp_path / f"{key_b}.npz", key_b).sensor_names == ("x",)
+
+
+def test_the_key_covers_the_renderers_own_code(tmp_path, monkeypatch):
+    """Not a hand-bumped version: any edit of a source under sim/render (Python or C) makes
+    another key, so a transport cached by other code is not found."""
+    from sim.render import transport as T
+
+    draft = transport_settings("draft")
+    keep = np.ones(draft.band_count, bool)
+    scene = cornell_box(8, 8)
+    before = transport_key(scene, draft, keep)
+    copy = tmp_path / "render"
+    shutil.copytree(T.RENDER_SOURCES, copy, ignore=shutil.ignore_patterns("__pycache__",
+                                                                          "librigkernel.*"))
+    monkeypatch.setattr(T, "RENDER_SOURCES", copy)
+    try:
+        T.code_digest.cache_clear()
+        keys = [transport_key(scene, draft, keep)]
+        assert keys[0] == before  # the same sources: the same key
+        for name in ("radiosity.py", "kernel.c"):
+            with open(copy / name, "a") as source:
+                source.write("\n")
+            T.code_digest.cache_clear()
+            keys.append(transport_key(scene, draft, keep))
+        assert len(set(keys)) == 3
+    finally:
+        monkeypatch.undo()
+        T.code_digest.cache_clear()
+    assert transport_key(scene, draft, keep) == before
 
 
 def test_radiosity_agrees_with_the_path_tracer_on_the_cornell_box():
