@@ -45,9 +45,19 @@ class BuildKernel(build_ext):
         return super().get_ext_filename(fullname)
 
     def build_extension(self, ext):
-        super().build_extension(ext)
-        if ext.name == NAME:
-            FILES.write_record(Path(self.get_ext_fullpath(ext.name)), HERE / SOURCE)
+        if ext.name != NAME:
+            return super().build_extension(ext)
+        # Python's link flags may carry a run-time search path (pyenv's: its lib folder on the
+        # build machine), searched before the system's for libm; the kernel needs none, and
+        # where the wheel lands that folder may be anyone's
+        linker = self.compiler.linker_so
+        self.compiler.linker_so = [arg for arg in linker
+                                   if not arg.startswith(("-Wl,-rpath", "-Wl,-R"))]
+        try:
+            super().build_extension(ext)
+        finally:
+            self.compiler.linker_so = linker
+        FILES.write_record(Path(self.get_ext_fullpath(ext.name)), HERE / SOURCE)
 
     def copy_extensions_to_source(self):
         super().copy_extensions_to_source()

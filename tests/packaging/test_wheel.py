@@ -94,6 +94,11 @@ def test_the_wheel_carries_the_built_ray_kernel_and_compiles_nothing(installed, 
                                "TMPDIR": str(tmp_path / "tmp"), "CC": "/bin/false"})
     status = done.stdout.strip()
     assert status.startswith("compiled kernel on Embree 4.") and str(venv) in status, status
+    if shutil.which("readelf"):  # no search path of the build machine's for its libm
+        library = next(venv.glob("lib/python*/site-packages/sim/render/librigkernel.so"))
+        dynamic = subprocess.run(["readelf", "-d", library], capture_output=True, text=True,
+                                 check=True).stdout
+        assert "NEEDED" in dynamic and "RPATH" not in dynamic and "RUNPATH" not in dynamic
     # (matplotlib, imported on the way, may cache its fonts there)
     assert not (tmp_path / "cache" / "spectral-rig").exists()
     assert not list((tmp_path / "tmp").iterdir())
