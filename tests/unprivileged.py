@@ -4,8 +4,9 @@ File permissions do not bind root, and CI runs as root: a test of a store the us
 write, or of a kernel library another user planted, runs its subject in a child process
 that drops to the user ``nobody`` (``subprocess``'s ``user``/``group``, no extra groups).
 Run by anyone else, the child runs as that user, who is unprivileged already. Where the
-child cannot run this interpreter (one installed under root's 0700 home), the test is
-skipped and says so: run the tests with a Python other users can run.
+child cannot run this interpreter (pyenv's, under root's 0700 home), it runs the system's
+Python of the same version on the same packages (:func:`child_python`); with neither, the
+test is skipped and says why.
 
 The child cannot reach pytest's ``tmp_path`` (root's, mode 0700): :func:`child_folder`
 makes it a folder of its own, 0700 and owned by it, which is also its ``HOME``,
@@ -72,36 +73,50 @@ def child_folder():
         shutil.rmtree(folder)
 
 
-@functools.cache
-def _child_cannot_run_python() -> str:
-    """Why the child cannot run this interpreter, or "" where it can."""
-    if not dropping():
-        return ""
+def _runs_as_child(python: str) -> bool:
+    """Whether the child can run ``python``, and it is this interpreter's version."""
     uid, gid = child_ids()
     try:
-        subprocess.run([sys.executable, "-c", ""], user=uid, group=gid, extra_groups=[],
-                       cwd="/", capture_output=True, check=True, timeout=60)
-    except (OSError, subprocess.CalledProcessError) as error:
-        return f"user {USER!r} cannot run {sys.executable} ({error})"
-    return ""
+        done = subprocess.run([python, "-c", "import sys; print(sys.version_info[:2])"],
+                              user=uid, group=gid, extra_groups=[], cwd="/",
+                              capture_output=True, text=True, check=True, timeout=60)
+    except (OSError, subprocess.SubprocessError):
+        return False
+    return done.stdout.strip() == str(sys.version_info[:2])
 
 
-def run_as_child(args, folder: Path, *, env: dict | None = None, cwd: Path | None = None,
-                 timeout: float = 120) -> subprocess.CompletedProcess:
-    """Run ``args`` as the child in ``folder`` (its home, cache and temporary folder), with
-    this checkout first on its ``PYTHONPATH``; text output captured."""
-    if why := _child_cannot_run_python():
-        pytest.skip(why)
+@functools.cache
+def child_python() -> tuple[str, list[str]]:
+    """(interpreter, path entries) for the child: this interpreter where the child can run
+    it; else (an interpreter under root's 0700 home, as pyenv installs it) the system's
+    Python of the same version, given this one's ``sys.path`` bar its standard library, so
+    that it imports the same packages. ("", []) where there is neither."""
+    if not dropping() or _runs_as_child(sys.executable):
+        return sys.executable, []
+    version = f"python{sys.version_info.major}.{sys.version_info.minor}"
+    for folder in ("/usr/local/bin", "/usr/bin"):
+        if _runs_as_child(candidate := str(Path(folder, version))):
+            stdlib = Path(sys.base_prefix).resolve()
+            return candidate, [entry for entry in sys.path if entry and Path(entry).is_dir()
+                               and not Path(entry).resolve().is_relative_to(stdlib)]
+    return "", []
+
+
+def python_as_child(args, folder: Path, *, first_on_path: Path | None = None,
+                    timeout: float = 120) -> subprocess.CompletedProcess:
+    """Run ``python ARGS...`` (:func:`child_python`) as the child in ``folder`` (its home,
+    cache and temporary folder), with ``first_on_path`` (if given), then this checkout,
+    first on its ``PYTHONPATH``; text output captured."""
+    python, inherited = child_python()
+    if not python:
+        pytest.skip(f"user {USER!r} can run neither {sys.executable} nor a system "
+                    f"python{sys.version_info.major}.{sys.version_info.minor}")
     uid, gid = child_ids()
     drop = {"user": uid, "group": gid, "extra_groups": []} if dropping() else {}
-    path = os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))
-    child_env = {**os.environ, "HOME": str(folder), "XDG_CACHE_HOME": str(folder / ".cache"),
-                 "TMPDIR": str(folder / "tmp"), "PYTHONPATH": path,
-                 "PYTHONDONTWRITEBYTECODE": "1", **(env or {})}
-    return subprocess.run([str(a) for a in args], capture_output=True, text=True,
-                          cwd=cwd or folder, env=child_env, timeout=timeout, **drop)
-
-
-def python_as_child(code: str, folder: Path, *args, **kwargs) -> subprocess.CompletedProcess:
-    """``python -c CODE ARGS...`` with this interpreter, as the child (:func:`run_as_child`)."""
-    return run_as_child([sys.executable, "-c", code, *args], folder, **kwargs)
+    path = [str(first_on_path) if first_on_path else "", str(ROOT),
+            os.environ.get("PYTHONPATH", ""), *inherited]
+    env = {**os.environ, "HOME": str(folder), "XDG_CACHE_HOME": str(folder / ".cache"),
+           "TMPDIR": str(folder / "tmp"), "PYTHONPATH": os.pathsep.join(filter(None, path)),
+           "PYTHONDONTWRITEBYTECODE": "1"}
+    return subprocess.run([python, *map(str, args)], capture_output=True, text=True,
+                          cwd=folder, env=env, timeout=timeout, **drop)

@@ -22,7 +22,7 @@ import pandas as pd
 import pytest
 
 from rig.io.tables import read_spectra_csv
-from tests.unprivileged import child_folder, give, run_as_child
+from tests.unprivileged import child_folder, give, python_as_child
 
 ROOT = Path(__file__).resolve().parents[2]
 SPECTRA = ROOT / "fixtures" / "spectra" / "rgby-channels-synthetic.csv"
@@ -298,11 +298,10 @@ def test_a_store_the_user_cannot_write(store_copy):
         give(folder)
         store.chmod(0o444)
         store.parent.chmod(0o555)
-        rig = [sys.executable, "-m", "rig.cli"]
-        done = run_as_child([*rig, "runs", "--db", store], folder)
+        done = python_as_child(["-m", "rig.cli", "runs", "--db", store], folder)
         assert done.returncode == 0 and "run 1" in done.stdout, done.stderr  # reading works
-        done = run_as_child([*rig, "simulate", "--db", store, "--run", 2,
-                             "--characterization", 1], folder)
+        done = python_as_child(["-m", "rig.cli", "simulate", "--db", store, "--run", 2,
+                                "--characterization", 1], folder)
         assert done.returncode == 1
         assert f"{store}: the store is read-only" in one_line(done.stderr)
 

@@ -9,6 +9,7 @@ sees whether it was ever opened.
 
 from __future__ import annotations
 
+import hashlib
 import os
 import shutil
 import subprocess
@@ -18,7 +19,7 @@ from pathlib import Path
 import pytest
 
 from sim.render.kernel_files import library_name, write_record
-from tests.unprivileged import child_folder, dropping, give, python_as_child
+from tests.unprivileged import child_folder, child_ids, dropping, give, python_as_child
 
 ROOT = Path(__file__).resolve().parents[2]
 COMPILER = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
@@ -35,6 +36,8 @@ __attribute__((constructor)) static void planted(void) {
 """
 
 PROBE = """
+import os
+
 import numpy as np
 from sim.render import kernel as K
 from sim.render.raytrace import RayTracer
@@ -43,6 +46,7 @@ print(K.kernel_status())
 tracer = RayTracer(np.array([[[0, 0, 1], [1, 0, 1], [0, 1, 1]]], np.float32), 1)
 prim = tracer.intersect(np.zeros((1, 3), np.float32), np.array([[0.2, 0.2, 1]], np.float32))[0]
 print(tracer.executor, K.__file__, int(prim[0]))
+print(os.geteuid())
 """
 
 
@@ -81,9 +85,10 @@ def child(built):
 
 def probe(folder: Path) -> tuple[str, str, str]:
     """(kernel status, executor and module path, PLANTED-RAN's text or "") in the child."""
-    done = python_as_child(PROBE, folder, env={"PYTHONPATH": str(folder / "site")})
+    done = python_as_child(["-c", PROBE], folder, first_on_path=folder / "site")
     assert done.returncode == 0 and "Traceback" not in done.stderr, done.stderr
-    status, traced = done.stdout.splitlines()[:2]
+    status, traced, euid = done.stdout.splitlines()[:3]
+    assert int(euid) == child_ids()[0] and (int(euid) != 0 or not dropping())
     assert traced.endswith(" 0"), traced  # either executor traces: the ray meets triangle 0
     marker = folder / "PLANTED-RAN"
     return status, traced, marker.read_text() if marker.exists() else ""
@@ -96,15 +101,28 @@ def test_the_copy_loads_the_kernel_it_built(child):
     assert traced.startswith(f"kernel {render / 'kernel.py'}") and not ran
 
 
+def name_once_built(render: Path) -> str:
+    """The name the run-time build of before gave its library: a hash of public inputs only
+    (kernel.c, the compiler's version line, the Embree library's path), so anyone could
+    plant a file under it."""
+    from sim.render.kernel import embree_library
+
+    version = subprocess.run([COMPILER, "--version"], capture_output=True, text=True,
+                             timeout=30).stdout.splitlines()[:1]
+    key = hashlib.sha256((render / "kernel.c").read_bytes()
+                         + repr((version, str(embree_library()))).encode())
+    return f"librigkernel-{key.hexdigest()[:16]}.so"
+
+
 def test_libraries_planted_where_the_kernel_was_once_built_are_never_loaded(child):
-    """The old run-time build looked in the user's cache and in the shared temporary folder
-    (spectral-rig-UID) and loaded what it found there first."""
+    """The run-time build of before looked in the user's cache and in the shared temporary
+    folder (spectral-rig-UID), and loaded what it found there under its name first."""
     folder, render, planted = child
-    uid = os.getuid() if not dropping() else int(folder.stat().st_uid)
+    uid = child_ids()[0]
     for place in (folder / ".cache" / "spectral-rig" / "kernel",
                   folder / "tmp" / f"spectral-rig-{uid}", folder):
         place.mkdir(parents=True, exist_ok=True)
-        for name in ("librigkernel-0123456789abcdef.so", "librigkernel.so"):
+        for name in (name_once_built(render), "librigkernel.so"):
             shutil.copy(planted, place / name)
     give(folder)
     status, traced, ran = probe(folder)
