@@ -70,7 +70,9 @@ class BuildKernel(build_ext):
 
 
 kernel = Extension(
-    NAME, [str(SOURCE)], extra_compile_args=["-O3"],
+    # -O3 as before; -fno-wrapv undoes the -fwrapv of Python's own CFLAGS (the C is written
+    # for, and was measured with, the usual signed-overflow rules)
+    NAME, [str(SOURCE)], extra_compile_args=["-O3", "-fno-wrapv"],
     libraries=["dl", "m"] if sys.platform.startswith("linux") else ["m"],
     optional=True,  # no compiler: the package installs, and traces through embreex alone
 )
