@@ -251,12 +251,15 @@ class CL200AEmulator:
         # offset 6, undocumented ("1" in the verified example), carries the emulator's mark
         return frame(body[:4] + b"1" + code + EMULATOR_STATUS.encode() + b"0" + encoded)
 
-    def serve(self) -> PtyServer:
+    def serve(self, preload_colour: bool = True) -> PtyServer:
         """Start serving on a new pty; the driver opens the returned server's ``port``.
 
-        The colour maths of commands 08 and 15 is loaded first (once a process), so
-        that no reply waits for an import.
+        The colour maths of commands 08 and 15 (colour-science) is loaded first (once a
+        process), so that no reply waits for an import; with ``preload_colour=False``
+        (``rig emulate meter``, which must start without colour-science) it is loaded at
+        the first 08 or 15 request instead (about a second; our driver sends neither).
         """
-        XYZ_to_Ev_TCP_duv(109.85, 100.0, 35.58)
-        XYZ_to_Ev_dominant_purity(109.85, 100.0, 35.58)
+        if preload_colour:
+            XYZ_to_Ev_TCP_duv(109.85, 100.0, 35.58)
+            XYZ_to_Ev_dominant_purity(109.85, 100.0, 35.58)
         return PtyServer(self, baudrate=BAUDRATE)

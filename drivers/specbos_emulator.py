@@ -7,7 +7,7 @@ automatic mode and whether it saturated (the virtual lab's model does). A
 callable that takes a keyword ``exposure`` is told the instrument's
 :class:`Exposure` (fixed time, or automatic up to a ceiling), so its physics
 can follow it. ``*fetch:XYZ`` gives 683 * sum(S * CMF) * step with the CIE
-1931 2-degree CMFs (from colour-science, loaded when serving), unless a
+1931 2-degree CMFs (colour-science's table, :mod:`drivers.cie1931_cmfs`), unless a
 ``tristimulus(wl, values)`` callable is injected.
 
 What it enforces (docs/protocols.md section 2; docs/drivers.md, "Emulators"):
@@ -49,6 +49,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from drivers.cie1931_cmfs import START_NM, XYZ_BAR
 from drivers.faults import FaultPlan
 from drivers.pty_server import PtyServer, Reply, byte_time_s, paced
 from drivers.specbos import ACK, BAUDRATES, BEL, CR, ENQ, NAK, wavelength_grid
@@ -118,14 +119,14 @@ def command_name(request: bytes) -> str:
 def cie1931_tristimulus() -> Callable[[np.ndarray, np.ndarray], tuple[float, ...]]:
     """XYZ of a spectral irradiance: 683 lm/W * sum(E * [x, y, z]bar) * step (Y in lx).
 
-    Returns the function; the CMF table is loaded now (colour-science import).
+    Returns the function; the CMF table is the data module :mod:`drivers.cie1931_cmfs`
+    (colour-science's numbers without its import).
     """
-    import colour
-
-    cmfs = colour.MSDS_CMFS["CIE 1931 2 Degree Standard Observer"]
+    table = np.array(XYZ_BAR)
+    wavelengths = START_NM + np.arange(table.shape[0], dtype=np.float64)
 
     def tristimulus(wavelength_nm: np.ndarray, values: np.ndarray) -> tuple[float, ...]:
-        bars = np.stack([np.interp(wavelength_nm, cmfs.wavelengths, cmfs.values[:, i], 0, 0)
+        bars = np.stack([np.interp(wavelength_nm, wavelengths, table[:, i], 0, 0)
                          for i in range(3)])
         step = float(wavelength_nm[1] - wavelength_nm[0]) if wavelength_nm.size > 1 else 1.0
         return tuple(float(v) for v in 683.0 * (bars @ values) * step)
@@ -364,7 +365,7 @@ class SpecbosEmulator:
     def serve(self) -> PtyServer:
         """Start serving on a new pty; the driver opens the returned server's ``port``.
 
-        The colour maths of ``*fetch:XYZ`` is loaded first, so no reply waits for it.
+        The CMF table of ``*fetch:XYZ`` is formed first, so no reply waits for it.
         """
         _ = self.tristimulus
         return PtyServer(self, baudrate=self.baudrate)

@@ -1,4 +1,4 @@
-"""``rig bench colour|campaign|render|patterns|peers``: the project's benchmarks
+"""``rig bench colour|campaign|render|patterns|peers|startup``: the project's benchmarks
 (see docs/benchmarks.md)."""
 
 from __future__ import annotations
@@ -67,6 +67,15 @@ def register(subparsers) -> None:
     peers_parser.add_argument("--spp", default="256,1024,4096",
                               help="Mitsuba's samples per pixel, comma-separated")
     peers_parser.set_defaults(func=run_peers)
+    startup_parser = which.add_parser(
+        "startup", help="how long the lab PC's commands take to answer --help, each in a "
+                        "fresh process")
+    startup_parser.add_argument("--json", action="store_true")
+    startup_parser.add_argument("--repeats", type=int, default=7,
+                                help="fresh processes per command (default 7)")
+    startup_parser.add_argument("--tree", metavar="DIR",
+                                help="time the rig package of another checkout (before/after)")
+    startup_parser.set_defaults(func=run_startup)
 
 
 def run_peers(args) -> int:
@@ -168,3 +177,18 @@ def run_patterns(args) -> int:
     return show(args, result, "synthetic RGBY channels" if args.db is None else
                 "VIRTUAL characterisation" if virtual else "measured characterisation",
                 format_result)
+
+
+def run_startup(args) -> int:
+    from pathlib import Path
+
+    from rig.bench.startup import format_result, run_benchmark
+    from rig.errors import InputError
+
+    if not 1 <= args.repeats <= 1000:
+        raise InputError(f"--repeats {args.repeats}: expected 1..1000")
+    tree = Path(args.tree).resolve() if args.tree else None
+    if tree is not None and not (tree / "rig" / "cli.py").is_file():
+        raise InputError(f"--tree {args.tree}: not a checkout (no rig/cli.py in it)")
+    return show(args, run_benchmark(repeats=args.repeats, tree=tree),
+                "fresh interpreters, python -m rig.cli", format_result)

@@ -5,14 +5,12 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from rig.analysis.simulation import simulate_run
 from rig.commands import DB_HELP, add_command
 from rig.config.campaigns import builtin_campaigns, load_campaign
 from rig.config.rigs import load_rig
 from rig.errors import InputError
 from rig.io.json_output import print_json
 from rig.run import session
-from rig.store.export import export_run as export
 from rig.store.store import Store
 
 FAULT_DEVICES = ("dimmer", "meter", "spectrometer")
@@ -131,6 +129,8 @@ def list_runs(args) -> int:
 
 
 def export_run(args) -> int:
+    from rig.store.export import export_run as export  # pandas: not on rig run's path
+
     out = Path(args.out or f"run{args.run}.{args.format}")
     if args.characterization is not None and args.stream != "simulated":
         raise InputError("--characterization: only with --stream simulated")
@@ -142,6 +142,9 @@ def export_run(args) -> int:
 
 
 def simulate_grid(args) -> int:
+    # the simulated physics (colour-science, scipy) only for the command that simulates
+    from rig.analysis.simulation import simulate_run
+
     with Store.existing(args.db) as store:
         count = simulate_run(store, args.run, args.characterization)
     print(f"run {args.run}: simulated XYZ of {count} steps from characterisation run "

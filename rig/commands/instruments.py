@@ -16,7 +16,6 @@ import sys
 import threading
 
 import numpy as np
-import pandas as pd
 
 from drivers.cl200a import CL200A
 from drivers.cl200a_emulator import IDENTITY as METER_EMULATED
@@ -33,7 +32,6 @@ from rig.commands import add_command
 from rig.errors import InputError, OutputError
 from rig.io.json_output import print_json
 from rig.io.output import check_output_path
-from rig.io.tables import csv_text, write_csv
 from rig.run.devices import record_url
 from sim.sources import illuminant_A_XYZ, planck_spectrum
 
@@ -107,6 +105,11 @@ def spectro_read(args: argparse.Namespace) -> int:
                           integration_ms=args.integration_ms, averages=args.averages)
         reading = spectro.measure()
     if args.out:
+        # pandas and the table writer only for a CSV: a plain read starts without them
+        import pandas as pd
+
+        from rig.io.tables import csv_text, write_csv
+
         # the column is named after the device, so an emulated spectrum says EMULATED
         # wherever it goes (rig colour names each spectrum after its column)
         table = pd.DataFrame({"wavelength_nm": reading.wavelength_nm,
@@ -187,7 +190,7 @@ def emulate(args: argparse.Namespace) -> int:
         X, Y, Z = (float(v) for v in illuminant_A_XYZ(args.lux))
         emulator = CL200AEmulator(lambda: (X, Y, Z), CL200AEmulator.parse_faults(args.faults),
                                   fast=args.fast)
-        server = emulator.serve()
+        server = emulator.serve(preload_colour=False)  # a quick start, no colour-science
         # the meter's bytes cannot say it is emulated (no identity query): declare it
         where, hint = server.port, (f"rig meter read --port {server.port} "
                                     f"--identity {shlex.quote(METER_EMULATED)}")

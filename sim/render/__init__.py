@@ -10,16 +10,32 @@
 - :mod:`sim.render.radiance`: the scene as Radiance input, for cross-checks.
 
 Every ray query goes through Embree (:mod:`sim.render.raytrace`).
+
+Importing the package loads none of them (so ``from sim.render import meshing`` does not
+pull in Embree and the transport): each name below is imported at its first use (PEP 562).
 """
 
-from sim.render.solved import SolvedTransport
-from sim.render.transport import (
-    QUALITY,
-    TRANSPORT_METHODS,
-    TransportSettings,
-    solve_transport,
-    transport_settings,
-)
+from __future__ import annotations
 
-__all__ = ["QUALITY", "TRANSPORT_METHODS", "SolvedTransport", "TransportSettings",
-           "solve_transport", "transport_settings"]
+import importlib
+
+_EXPORTS = {"SolvedTransport": "sim.render.solved", "QUALITY": "sim.render.transport",
+            "TRANSPORT_METHODS": "sim.render.transport",
+            "TransportSettings": "sim.render.transport",
+            "solve_transport": "sim.render.transport",
+            "transport_settings": "sim.render.transport"}
+"""Each public name and the module it lives in."""
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    if name not in _EXPORTS:
+        raise AttributeError(f"module 'sim.render' has no attribute {name!r}")
+    value = getattr(importlib.import_module(_EXPORTS[name]), name)
+    globals()[name] = value  # found once; later lookups do not come here
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_EXPORTS))

@@ -3,12 +3,10 @@
 - ``drivers`` imports nothing of ``sim`` or ``rig``; ``sim`` nothing of ``drivers`` or
   ``rig``;
 - inside ``rig`` each sub-package imports only from the layers below it (and itself);
-- the runner's path (a real rig's run) imports no pandas, no colour-science, no report.
+- what the runner's and the instruments' commands load when they run: test_startup.py.
 """
 
 import ast
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -71,15 +69,6 @@ def test_every_rig_module_imports_only_downward():
 def test_every_rig_module_sits_in_a_known_layer():
     tops = {p.relative_to(ROOT / "rig").parts[0].removesuffix(".py") for p in sources("rig")}
     assert tops - {"__init__"} <= set(RIG_LAYERS), tops - set(RIG_LAYERS)
-
-
-def test_the_runner_path_imports_no_pandas_colour_or_report():
-    probe = ("import sys\nimport rig.run.session, rig.run.runner, rig.config.campaigns\n"
-             "print(sorted(m for m in ('pandas', 'colour', 'matplotlib', 'rig.report', "
-             "'rig.store.readers', 'rig.run.virtual_lab') if m in sys.modules))\n")
-    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
-                          cwd=ROOT, check=True)
-    assert done.stdout.strip() == "[]"
 
 
 def test_the_layer_check_sees_a_wrong_import(tmp_path):

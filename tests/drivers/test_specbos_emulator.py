@@ -135,3 +135,21 @@ def test_the_fast_mode_measures_at_once_and_refuses_the_same():
     timed = SpecbosEmulator(light).handle(b"*init\r")
     assert sum(delay for delay, _ in timed.chunks) == pytest.approx(
         MEASURE_OVERHEAD_S + 3 * 10.0 / 1000 + 2 * 10 / 921600)  # auto: 10 ms at 0.01
+
+
+def test_the_emulators_cmf_table_is_colour_sciences_cie_1931_table():
+    import colour
+
+    from drivers.cie1931_cmfs import START_NM, XYZ_BAR
+    from drivers.specbos_emulator import cie1931_tristimulus
+
+    cmfs = colour.MSDS_CMFS["CIE 1931 2 Degree Standard Observer"]
+    assert START_NM == cmfs.wavelengths[0] and len(XYZ_BAR) == cmfs.wavelengths.size
+    np.testing.assert_array_equal(np.array(XYZ_BAR), cmfs.values)  # every digit
+    # and the XYZ it serves is colour-science's sum for a spectrum on a 5 nm grid
+    wavelength_nm = np.arange(380.0, 781.0, 5.0)
+    values = np.linspace(0.001, 0.02, wavelength_nm.size)
+    bars = cmfs.copy().align(colour.SpectralShape(380, 780, 5)).values
+    expected = 683.0 * (values @ bars) * 5.0
+    np.testing.assert_allclose(cie1931_tristimulus()(wavelength_nm, values), expected,
+                               rtol=1e-12)
