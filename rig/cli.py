@@ -4,7 +4,8 @@ Commands are listed in :data:`rig.commands.COMMANDS`; ``rig COMMAND`` imports
 only the module that registers that command, so ``rig --help`` and ``rig
 --version`` answer without loading numpy, pandas or the drivers. Errors a user
 can act on (bad input, undefined colour) print one line and exit with status
-2; failures of the world (a device, a disk, a damaged store) exit with 1;
+2; failures of the world (a device, a disk, a damaged store, an extra that is not
+installed: :data:`rig.errors.EXTRAS`) exit with 1;
 Ctrl-C exits with 130, also while the command is still starting. No traceback.
 """
 
@@ -60,21 +61,27 @@ def configure_logging() -> None:
 
 def _run(argv: list[str]) -> int:
     from drivers.errors import ConfigError, DriverError
-    from rig.errors import InputError, RigError
+    from rig.errors import InputError, RigError, missing_extra
     from sim.errors import SimError
 
     configure_logging()
-    args = build_parser(argv).parse_args(argv)
     try:
-        return int(args.func(args) or 0)
-    except (InputError, SimError, ConfigError) as error:
-        print(f"rig {args.command}: error: {error}", file=sys.stderr)
-        return EXIT_INPUT
-    except (RigError, DriverError) as error:
-        print(f"rig {args.command}: error: {error}", file=sys.stderr)
+        args = build_parser(argv).parse_args(argv)
+        try:
+            return int(args.func(args) or 0)
+        except (InputError, SimError, ConfigError) as error:
+            print(f"rig {args.command}: error: {error}", file=sys.stderr)
+            return EXIT_INPUT
+        except (RigError, DriverError) as error:
+            print(f"rig {args.command}: error: {error}", file=sys.stderr)
+            return EXIT_WORLD
+        except BrokenPipeError:  # `rig ... | head` closed the pipe: not an error of ours
+            return 0
+    except ModuleNotFoundError as error:  # the command, or what it runs, needs an extra
+        if (extra := missing_extra(error)) is None:
+            raise
+        print(f"rig {_command_word(argv)}: error: {extra}", file=sys.stderr)
         return EXIT_WORLD
-    except BrokenPipeError:  # `rig ... | head` closed the pipe: not an error of ours
-        return 0
 
 
 def _interrupting(previous):

@@ -37,3 +37,35 @@ class RunLockedError(StoreError):
 class StoreUnavailableError(StoreError):
     """The store's server could not be reached within the retry time; what was measured
     meanwhile is kept in the local spool and delivered by the next ``rig resume``."""
+
+
+EXTRAS = {"embreex": "render", "trimesh": "render", "OpenEXR": "render",
+          "rawpy": "photos", "tifffile": "photos", "PIL": "photos", "psycopg": "postgres"}
+"""Each optional package (its import name) and the extra of pyproject.toml that installs
+it; the core install (drivers, runner, SQLite, colorimetry, reports) needs none of them."""
+
+
+class MissingExtraError(RigError):
+    """A command needs a package of an extra that is not installed: a failure of this
+    installation, not of the input, so exit 1; the message names the extra to install."""
+
+
+def missing_extra(error: ModuleNotFoundError) -> MissingExtraError | None:
+    """The one-line error for an import that failed because an extra is not installed, or
+    None when the missing module is no extra's (a bug, to be shown as one)."""
+    package = (error.name or "").split(".")[0]
+    extra = EXTRAS.get(package)
+    if extra is None:
+        return None
+    return MissingExtraError(f"this needs the [{extra}] extra ({package} is not installed): "
+                             f"pip install 'spectral-rig[{extra}]'")
+
+
+def require_extra(extra: str) -> None:
+    """Raise :class:`MissingExtraError` unless every package of ``extra`` can be imported
+    (checked without importing them): for a command that would find out only late."""
+    from importlib.util import find_spec
+
+    for package in sorted(p for p, e in EXTRAS.items() if e == extra):
+        if find_spec(package) is None:
+            raise missing_extra(ModuleNotFoundError(name=package))

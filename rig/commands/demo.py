@@ -35,7 +35,7 @@ from rig.analysis.simulation import simulate_run
 from rig.commands import add_command
 from rig.config.campaigns import load_campaign
 from rig.config.rigs import load_rig
-from rig.errors import RigError
+from rig.errors import RigError, require_extra
 from rig.io.output import prepare_output_dir
 from rig.report import write_report
 from rig.report.comparisons import ImageSources
@@ -84,6 +84,8 @@ def _run(db: Path, campaign_path: str, lab: str | None, what: str) -> int:
 
 
 def run(args) -> int:
+    for extra in ("render", "photos"):  # before the measurements, not after them
+        require_extra(extra)
     out = prepare_output_dir(args.out)
     db = out / "lab.sqlite"
     for stale in out.glob("lab.sqlite*"):

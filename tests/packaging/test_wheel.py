@@ -17,11 +17,8 @@ fixtures/); copied first, so a build leaves nothing in the checkout and
 two test runs at once do not share a build folder."""
 
 
-@pytest.fixture(scope="module")
-def installed(tmp_path_factory):
-    """A fresh venv outside the checkout with the wheel installed; its dependencies come
-    from this interpreter's site-packages (a path line, so no editable install leaks in)."""
-    where = tmp_path_factory.mktemp("wheel")
+def build_wheel(where: Path) -> Path:
+    """The project's wheel, built in ``where`` from a copy of its sources."""
     source = where / "source"
     source.mkdir()
     for name in SOURCES:
@@ -32,7 +29,15 @@ def installed(tmp_path_factory):
             shutil.copy2(ROOT / name, source / name)
     subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", str(source), "--no-deps",
                     "-w", str(where / "dist")], check=True, timeout=300)
-    wheel = next((where / "dist").glob("spectral_rig-*.whl"))
+    return next((where / "dist").glob("spectral_rig-*.whl"))
+
+
+@pytest.fixture(scope="module")
+def installed(tmp_path_factory):
+    """A fresh venv outside the checkout with the wheel installed; its dependencies come
+    from this interpreter's site-packages (a path line, so no editable install leaks in)."""
+    where = tmp_path_factory.mktemp("wheel")
+    wheel = build_wheel(where)
     venv = where / "venv"
     subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True)
     python = venv / "bin" / "python"
