@@ -82,8 +82,11 @@ class PatternTable:
     compared: bool
 
 
-def pattern_table(store, grid_run: int, char_run: int | None) -> PatternTable:
-    """The run's patterns and, when it was simulated from ``char_run``, their ΔE."""
+def pattern_table(store, grid_run: int, char_run: int | None,
+                  compared=None) -> PatternTable:
+    """The run's patterns and, when it was simulated from ``char_run``, their ΔE
+    (``compared``: that comparison, :func:`rig.analysis.comparison.compare_run`'s, when the
+    caller has it already)."""
     from rig.analysis.comparison import compare_run
     from rig.store.readers import meter_frame, simulated_frame
     from rig.store.schema import LEVEL_COLUMNS
@@ -93,11 +96,11 @@ def pattern_table(store, grid_run: int, char_run: int | None) -> PatternTable:
     if readings.empty:
         raise InputError(f"run {grid_run}: no pattern readings; --run takes a grid run "
                          "measured with the colour meter")
-    compared = char_run is not None and not simulated_frame(store, grid_run, char_run).empty
+    simulated = char_run is not None and not simulated_frame(store, grid_run, char_run).empty
     frame = readings[["step_index", *LEVEL_COLUMNS]].copy()
     frame["dE76"], frame["dE00"] = np.nan, np.nan
-    if compared:
-        found = compare_run(store, grid_run, char_run)
+    if simulated:
+        found = compared if compared is not None else compare_run(store, grid_run, char_run)
         by_step = dict(zip(found.patterns["step_index"], range(len(found.patterns)),
                            strict=True))
         rows = frame["step_index"].map(by_step)
@@ -112,7 +115,7 @@ def pattern_table(store, grid_run: int, char_run: int | None) -> PatternTable:
     steps = by_pattern.loc[first.index].tolist()
     mean = grouped[["dE76", "dE00"]].mean().loc[first.index]
     return PatternTable(levels, steps, mean["dE76"].to_numpy(), mean["dE00"].to_numpy(),
-                        compared)
+                        simulated)
 
 
 def _count(word: str, item: str) -> int:

@@ -7,14 +7,21 @@
 4. compare simulated with measured colour and print the tolerance table;
 5. render the virtual lab's room (built-in ``virtual-lab-room.toml``, or ``--scene``) for
    the chosen patterns (``--patterns``, default: the study's two and the grid's worst
-   and best by ΔE) from the VIRTUAL characterisation (``rig render --run``: ``renders/``);
+   and best by ΔE) from the VIRTUAL characterisation (as ``rig render --run``: ``renders/``);
 6. photograph the room under the same patterns with the virtual camera
-   (``rig photograph --index``: ``photos/``, 16-bit TIFFs marked VIRTUAL);
-7. write the tolerance report (``rig report``) with its section of renders against
+   (as ``rig photograph --index``: ``photos/``, 16-bit TIFFs marked VIRTUAL);
+7. write the tolerance report (as ``rig report``) with its section of renders against
    photographs;
 8. end by rendering the room for one pattern, the study's R=600,G=1000,B=1000,Y=1000
-   (``rig render --pattern``: ``lab-room.png`` and ``lab-room.exr``, Y in cd/m^2), and
+   (as ``rig render --pattern``: ``lab-room.png`` and ``lab-room.exr``, Y in cd/m^2), and
    print where everything is.
+
+Each step calls the functions its command calls, not the command's line: the
+room's transport is solved once for the renders of steps 5 and 8 (the closing image
+is a weighted sum of the same basis images) and once more, at the photographs'
+quality, for step 6; the comparison of step 4 is computed once and serves the
+table, the choice of the worst and best patterns and the report. A further step
+is one more call at the end of :func:`run`.
 
 Every reading comes from the virtual lab's simulated instruments, and the
 output says so. The store is written afresh in ``--out``. ``--quick`` takes
@@ -27,11 +34,13 @@ from __future__ import annotations
 
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 from rig.analysis.comparison import compare_run
 from rig.analysis.pattern_images import STUDY_PATTERNS, pattern_text
 from rig.analysis.simulation import simulate_run
+from rig.builtin import builtin_file
 from rig.commands import add_command
 from rig.config.campaigns import load_campaign
 from rig.config.rigs import load_rig
@@ -39,6 +48,7 @@ from rig.errors import RigError, require_extra
 from rig.io.output import prepare_output_dir
 from rig.report import write_report
 from rig.report.comparisons import ImageSources
+from rig.report.data import WHITE as REPORT_WHITE
 from rig.run import session
 from rig.store.store import Store
 from sim.comparison import summarise
@@ -46,6 +56,10 @@ from sim.tolerance import format_table
 
 DEMO_SCENE = "virtual-lab-room.toml"
 """The virtual lab's room, built in (``rig/builtin/scenes``), so a wheel renders it too."""
+
+RENDER_QUALITY, PHOTO_QUALITY = "normal", "high"
+"""The transports' qualities: rig render's default for the renders, rig photograph's for the
+VIRTUAL photographs (the room a camera would see, a finer solve)."""
 
 CAMPAIGNS = {False: ("characterize", "rgby-grid"), True: ("characterize-quick", "quick")}
 """The built-in (characterisation, grid) campaigns, full and ``--quick``."""
@@ -94,9 +108,27 @@ def run(args) -> int:
     char_campaign, grid_campaign = CAMPAIGNS[args.quick]
     char_run = _run(db, args.characterization or char_campaign, args.lab, "characterisation")
     grid_run = _run(db, args.grid or grid_campaign, args.lab, "RGBY grid")
+    found = _simulate_and_compare(db, grid_run, char_run)
+    scene_path = args.scene or str(builtin_file("scenes", DEMO_SCENE))
+    room = _Room.solve(scene_path, db, char_run)
+    renders = _render_patterns(room, args.patterns, db, grid_run, found, out / "renders")
+    photos = _photograph(room, args.lab, renders, out / "photos")
+    report = write_report(db, grid_run, char_run, out / "report",
+                          ImageSources(renders, photos), compared=found)
+    image, xyz = _render_one(room, out)
+    print(f"\nreport: {report}  (with renders set against VIRTUAL photographs)")
+    print(f"render: {image}, XYZ {xyz}  (pattern {ONE_PATTERN})")
+    print(f"store: {db}  (rig runs --db {db})")
+    print(f"compare again: rig compare --db {db} --run {grid_run} --characterization {char_run}")
+    return 0
+
+
+def _simulate_and_compare(db: Path, grid_run: int, char_run: int):
+    """Simulate the grid run's patterns, compare them with the meter once (white D65, the
+    report's), and print the tolerance table; returns the comparison for the later steps."""
     with Store(db) as store:
         simulated = simulate_run(store, grid_run, char_run)
-        found = compare_run(store, grid_run, char_run)
+        found = compare_run(store, grid_run, char_run, white=REPORT_WHITE)
     print(f"\nsimulated {simulated} patterns of run {grid_run} from the characterisation "
           f"(run {char_run})")
     summary = summarise(found.comparison)
@@ -106,57 +138,99 @@ def run(args) -> int:
     print(f"ΔE*ab mean {s['mean']:.2f}  median {s['median']:.2f}  p95 {s['p95']:.2f}  "
           f"max {s['max']:.2f}\n")
     print(format_table(summary["classes"]))
-    from rig.builtin import builtin_file
-
-    scene = args.scene or str(builtin_file("scenes", DEMO_SCENE))
-    renders, photos = _renders_and_photos(args, scene, db, grid_run, char_run, out)
-    report = write_report(db, grid_run, char_run, out / "report",
-                          ImageSources(renders, photos))
-    image, xyz = _render_one(scene, db, char_run, out)
-    print(f"\nreport: {report}  (with renders set against VIRTUAL photographs)")
-    print(f"render: {image}, XYZ {xyz}  (pattern {ONE_PATTERN})")
-    print(f"store: {db}  (rig runs --db {db})")
-    print(f"compare again: rig compare --db {db} --run {grid_run} --characterization {char_run}")
-    return 0
+    return found
 
 
-def _command(module: str, argv: list[str]) -> int:
-    """Run a rig command of ``module`` as its command line ``argv`` would: its own parser,
-    defaults and checks."""
-    import argparse
-    import importlib
+@dataclass
+class _Room:
+    """The scene lit by the VIRTUAL characterisation's channels, its transport solved once
+    (rig render's default quality): every render of the demo is a weighted sum of it."""
 
-    parser = argparse.ArgumentParser(prog="rig")
-    importlib.import_module(module).register(parser.add_subparsers(dest="command"))
-    args = parser.parse_args([str(a) for a in argv])
-    return int(args.func(args) or 0)
+    path: str
+    scene: object
+    channels: object
+    model: object
+    char_run: int
+    solved: object
+    synthesis: object = None
+    """The channels' basis images, formed by the renders of the patterns."""
+
+    @classmethod
+    def solve(cls, path: str, db: Path, char_run: int) -> _Room:
+        from rig.analysis.rendering import (
+            Progress,
+            channels_from_store,
+            scene_channel_model,
+            solved_transport,
+        )
+        from rig.config.scenes import load_scene
+        from sim.render import transport_settings
+
+        scene = load_scene(path)
+        channels = channels_from_store(db, char_run)
+        model = scene_channel_model(scene, channels, path)
+        print(f"\nsolving the transport of {Path(path).name} once, lit by the VIRTUAL "
+              f"characterisation (run {char_run})", flush=True)
+        solved, _ = solved_transport(scene, transport_settings(RENDER_QUALITY), None, False,
+                                     Progress("rig demo"))
+        return cls(path, scene, channels, model, char_run, solved)
+
+
+def _render_patterns(room: _Room, selection: str, db: Path, grid_run: int, found,
+                     renders: Path) -> Path:
+    from rig.analysis.pattern_images import pattern_table, select_patterns
+    from rig.commands.render import render_run_patterns
+
+    with Store.existing(db, read_only=True) as store:
+        record = store.run(grid_run)
+        table = pattern_table(store, grid_run, room.char_run, compared=found)
+    chosen = select_patterns(table, selection, grid_run)
+    print(f"\nrendering {Path(room.path).name} for the patterns {selection!r} of run "
+          f"{grid_run}", flush=True)
+    room.synthesis = render_run_patterns(room.solved, False, room.scene, room.model,
+                                         room.channels, record, room.char_run, chosen,
+                                         prepare_output_dir(renders), selection)
+    return renders
+
+
+def _photograph(room: _Room, lab_path: str | None, renders: Path, photos: Path) -> Path:
+    """The rendered patterns photographed by the VIRTUAL camera: the virtual lab's luminaire
+    itself (all channels on), through its own transport at the photographs' quality."""
+    from rig.analysis.pattern_images import pattern_name, read_index
+    from rig.analysis.rendering import Progress, solved_transport
+    from rig.commands.photograph import photograph_patterns
+    from rig.config.virtual_lab import load_virtual_lab
+    from sim.camera import Camera
+    from sim.render import transport_settings
+
+    lab = load_virtual_lab(lab_path)
+    names = lab.luminaire.names
+    index = read_index(renders / "index.json", "renders", names)
+    patterns = [(pattern_name([e[n] for n in names]), [e[n] for n in names])
+                for e in index["images"]]
+    print("\nphotographing them with the VIRTUAL camera (the virtual lab's luminaire itself, "
+          "all channels on)", flush=True)
+    solved, _ = solved_transport(room.scene, transport_settings(PHOTO_QUALITY), None, False,
+                                 Progress("rig demo"))
+    folder = prepare_output_dir(photos)
+    photograph_patterns(solved, lab, room.scene, patterns,
+                        [folder / f"{stem}.tif" for stem, _ in patterns], Camera(),
+                        quality=PHOTO_QUALITY)
+    return photos
 
 
 ONE_PATTERN = pattern_text(STUDY_PATTERNS[1])
 """The pattern the demo ends by rendering: the study's R=600,G=1000,B=1000,Y=1000."""
 
 
-def _render_one(scene: str, db: Path, char_run: int, out: Path):
+def _render_one(room: _Room, out: Path):
+    """The closing image, from the room's transport already solved (no second solve)."""
+    from rig.analysis.rendering import parse_pattern
+    from rig.commands.render import write_render
+
     image, xyz = out / "lab-room.png", out / "lab-room.exr"
-    print(f"\nrendering {Path(scene).name} for one pattern, {ONE_PATTERN}, from the VIRTUAL "
-          f"characterisation (run {char_run})", flush=True)
-    _command("rig.commands.render", ["render", scene, "--db", db, "--characterization",
-                                     char_run, "--pattern", ONE_PATTERN, "--out", image,
-                                     "--xyz", xyz, "--no-cache"])
+    print(f"\nrendering {Path(room.path).name} for one pattern, {ONE_PATTERN}", flush=True)
+    pattern = room.model.check_levels(parse_pattern(ONE_PATTERN))[0]
+    write_render(image, xyz, room.scene, room.solved, False, room.synthesis.spectra(pattern),
+                 pattern, room.channels)
     return image, xyz
-
-
-def _renders_and_photos(args, scene: str, db: Path, grid_run: int, char_run: int, out: Path):
-    renders, photos = out / "renders", out / "photos"
-    print(f"\nrendering {Path(scene).name} for the patterns {args.patterns!r} of run "
-          f"{grid_run} from the VIRTUAL characterisation (run {char_run})", flush=True)
-    _command("rig.commands.render", ["render", scene, "--db", db, "--run", grid_run,
-                                     "--characterization", char_run, "--out", renders,
-                                     "--patterns", args.patterns, "--no-cache"])
-    print("\nphotographing them with the VIRTUAL camera (the virtual lab's luminaire itself, "
-          "all channels on)", flush=True)
-    _command("rig.commands.photograph", ["photograph", scene, "--index",
-                                         renders / "index.json", "--out", photos,
-                                         "--no-cache", *(["--lab", args.lab] if args.lab
-                                                         else [])])
-    return renders, photos

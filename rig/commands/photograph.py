@@ -61,11 +61,10 @@ def run(args) -> int:
     import numpy as np
 
     from rig.analysis.rendering import Progress, solved_transport
-    from rig.analysis.virtual_camera import check_lab_levels, photograph_pattern
+    from rig.analysis.virtual_camera import check_lab_levels
     from rig.config.scenes import load_scene
     from rig.config.virtual_lab import load_virtual_lab
     from rig.io.output import check_output_path, prepare_output_dir
-    from rig.io.photos import write_virtual_photo
     from sim.camera import Camera, Vignetting
     from sim.errors import SimError
     from sim.render import transport_settings
@@ -97,15 +96,27 @@ def run(args) -> int:
         raise InputError(f"--camera/--iso: {error}") from None
     solved, _ = solved_transport(scene, transport_settings(args.quality), args.cache,
                                  not args.no_cache, Progress("rig photograph"))
+    photograph_patterns(solved, lab, scene, patterns, targets, camera, seed=args.seed,
+                        exposure_time_s=args.exposure_time, quality=args.quality)
+    return 0
+
+
+def photograph_patterns(solved, lab, scene, patterns, targets, camera, *, seed: int = 1,
+                        exposure_time_s: float | None = None, quality: str = "high") -> None:
+    """Photograph each (stem, levels) of ``patterns`` with the virtual ``camera`` from one
+    solved transport of ``scene`` (solved at ``quality``) and write each to its target,
+    a 16-bit TIFF marked VIRTUAL; one line per photograph on stdout."""
+    from rig.analysis.virtual_camera import photograph_pattern
+    from rig.io.photos import write_virtual_photo
+
     print(f"rig photograph: VIRTUAL camera ({camera.settings()['sensitivities']}), "
           f"{scene.name}, lit by the virtual lab's luminaire", file=sys.stderr)
     for (_, levels), target in zip(patterns, targets, strict=True):
-        shot = photograph_pattern(solved, lab, levels, camera, seed=args.seed,
-                                  exposure_time_s=args.exposure_time)
-        extra = {**shot.metadata, "scene": scene.name, "transport_quality": args.quality,
+        shot = photograph_pattern(solved, lab, levels, camera, seed=seed,
+                                  exposure_time_s=exposure_time_s)
+        extra = {**shot.metadata, "scene": scene.name, "transport_quality": quality,
                  "transport_key": solved.key[:16]}
         write_virtual_photo(target, shot.photograph, extra)
         used = shot.photograph.camera
         print(f"{target}  VIRTUAL  {extra['pattern']}  exposure {used.exposure_time_s:.4g} s "
               f"ISO {used.iso:g}  saturated pixels {int(shot.photograph.saturated.sum())}")
-    return 0

@@ -143,7 +143,6 @@ def _pattern_text(pattern) -> str:
 
 
 def run_render(args) -> int:
-    from rig.io.images import XYZ_to_display, default_exposure, write_exr, write_png
     from rig.io.output import check_output_path
 
     if getattr(args, "run", None) is not None:
@@ -157,13 +156,26 @@ def run_render(args) -> int:
     if args.exposure is not None and not args.exposure > 0:
         raise InputError(f"--exposure {args.exposure}: expected a luminance > 0 (cd/m^2)")
     scene, channels, pattern, solved, cached, spectra = _prepare(args, image=True)
-    XYZ = solved.image_XYZ(spectra)
-    exposure = args.exposure or default_exposure(XYZ, solved.luminaire_pixels())
     white = None
     if args.white == "pattern":
         from sim.datasets import cmfs_on
 
         white = sum(np.asarray(S) for S in spectra) @ cmfs_on()
+    write_render(args.out, args.xyz, scene, solved, cached, spectra, pattern, channels,
+                 args.exposure, white)
+    return 0
+
+
+def write_render(out, xyz_out, scene, solved, cached: bool, spectra, pattern, channels,
+                 exposure: float | None = None, white=None) -> float:
+    """Write the image of ``spectra`` (the sRGB PNG ``out``, the OpenEXR XYZ ``xyz_out`` if
+    given) from a solved transport, each with its metadata, and say so on stderr. The
+    exposure defaults to the 99th percentile of the pixels that see no luminaire; ``white``
+    (XYZ) is shown neutral (None: D65). Returns the exposure (cd/m^2)."""
+    from rig.io.images import XYZ_to_display, default_exposure, write_exr, write_png
+
+    XYZ = solved.image_XYZ(spectra)
+    exposure = exposure or default_exposure(XYZ, solved.luminaire_pixels())
     source = channels.label if channels is not None else "fixed spectra in the scene"
     metadata = {"scene": scene.name, "pattern": _pattern_text(pattern), "spectra": source,
                 "exposure_cd_m2": f"{exposure:.6g}",
@@ -174,15 +186,15 @@ def run_render(args) -> int:
                 "software": "spectral-rig rig render"}
     if channels is not None and channels.virtual:
         metadata["simulated"] = "VIRTUAL lab characterisation (simulated instruments)"
-    write_png(args.out, XYZ_to_display(XYZ, exposure, white), metadata)
-    if args.xyz:
-        write_exr(args.xyz, XYZ, {**metadata, "units": "Y in cd/m^2 (XYZ, CIE 1931 2 degree)"})
+    write_png(out, XYZ_to_display(XYZ, exposure, white), metadata)
+    if xyz_out:
+        write_exr(xyz_out, XYZ, {**metadata, "units": "Y in cd/m^2 (XYZ, CIE 1931 2 degree)"})
     label = " (VIRTUAL characterisation)" if channels is not None and channels.virtual else ""
     how = "transport from the cache" if cached else f"solved in {solved.stats['seconds']:.1f} s"
     print(f"rig render: {scene.name}, pattern {_pattern_text(pattern)}{label}: {how}; "
-          f"exposure {exposure:.4g} cd/m^2 -> {args.out}"
-          + (f", XYZ -> {args.xyz}" if args.xyz else ""), file=sys.stderr)
-    return 0
+          f"exposure {exposure:.4g} cd/m^2 -> {out}"
+          + (f", XYZ -> {xyz_out}" if xyz_out else ""), file=sys.stderr)
+    return exposure
 
 
 def run_illuminance(args) -> int:
@@ -224,11 +236,7 @@ def run_illuminance(args) -> int:
 def run_render_patterns(args) -> int:
     """``rig render SCENE --db PATH --run RUN --characterization CHAR --out DIR
     [--patterns SELECTION | --all]``: see docs/scenes.md ("Images of a grid run")."""
-    from rig.analysis.pattern_images import (
-        pattern_table,
-        select_patterns,
-        write_pattern_images,
-    )
+    from rig.analysis.pattern_images import pattern_table, select_patterns
     from rig.analysis.rendering import (
         Progress,
         channels_from_store,
@@ -236,12 +244,10 @@ def run_render_patterns(args) -> int:
         solved_transport,
     )
     from rig.config.scenes import load_scene
-    from rig.io.images import default_exposure
     from rig.io.output import prepare_output_dir
     from rig.report.data import resolve_characterization
     from rig.store.store import Store
     from sim.render import transport_settings
-    from sim.render.solved import ChannelSynthesis
 
     if args.db is None:
         raise InputError("--run needs --db PATH: the store holding the grid run")
@@ -287,14 +293,31 @@ def run_render_patterns(args) -> int:
     settings = transport_settings(args.quality, method=args.method)
     solved, cached = solved_transport(scene, settings, args.cache, not args.no_cache,
                                       Progress("rig render"))
+    render_run_patterns(solved, cached, scene, model, channels, record, char_run, chosen,
+                        out, selection, exposure=args.exposure, exr=not args.all)
+    return 0
+
+
+def render_run_patterns(solved, cached: bool, scene, model, channels, record, char_run: int,
+                        chosen, out, selection: str, exposure: float | None = None,
+                        exr: bool = True):
+    """Write the images of a grid run's ``chosen`` patterns (PNG, and OpenEXR with ``exr``)
+    and their index into the folder ``out``, all at one exposure (default: the 99th
+    percentile of the full pattern's pixels that see no luminaire), and list them. Returns
+    the :class:`sim.render.solved.ChannelSynthesis` (its basis images formed: further
+    patterns of the same transport cost a weighted sum)."""
+    from rig.analysis.pattern_images import write_pattern_images
+    from rig.io.images import default_exposure
+    from sim.render.solved import ChannelSynthesis
+
     synthesis = ChannelSynthesis(solved, model)
     synthesis.image_basis()
     full = model.highest_level
-    exposure = args.exposure or default_exposure(synthesis.image(full),
-                                                 solved.luminaire_pixels())
+    exposure = exposure or default_exposure(synthesis.image(full), solved.luminaire_pixels())
     virtual = channels.virtual or record.virtual
     metadata = {"scene": scene.name, "spectra": channels.label,
-                "grid_run": f"run {args.run} ({record.campaign_name}), {record.measured_by}",
+                "grid_run": f"run {record.run_id} ({record.campaign_name}), "
+                            f"{record.measured_by}",
                 "white": "D65 (colours as rendered, sRGB's white)",
                 "transport": f"{solved.method}, {solved.band_count} bands, "
                              f"key {solved.key[:16]}",
@@ -302,14 +325,14 @@ def run_render_patterns(args) -> int:
     if virtual:
         metadata["simulated"] = "VIRTUAL lab data (simulated instruments)"
     label = " (VIRTUAL)" if virtual else ""
-    print(f"rig render: {scene.name}, run {args.run}{label}: {len(chosen)} patterns "
+    print(f"rig render: {scene.name}, run {record.run_id}{label}: {len(chosen)} patterns "
           f"({selection}), exposure {exposure:.4g} cd/m^2 for all -> {out}", file=sys.stderr)
     written = write_pattern_images(
-        synthesis, chosen, out, exposure=exposure, metadata=metadata, exr=not args.all,
-        index_extra={"scene": scene.name, "grid_run": args.run,
+        synthesis, chosen, out, exposure=exposure, metadata=metadata, exr=exr,
+        index_extra={"scene": scene.name, "grid_run": record.run_id,
                      "characterization_run": char_run, "selection": selection,
                      "transport_from_cache": cached})
-    for entry in written.entries if not args.all else []:
+    for entry in written.entries if exr else []:
         dE = entry["delta_e_1976"]
         print(f"{entry['pattern']:<28} {', '.join(entry['roles']):<20} "
               f"ΔE*ab {'-' if dE is None else f'{dE:.2f}':>6}  mean Y "
@@ -317,4 +340,4 @@ def run_render_patterns(args) -> int:
     print(f"rig render: {len(written.entries)} images in {written.seconds:.1f} s "
           f"({len(written.entries) / max(written.seconds, 1e-9):.0f}/s); index: "
           f"{written.index_json}", file=sys.stderr)
-    return 0
+    return synthesis

@@ -83,8 +83,10 @@ def resolve_characterization(store: Store, grid_run_id: int, char_run_id: int | 
 
 
 def load_report_data(store_path: str | Path, grid_run_id: int,
-                     char_run_id: int | None = None) -> ReportData:
-    """Read a grid run, its simulation from ``char_run_id`` (or the only one), and compare."""
+                     char_run_id: int | None = None,
+                     compared: RunComparison | None = None) -> ReportData:
+    """Read a grid run, its simulation from ``char_run_id`` (or the only one), and compare
+    (``compared``: the comparison with white :data:`WHITE`, when the caller has it)."""
     with Store.existing(store_path) as store:
         grid = _record(store, grid_run_id, "grid")
         if "meter" not in grid.streams:
@@ -92,7 +94,8 @@ def load_report_data(store_path: str | Path, grid_run_id: int,
                              "a report needs a grid run measured with the colour meter")
         char_run_id = resolve_characterization(store, grid_run_id, char_run_id)
         characterization = _record(store, char_run_id, "characterisation")
-        compared = compare_run(store, grid_run_id, char_run_id, white=WHITE)
+        if compared is None:
+            compared = compare_run(store, grid_run_id, char_run_id, white=WHITE)
         readings = meter_frame(store, grid_run_id)
         simulated = simulated_frame(store, grid_run_id, char_run_id)
     references = readings[readings["kind"] == "reference"].reset_index(drop=True)

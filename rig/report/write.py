@@ -77,17 +77,18 @@ def _figures(data: ReportData) -> dict[str, Image | None]:
 
 
 def write_report(store_path, grid_run: int, char_run: int | None, out_dir,
-                 image_sources: ImageSources | None = None) -> Path:
+                 image_sources: ImageSources | None = None, compared=None) -> Path:
     """Write ``summary.json``, one PNG per figure and ``report.html`` into ``out_dir``.
 
     ``char_run`` None: the only characterisation run the grid run was simulated from.
     ``image_sources``: renders (and photographs) of chosen patterns for the section of
     comparison images (:mod:`rig.report.comparisons`), figures in ``out_dir/comparisons``.
+    ``compared``: the run's comparison (white D65), when the caller has computed it.
     Returns the path of ``report.html``. Raises :class:`rig.errors.InputError` on an
     unknown run, a run that was not simulated, or a store that does not exist.
     """
     out_dir = prepare_output_dir(out_dir)
-    data = load_report_data(store_path, grid_run, char_run)
+    data = load_report_data(store_path, grid_run, char_run, compared)
     summary = build_summary(data, swatches.gamut_counts(data))
     comparisons = (None if image_sources is None else build_comparisons(
         image_sources, out_dir, summary["grid_run"]["run_id"],

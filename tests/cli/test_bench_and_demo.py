@@ -25,12 +25,36 @@ def test_bench_colour_prints_every_row_with_its_error(rig):
     assert by_method["vectorised, 10 nm, float64"]["max_dE00"] > exact["max_dE00"]
 
 
-def test_demo_runs_the_study_on_the_virtual_lab(rig, tmp_path):
+def _counted(monkeypatch, calls: list, module, name: str):
+    """Count the calls of ``module.name`` (and still make them) in ``calls``."""
+    real = getattr(module, name)
+
+    def counting(*args, **kwargs):
+        calls.append(name)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(module, name, counting)
+
+
+def test_demo_runs_the_study_on_the_virtual_lab(rig, tmp_path, monkeypatch):
+    from importlib import import_module  # (``import rig.x`` would hide the fixture)
+
+    calls = []
+    # every module that holds the name, imported before any is wrapped (or a wrapper
+    # would wrap a wrapper)
+    holders = [import_module(m) for m in ("rig.analysis.comparison", "rig.commands.demo",
+                                          "rig.report.data")]
+    _counted(monkeypatch, calls, import_module("rig.analysis.rendering"), "solve_transport")
+    for module in holders:
+        _counted(monkeypatch, calls, module, "compare_run")
     status, out, _ = rig("demo", "--out", tmp_path,
                          "--characterization",
                          ROOT / "fixtures" / "campaigns" / "characterize-small.toml",
                          "--grid", "quick")
     assert status == 0
+    # one transport for the renders and the closing image, one for the photographs, and
+    # one comparison for the table, the worst and best patterns and the report
+    assert sorted(calls) == ["compare_run", "solve_transport", "solve_transport"]
     assert "VIRTUAL lab" in out and "41 steps" in out and "81 steps" in out
     assert "indiscernible" in out and "beyond D" in out
     assert "simulated 81 patterns of run 2" in out
