@@ -22,6 +22,7 @@ from drivers.errors import (
     ProtocolError,
 )
 from drivers.transport import (
+    check_link,
     declare_identity,
     open_port,
     read_until,
@@ -200,6 +201,7 @@ class CL200A:
         hold_settle_s: float = 0.5, integration_s: float = 0.5,
         baudrate: int = SETTINGS["baudrate"],
     ) -> None:
+        check_link("CL-200A", timeout_s, retries)
         self.url, self.timeout_s, self.retries, self.identity = url, timeout_s, retries, identity
         self.pc_mode_gap_s, self.hold_settle_s = pc_mode_gap_s, hold_settle_s
         self.integration_s = integration_s

@@ -28,7 +28,7 @@ from drivers.errors import (
     DriverError,
     ProtocolError,
 )
-from drivers.transport import declare_identity, open_serial, with_retries
+from drivers.transport import check_link, declare_identity, open_serial, with_retries
 
 log = logging.getLogger("drivers.dimmer")
 CHANNELS = ("R", "G", "B", "Y")
@@ -54,6 +54,8 @@ class RegisterMap:
 
 DEFAULT_MAP = RegisterMap()
 DEFAULT_MAX_LEVEL = 1000
+MAX_LEVEL = 65535
+"""The highest level a holding register (16 bits) can hold."""
 DEFAULT_BAUDRATE, DEFAULT_PARITY = 19200, "E"
 """Modbus over Serial Line V1.02, 2.5.1: the default framing is 19200 baud, 8E1."""
 PARITIES = ("E", "O", "N")
@@ -165,10 +167,11 @@ class Dimmer:
                  identity: str = "Modbus 4-channel LED dimmer") -> None:
         if (port is None) == (tcp is None):
             raise ConfigError("dimmer: give exactly one of port (Modbus RTU URL) or tcp HOST:PORT")
+        check_link("dimmer", timeout_s, retries)
         if not 1 <= device_id <= 247:
             raise ConfigError(f"device_id={device_id}: allowed 1..247")
-        if not 1 <= max_level <= 65535:
-            raise ConfigError(f"max_level={max_level}: allowed 1..65535")
+        if not 1 <= max_level <= MAX_LEVEL:
+            raise ConfigError(f"max_level={max_level}: allowed 1..{MAX_LEVEL}")
         self.map, self.max_level, self.device_id = register_map, max_level, device_id
         self.retries, self.identity = retries, identity
         self._where = port if port is not None else f"tcp://{tcp}"

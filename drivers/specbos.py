@@ -27,6 +27,7 @@ from drivers.errors import (
     SpectrometerError,
 )
 from drivers.transport import (
+    check_link,
     declare_identity,
     guarded,
     open_port,
@@ -213,6 +214,7 @@ class Specbos:
 
     def __init__(self, url: str, *, timeout_s: float = 2.0, retries: int = 2,
                  baudrate: int | None = None) -> None:
+        check_link("spectroradiometer", timeout_s, retries)
         if baudrate is not None and baudrate not in BAUDRATES:
             raise ConfigError(f"baudrate={baudrate!r}: allowed {BAUDRATES}, or none to probe "
                               f"them in turn")

@@ -47,6 +47,25 @@ def open_serial(url: str, **settings: object) -> serial.SerialBase:
     raise AssertionError("unreachable")
 
 
+MAX_RETRIES = 100
+"""More retries of one command than any link needs: a larger number is a typo."""
+MAX_TIMEOUT_S = 3600.0
+"""The longest wait for one reply, s (an hour); longer ones overflow the clocks below."""
+
+
+def check_link(device: str, timeout_s: object, retries: object) -> None:
+    """Refuse a reply timeout that is not a finite number of seconds in (0, an hour] and a
+    retry count that is not a whole number 0..100, before any port is opened."""
+    if not (isinstance(retries, int) and not isinstance(retries, bool)
+            and 0 <= retries <= MAX_RETRIES):
+        raise ConfigError(f"{device}: retries {retries!r}: expected a whole number "
+                          f"0..{MAX_RETRIES}")
+    if not (isinstance(timeout_s, int | float) and not isinstance(timeout_s, bool)
+            and 0 < timeout_s <= MAX_TIMEOUT_S):
+        raise ConfigError(f"{device}: timeout {timeout_s!r} s: expected seconds > 0 and "
+                          f"<= {MAX_TIMEOUT_S:g}")
+
+
 def open_port(url: str, device: str, **settings: object) -> serial.SerialBase:
     """Open ``url`` with ``serial.serial_for_url``; failures become driver errors."""
     try:

@@ -8,6 +8,8 @@ takes the help from here: one place for it.
 
 from __future__ import annotations
 
+import argparse
+
 COMMANDS: dict[str, tuple[str, str]] = {
     "colour": ("rig.commands.colour", "XYZ, xy and CIELAB of spectra in a CSV"),
     "compare": ("rig.commands.compare", "colour difference of two pattern, X, Y, Z tables, "
@@ -51,3 +53,27 @@ DB_HELP = ("the store: an SQLite file, or a PostgreSQL server's postgresql://USE
 def add_command(subparsers, name: str, **kwargs):
     """Add the parser of command ``name``, with its help from :data:`COMMANDS`."""
     return subparsers.add_parser(name, help=COMMANDS[name][1], **kwargs)
+
+
+def whole_number(low: int, high: int):
+    """An argparse ``type``: a whole number ``low..high``; argparse refuses anything else with
+    this message, naming the option (exit 2)."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"expected a whole number {low}..{high}, got "
+                                             f"{text}")
+        return value
+
+    parse.__name__ = f"whole number {low}..{high}"
+    return parse
+
+
+MAX_ID = 2**63 - 1
+"""The largest run id: a store keeps ids as SQLite (or PostgreSQL bigint) 64-bit integers."""
+RUN_ID = whole_number(1, MAX_ID)
+"""The ``type`` of every run id option: a larger one was an OverflowError in the store."""

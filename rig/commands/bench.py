@@ -7,7 +7,7 @@ import os
 import platform
 import sys
 
-from rig.commands import DB_HELP, add_command
+from rig.commands import DB_HELP, RUN_ID, add_command, whole_number
 from rig.io.json_output import print_json
 
 
@@ -18,9 +18,10 @@ def register(subparsers) -> None:
         "colour", help="10^4 patterns from the characterisation table to ΔE per class"
     )
     colour_parser.add_argument("--json", action="store_true", help="print the rows as JSON")
-    colour_parser.add_argument("--repeats", type=int, default=20,
+    colour_parser.add_argument("--repeats", type=whole_number(1, 10**6), default=20,
                                help="timed repeats per vectorised row; the best is kept")
-    colour_parser.add_argument("--reference-patterns", type=int, default=None,
+    colour_parser.add_argument("--reference-patterns", type=whole_number(1, 10**4),
+                               default=None,
                                help="patterns for the slow reference loop (default all)")
     colour_parser.set_defaults(func=run_colour)
     campaign_parser = which.add_parser(
@@ -33,7 +34,7 @@ def register(subparsers) -> None:
                                  help="a store to run into (default: a temporary SQLite file); "
                                  "a postgresql:// URL (a scratch database: the runs stay) "
                                  "runs SQLite, then PostgreSQL, then --runners at once")
-    campaign_parser.add_argument("--runners", type=int, default=3,
+    campaign_parser.add_argument("--runners", type=whole_number(1, 64), default=3,
                                  help="with a PostgreSQL --db: runners at once, each on its "
                                  "own run (default 3; 1: none)")
     campaign_parser.add_argument("--json", action="store_true")
@@ -48,14 +49,15 @@ def register(subparsers) -> None:
         "patterns", help="images of the 10^4 grid's patterns at 256 x 256, written as PNG "
                          "(rig render --run --all)")
     patterns_parser.add_argument("--json", action="store_true")
-    patterns_parser.add_argument("--size", type=int, default=256, help="image side (pixels)")
+    patterns_parser.add_argument("--size", type=whole_number(8, 4096), default=256,
+                                 help="image side (pixels)")
     patterns_parser.add_argument("--quick", action="store_true",
                                  help="a 3-level grid (81 patterns) at the same size")
     patterns_parser.add_argument("--db", metavar="DB",
                                  help="with --characterization: a stored characterisation's "
                                       "channels instead of the synthetic luminaire; "
                                       + DB_HELP)
-    patterns_parser.add_argument("--characterization", metavar="RUN", type=int)
+    patterns_parser.add_argument("--characterization", metavar="RUN", type=RUN_ID)
     patterns_parser.set_defaults(func=run_patterns)
     peers_parser = which.add_parser(
         "peers", help="Mitsuba 3 and Radiance on the same scenes, timed in the same run "
@@ -71,7 +73,7 @@ def register(subparsers) -> None:
         "startup", help="how long the lab PC's commands take to answer --help, each in a "
                         "fresh process")
     startup_parser.add_argument("--json", action="store_true")
-    startup_parser.add_argument("--repeats", type=int, default=7,
+    startup_parser.add_argument("--repeats", type=whole_number(1, 1000), default=7,
                                 help="fresh processes per command (default 7)")
     startup_parser.add_argument("--tree", metavar="DIR",
                                 help="time the rig package of another checkout (before/after)")
@@ -142,8 +144,6 @@ def run_campaign(args) -> int:
 
     if not load_rig(args.rig).virtual:
         raise InputError(f"--rig {args.rig}: the benchmark runs on a virtual rig only")
-    if args.runners < 1:
-        raise InputError(f"--runners {args.runners}: expected 1 or more")
     result = run_benchmark(args.campaign or DEFAULT_CAMPAIGN, args.rig, db=args.db,
                            runners=args.runners)
     return show(args, result, "virtual lab: simulated instruments", format_result)
@@ -163,8 +163,6 @@ def run_patterns(args) -> int:
     from rig.bench.patterns import format_result, run_benchmark
     from rig.errors import InputError
 
-    if not 8 <= args.size <= 4096:
-        raise InputError(f"--size {args.size}: expected 8..4096 pixels")
     if (args.db is None) != (args.characterization is None):
         raise InputError("--db and --characterization go together: the store and the "
                          "characterisation run in it")
@@ -185,8 +183,6 @@ def run_startup(args) -> int:
     from rig.bench.startup import format_result, run_benchmark
     from rig.errors import InputError
 
-    if not 1 <= args.repeats <= 1000:
-        raise InputError(f"--repeats {args.repeats}: expected 1..1000")
     tree = Path(args.tree).resolve() if args.tree else None
     if tree is not None and not (tree / "rig" / "cli.py").is_file():
         raise InputError(f"--tree {args.tree}: not a checkout (no rig/cli.py in it)")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from rig.commands import DB_HELP, add_command
+from rig.commands import DB_HELP, RUN_ID, add_command
 from rig.config.campaigns import builtin_campaigns, load_campaign
 from rig.config.rigs import load_rig
 from rig.errors import InputError
@@ -37,7 +37,7 @@ def register(subparsers) -> None:
 
     resume = add_command(subparsers, "resume")
     resume.add_argument("--db", required=True, metavar="DB", help=DB_HELP)
-    resume.add_argument("run", nargs="?", type=int, metavar="RUN",
+    resume.add_argument("run", nargs="?", type=RUN_ID, metavar="RUN",
                         help="run id (default: the latest run not completed)")
     _add_fault_option(resume)
     resume.set_defaults(func=resume_campaign)
@@ -49,20 +49,20 @@ def register(subparsers) -> None:
 
     export = add_command(subparsers, "export")
     export.add_argument("--db", required=True, metavar="DB", help=DB_HELP)
-    export.add_argument("--run", required=True, type=int, metavar="RUN")
+    export.add_argument("--run", required=True, type=RUN_ID, metavar="RUN")
     export.add_argument("--format", choices=("parquet", "csv"), default="parquet")
     export.add_argument("--stream", choices=("meter", "spectrometer", "simulated"),
                         help="which readings (needed when the run has two streams); "
                              "simulated: the run's simulated XYZ, with --characterization")
-    export.add_argument("--characterization", type=int, metavar="CHAR_RUN",
+    export.add_argument("--characterization", type=RUN_ID, metavar="CHAR_RUN",
                         help="with --stream simulated: the characterisation run it came from")
     export.add_argument("--out", metavar="FILE", help="default: run<RUN>.<format>")
     export.set_defaults(func=export_run)
 
     simulate = add_command(subparsers, "simulate")
     simulate.add_argument("--db", required=True, metavar="DB", help=DB_HELP)
-    simulate.add_argument("--run", required=True, type=int, metavar="GRID_RUN")
-    simulate.add_argument("--characterization", required=True, type=int, metavar="CHAR_RUN")
+    simulate.add_argument("--run", required=True, type=RUN_ID, metavar="GRID_RUN")
+    simulate.add_argument("--characterization", required=True, type=RUN_ID, metavar="CHAR_RUN")
     simulate.set_defaults(func=simulate_grid)
 
 

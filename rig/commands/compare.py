@@ -6,7 +6,7 @@ import numpy as np
 import pandas as pd
 
 from rig.analysis.comparison import compare_run
-from rig.commands import DB_HELP, add_command
+from rig.commands import DB_HELP, RUN_ID, add_command
 from rig.errors import InputError
 from rig.io.json_output import print_json
 from rig.io.output import check_output_path
@@ -29,8 +29,8 @@ def register(subparsers) -> None:
     parser.add_argument("--db", metavar="DB",
                         help="compare a stored grid run's meter readings (instead of A, B); "
                         + DB_HELP)
-    parser.add_argument("--run", type=int, metavar="GRID_RUN")
-    parser.add_argument("--characterization", type=int, metavar="CHAR_RUN",
+    parser.add_argument("--run", type=RUN_ID, metavar="GRID_RUN")
+    parser.add_argument("--characterization", type=RUN_ID, metavar="CHAR_RUN",
                         help="the characterisation run the grid run was simulated from")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--white", default="D65", help="CIELAB reference white (default D65)")

@@ -20,7 +20,7 @@ import numpy as np
 from drivers.cl200a import CL200A
 from drivers.cl200a_emulator import IDENTITY as METER_EMULATED
 from drivers.cl200a_emulator import CL200AEmulator
-from drivers.dimmer import CHANNELS, PARITIES, STOPBITS, Dimmer
+from drivers.dimmer import CHANNELS, MAX_BAUDRATE, MAX_LEVEL, PARITIES, STOPBITS, Dimmer
 from drivers.dimmer import DEFAULT_BAUDRATE as DIMMER_BAUDRATE
 from drivers.dimmer import DEFAULT_PARITY as DIMMER_PARITY
 from drivers.dimmer_emulator import DimmerEmulator
@@ -28,12 +28,23 @@ from drivers.errors import ConfigError
 from drivers.specbos import BAUDRATES as SPECBOS_BAUDRATES
 from drivers.specbos import Specbos
 from drivers.specbos_emulator import SpecbosEmulator
-from rig.commands import add_command
+from drivers.transport import MAX_RETRIES, MAX_TIMEOUT_S
+from rig.commands import add_command, whole_number
+from rig.config.toml import MAX_DURATION_S
 from rig.errors import InputError, OutputError
 from rig.io.json_output import print_json
 from rig.io.output import check_output_path
 from rig.run.devices import record_url
 from sim.sources import illuminant_A_XYZ, planck_spectrum
+
+WAVELENGTH_RANGE_NM = (200, 1100)
+"""The specbos 1211's range, nm (the driver checks start < end and the step as well)."""
+MAX_AVERAGES = 1000
+MAX_INTEGRATION_MS = 60000.0
+"""The driver's bounds (:meth:`drivers.specbos.Specbos.configure`), checked here too, so that
+a bad value costs no port."""
+MAX_EMULATED_LUX = 1e6
+"""Ten times the CL-200A's range (100,000 lx): an emulated illuminant beyond is a typo."""
 
 
 def _recorded(port: str, cassette: str | None) -> str:
@@ -51,21 +62,30 @@ def _input_errors(func):
     return wrapper
 
 
-def _positive(text: str) -> float:
-    """A finite number above 0 (argparse refuses the option with this message otherwise)."""
+def _positive(text: str, high: float = MAX_TIMEOUT_S) -> float:
+    """A number above 0 and at most ``high`` (default an hour, the longest reply timeout):
+    argparse refuses the option with this message otherwise."""
     try:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not 0 < value < float("inf"):
-        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
+    if not 0 < value <= high:
+        raise argparse.ArgumentTypeError(f"must be a number > 0 and <= {high:g}, got {text}")
     return value
+
+
+def _at_most(high: float):
+    """:func:`_positive` with another upper bound, as an argparse ``type``."""
+    parse = functools.partial(_positive, high=high)
+    parse.__name__ = f"number 0..{high:g}"
+    return parse
 
 
 def _common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--timeout", type=_positive, default=2.0, metavar="S",
                         help="read timeout per reply in seconds (default 2)")
-    parser.add_argument("--retries", type=int, default=2, help="retries per command (default 2)")
+    parser.add_argument("--retries", type=whole_number(0, MAX_RETRIES), default=2,
+                        help="retries per command (default 2)")
     parser.add_argument("--record", metavar="CASSETTE",
                         help="record the device traffic to this cassette (docs/cassettes.md)")
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
@@ -91,7 +111,7 @@ def meter_read(args: argparse.Namespace) -> int:
 def _integration(text: str) -> float | None:
     if text == "auto":
         return None
-    return _positive(text)
+    return _positive(text, high=MAX_INTEGRATION_MS)
 
 
 @_input_errors
@@ -240,12 +260,14 @@ def register(subparsers) -> None:
     read = spectro_sub.add_parser("read", help="one spectrum and its XYZ")
     read.add_argument("--port", required=True, metavar="URL")
     read.add_argument("--out", metavar="CSV", help="write wavelength_nm,value rows here")
-    read.add_argument("--start", type=int, default=380, help="first wavelength, nm (380)")
-    read.add_argument("--end", type=int, default=780, help="last wavelength, nm (780)")
-    read.add_argument("--step", type=int, default=1, help="wavelength step, nm (1)")
+    wavelength = whole_number(*WAVELENGTH_RANGE_NM)
+    read.add_argument("--start", type=wavelength, default=380, help="first wavelength, nm (380)")
+    read.add_argument("--end", type=wavelength, default=780, help="last wavelength, nm (780)")
+    read.add_argument("--step", type=whole_number(1, 900), default=1,
+                      help="wavelength step, nm (1)")
     read.add_argument("--integration-ms", type=_integration, default=None, metavar="MS|auto",
                       help="fixed integration time in ms, or auto (default)")
-    read.add_argument("--averages", type=int, default=1)
+    read.add_argument("--averages", type=whole_number(1, MAX_AVERAGES), default=1)
     read.add_argument("--baudrate", type=int, choices=SPECBOS_BAUDRATES, default=None,
                       help="line speed; default: found by asking *idn? at each, fastest first")
     _common(read)
@@ -259,9 +281,9 @@ def register(subparsers) -> None:
         target = action.add_mutually_exclusive_group(required=True)
         target.add_argument("--port", metavar="URL", help="Modbus RTU serial port or URL")
         target.add_argument("--tcp", metavar="HOST:PORT", help="Modbus TCP")
-        action.add_argument("--device-id", type=int, default=1)
-        action.add_argument("--max-level", type=int, default=1000)
-        action.add_argument("--baudrate", type=int, default=None,
+        action.add_argument("--device-id", type=whole_number(1, 247), default=1)
+        action.add_argument("--max-level", type=whole_number(1, MAX_LEVEL), default=1000)
+        action.add_argument("--baudrate", type=whole_number(1, MAX_BAUDRATE), default=None,
                             help=f"RTU line speed (default {DIMMER_BAUDRATE})")
         action.add_argument("--parity", choices=PARITIES, default=None,
                             help=f"RTU parity (default {DIMMER_PARITY}: 8E1, Modbus's default)")
@@ -273,7 +295,8 @@ def register(subparsers) -> None:
         _common(action)
         if name == "set":
             for channel in CHANNELS:  # one positional each: argparse can't name nargs=4 parts
-                action.add_argument(channel, type=int, help=f"level of channel {channel}")
+                action.add_argument(channel, type=whole_number(0, MAX_LEVEL),
+                                    help=f"level of channel {channel}")
         action.set_defaults(func=func)
 
     emulate_parser = add_command(subparsers, "emulate")
@@ -281,7 +304,7 @@ def register(subparsers) -> None:
     emulate_parser.add_argument("--faults", metavar="SPEC",
                                 help="fault plan, e.g. no-reply@3,bad-bcc@xyz "
                                      "(docs/reliability.md)")
-    emulate_parser.add_argument("--lux", type=_positive, default=1000.0,
+    emulate_parser.add_argument("--lux", type=_at_most(MAX_EMULATED_LUX), default=1000.0,
                                 help="meter: illuminance of the emulated illuminant A (1000)")
     emulate_parser.add_argument("--rtu", action="store_true",
                                 help="dimmer: Modbus RTU on a pty instead of TCP")
@@ -290,6 +313,7 @@ def register(subparsers) -> None:
     emulate_parser.add_argument("--fast", action="store_true",
                                 help="meter, spectro: answer at once, without the device's "
                                      "wire and measurement time (the virtual lab's mode)")
-    emulate_parser.add_argument("--duration", type=_positive, default=None, metavar="S",
+    emulate_parser.add_argument("--duration", type=_at_most(MAX_DURATION_S), default=None,
+                                metavar="S",
                                 help="stop after S seconds (default: until Ctrl-C)")
     emulate_parser.set_defaults(func=emulate)

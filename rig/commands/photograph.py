@@ -7,8 +7,11 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from rig.commands import add_command
+from rig.commands import MAX_ID, add_command, whole_number
 from rig.errors import InputError
+
+MAX_EXPOSURE_S = 3600.0
+"""The longest exposure the virtual camera takes, s (an hour; 1e300 s overflowed)."""
 
 
 def register(subparsers) -> None:
@@ -30,8 +33,9 @@ def register(subparsers) -> None:
                         help="spectral sensitivities: nikon-5100 (default) or sigma-sdmerill")
     parser.add_argument("--lab", metavar="LAB.toml",
                         help="virtual lab parameters (default: the built-in lab)")
-    parser.add_argument("--seed", type=int, default=1, help="noise seed (default 1); the same "
-                        "seed gives the same photograph")
+    parser.add_argument("--seed", type=whole_number(0, MAX_ID), default=1,
+                        help="noise seed (default 1); the same seed gives the same "
+                        "photograph")
     parser.add_argument("--exposure-time", type=float, metavar="S",
                         help="exposure time in s (default: metered, the 99th percentile at "
                         "80 %% of saturation)")
@@ -58,7 +62,6 @@ def _patterns(args, names) -> list[tuple[str, list[int]]]:
 
 
 def run(args) -> int:
-    import numpy as np
 
     from rig.analysis.rendering import Progress, solved_transport
     from rig.analysis.virtual_camera import check_lab_levels
@@ -69,9 +72,9 @@ def run(args) -> int:
     from sim.errors import SimError
     from sim.render import transport_settings
 
-    if args.exposure_time is not None and not (np.isfinite(args.exposure_time)
-                                               and args.exposure_time > 0):
-        raise InputError(f"--exposure-time {args.exposure_time}: expected seconds > 0")
+    if args.exposure_time is not None and not (0 < args.exposure_time <= MAX_EXPOSURE_S):
+        raise InputError(f"--exposure-time {args.exposure_time}: expected seconds > 0 and "
+                         f"<= {MAX_EXPOSURE_S:g}")
     lab = load_virtual_lab(args.lab)
     names = lab.luminaire.names
     patterns = _patterns(args, names)

@@ -8,7 +8,7 @@ import sys
 
 import numpy as np
 
-from rig.commands import DB_HELP, add_command
+from rig.commands import DB_HELP, RUN_ID, add_command
 from rig.errors import InputError
 from rig.io.json_output import print_json
 
@@ -25,7 +25,7 @@ def _common(parser) -> None:
                         help="transport of the interreflected light (default radiosity)")
     parser.add_argument("--db", metavar="DB",
                         help=DB_HELP + "; it holds the characterisation run")
-    parser.add_argument("--characterization", metavar="RUN", type=int,
+    parser.add_argument("--characterization", metavar="RUN", type=RUN_ID,
                         help="characterisation run id in --db")
     parser.add_argument("--channels", metavar="CSV",
                         help="the four channels' spectra: wavelength_nm, then R@LEVEL.. or R, "
@@ -49,7 +49,7 @@ def register(subparsers) -> None:
     _common(render)
     render.add_argument("--out", metavar="IMG.png|DIR", required=True,
                         help="the PNG; with --run the folder for the images")
-    render.add_argument("--run", metavar="RUN", type=int,
+    render.add_argument("--run", metavar="RUN", type=RUN_ID,
                         help="a grid run in --db: render its patterns (--patterns or --all) "
                              "from the characterisation run --characterization")
     render.add_argument("--patterns", metavar="SELECTION", action="append",

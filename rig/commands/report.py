@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from rig.commands import DB_HELP, add_command
+from rig.commands import DB_HELP, RUN_ID, add_command
 from rig.report import write_report
 
 
@@ -14,8 +14,8 @@ def register(subparsers) -> None:
         "report.html into DIR.",
     )
     parser.add_argument("--db", required=True, metavar="DB", help=DB_HELP)
-    parser.add_argument("--run", required=True, type=int, metavar="GRID_RUN")
-    parser.add_argument("--characterization", type=int, metavar="CHAR_RUN",
+    parser.add_argument("--run", required=True, type=RUN_ID, metavar="GRID_RUN")
+    parser.add_argument("--characterization", type=RUN_ID, metavar="CHAR_RUN",
                         help="the characterisation run of the simulation (default: the only "
                         "one the grid run was simulated from)")
     parser.add_argument("--out", required=True, metavar="DIR", help="folder to write into")

@@ -3,7 +3,7 @@
 
 from __future__ import annotations
 
-from rig.commands import DB_HELP, add_command
+from rig.commands import DB_HELP, RUN_ID, add_command
 from rig.store.migrate import upgrade_store
 
 
@@ -31,7 +31,7 @@ def register(subparsers) -> None:
                       help="the store to copy from (read only)")
     sync.add_argument("--to", dest="target", required=True, metavar="DB",
                       help="the store to copy into (created if it does not exist)")
-    sync.add_argument("--run", type=int, metavar="RUN", help="only this run of --from")
+    sync.add_argument("--run", type=RUN_ID, metavar="RUN", help="only this run of --from")
     sync.set_defaults(func=run_sync)
 
 

@@ -12,6 +12,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from drivers.dimmer import MAX_LEVEL
+from drivers.transport import MAX_RETRIES
 from rig.builtin import builtin_file
 from rig.campaign.plan import (
     AFTER_RETRIES,
@@ -67,7 +69,7 @@ def campaign_from_toml(text: str, source: str | Path,
     the text already parsed, when the caller has it."""
     top = TomlSection(source, parse_toml(text, source) if data is None else data)
     top.only(_TOP_KEYS)
-    max_level = top.integer("max_level", 1, default=1000)
+    max_level = top.integer("max_level", 1, MAX_LEVEL, default=1000)
     patterns = _patterns(top.table("patterns"), max_level)
     order = top.choice("order", ORDERS, default="as-listed")
     if order == "serpentine" and isinstance(patterns, ListPatterns):
@@ -83,7 +85,7 @@ def campaign_from_toml(text: str, source: str | Path,
                                  lambda: top.integer("reference_every", 1), required=False)
     policy = top.choice("on_device_error", ON_DEVICE_ERROR, default="stop")
     retries = _only_with(top, "retries", policy == "retry", "on_device_error = 'retry'",
-                         lambda: top.integer("retries", 1))
+                         lambda: top.integer("retries", 1, MAX_RETRIES))
     after_retries = _only_with(top, "after_retries", policy == "retry",
                                "on_device_error = 'retry'",
                                lambda: top.choice("after_retries", AFTER_RETRIES, "stop"),
@@ -171,7 +173,9 @@ def _patterns(section: TomlSection, max_level: int) -> Patterns:
             channel_levels.append(_level_spec(table, key, max_level, low=0))
         return GridPatterns(tuple(channel_levels))
     table.only(("channels", "levels", "dark"))
-    channels = tuple(table.data.get("channels", CHANNELS))
+    channels = table.data.get("channels", CHANNELS)
+    # a list, not a bare 5 or "R" (tuple(5) was a TypeError, tuple("RG") two channels)
+    channels = tuple(channels) if isinstance(channels, list | tuple) else None
     if (not channels or any(c not in CHANNELS for c in channels)
             or len(set(channels)) != len(channels)):
         raise table.error("channels", f"{table.data['channels']!r} is not allowed; expected a "

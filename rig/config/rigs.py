@@ -16,9 +16,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from drivers.cl200a import SETTINGS as CL200A_SETTINGS
-from drivers.dimmer import MAX_BAUDRATE, PARITIES, STOPBITS, parse_tcp
+from drivers.dimmer import MAX_BAUDRATE, MAX_LEVEL, PARITIES, STOPBITS, parse_tcp
 from drivers.errors import ConfigError
 from drivers.specbos import BAUDRATES as SPECBOS_BAUDRATES
+from drivers.transport import MAX_RETRIES, MAX_TIMEOUT_S
 from rig.builtin import builtin_file
 from rig.config.toml import TomlSection, parse_toml, read_toml
 from rig.errors import InputError
@@ -148,8 +149,9 @@ def _serial_options(section: TomlSection, baudrates: tuple[int, ...] | None = No
         baudrate = section.integer("baudrate", 1, MAX_BAUDRATE, default=None)
     else:
         baudrate = section.choice("baudrate", baudrates, default=None)
-    timeout_s = section.number("timeout_s", 0.0, default=None, low_open=True, unit="s")
-    retries = section.integer("retries", 0, default=0)
+    timeout_s = section.number("timeout_s", 0.0, default=None, low_open=True, unit="s",
+                               high=MAX_TIMEOUT_S)
+    retries = section.integer("retries", 0, MAX_RETRIES, default=0)
     return baudrate, timeout_s, retries
 
 
@@ -173,8 +175,8 @@ def _dimmer(section: TomlSection) -> DimmerConfig:
         table.only(CHANNELS)
         registers = [(c, table.integer(c, *REGISTER_ADDRESSES)) for c in CHANNELS if table.has(c)]
     return DimmerConfig(driver, port, section.integer("device_id", *MODBUS_DEVICE_IDS, default=1),
-                        section.integer("max_level", 1, default=1000), baudrate, timeout_s,
-                        retries, tuple(registers), parity, stopbits)
+                        section.integer("max_level", 1, MAX_LEVEL, default=1000), baudrate,
+                        timeout_s, retries, tuple(registers), parity, stopbits)
 
 
 def _instrument(section: TomlSection, drivers: tuple[str, ...]) -> InstrumentConfig:

@@ -19,6 +19,13 @@ from rig.errors import InputError
 
 _REQUIRED = object()
 
+MAX_INTEGER = 2**63 - 1
+"""The largest integer any setting may hold unless it says less: SQLite's INTEGER, so every
+value a run stores fits (a larger one was an OverflowError deep in the store)."""
+MAX_DURATION_S = 7 * 86400.0
+"""The longest duration (``unit="s"``) a setting may give, a week: longer than any wait of a
+lab step, while 1e300 s overflowed the clocks (``OverflowError: timestamp out of range``)."""
+
 
 def read_toml(path: Path) -> tuple[str, dict[str, Any]]:
     """The text and the parsed tables of a TOML file, as :class:`InputError` on failure."""
@@ -102,9 +109,9 @@ class TomlSection:
                              f"{', '.join(map(repr, allowed))}")
         return value
 
-    def integer(self, key: str, low: int, high: int | None = None,
+    def integer(self, key: str, low: int, high: int = MAX_INTEGER,
                 default: Any = _REQUIRED) -> int:
-        expected = f"an integer {low}..{high}" if high is not None else f"an integer >= {low}"
+        expected = f"an integer {low}..{high}"
         value = self._get(key, default, expected)
         if value is default:
             return value
@@ -113,14 +120,21 @@ class TomlSection:
         return value
 
     def number(self, key: str, low: float, default: Any = _REQUIRED, *,
-               low_open: bool = False, unit: str = "") -> float:
+               low_open: bool = False, unit: str = "", high: float | None = None) -> float:
+        """A finite number above ``low`` (or at it), at most ``high``; a duration (``unit``
+        "s") is at most :data:`MAX_DURATION_S` unless ``high`` says otherwise."""
+        if high is None and unit == "s":
+            high = MAX_DURATION_S
         bound = f"> {low:g}" if low_open else f">= {low:g}"
+        if high is not None:
+            bound += f" and <= {high:g}"
         expected = f"a number {bound}" + (f" ({unit})" if unit else "")
         value = self._get(key, default, expected)
         if value is default:
             return value
         if (not _is_number(value) or value != value
-                or (value <= low if low_open else value < low) or value == float("inf")):
+                or (value <= low if low_open else value < low) or value == float("inf")
+                or (high is not None and value > high)):
             raise self.error(key, f"{value!r} is not allowed; expected {expected}")
         return float(value)
 

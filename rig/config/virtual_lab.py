@@ -122,7 +122,7 @@ def virtual_lab_from_toml(text: str, source, data: dict | None = None,
     top = TomlSection(source, parse_toml(text, source) if data is None else data)
     top.only(("seed", "step_duration_s", "luminaire", "instruments", "spectrometer", "meter"))
     seed = top.integer("seed", 0)
-    step_duration_s = float(top.number("step_duration_s", 0.0))
+    step_duration_s = float(top.number("step_duration_s", 0.0, unit="s"))
 
     lum = top.table("luminaire")
     lum.only((*LUMINAIRE_KEYS, "channels", "photometry"))
