@@ -109,7 +109,12 @@ def test_a_camera_raw_file_is_read_linear_without_white_balance(tmp_path):
         if "LibRaw" in str(error):
             pytest.skip(f"this rawpy's LibRaw cannot read the test DNG: {error}")
         raise
-    assert rawpy is not None
+    # rawpy itself (not our reader) sees the file as written: an RGGB mosaic of twice the
+    # pixels, black 64 and white 4095 (the scale the expected values below take)
+    with rawpy.imread(str(path)) as raw:
+        assert raw.raw_image_visible.shape == (24, 32)
+        assert raw.raw_pattern.tolist() == [[0, 1], [3, 2]] and raw.color_desc == b"RGBG"
+        assert raw.white_level == 4095 and list(raw.black_level_per_channel) == [64] * 4
     assert (photo.kind, photo.space, photo.absolute, photo.virtual) == ("raw", "camera",
                                                                         False, False)
     expected = (dn - 64) / (4095 - 64)

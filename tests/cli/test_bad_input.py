@@ -149,10 +149,13 @@ def test_an_X_far_beyond_Y_is_an_undefined_colour_not_inf(rig, tmp_path):
     ["emulate", "meter", "--duration", "inf"],
     ["spectro", "read", "--port", "x", "--integration-ms", "nan"],
 ])
-def test_nan_and_inf_options_are_refused(rig, args):
+def test_nan_and_inf_options_are_refused(rig, capsys, args):
     with pytest.raises(SystemExit) as stopped:  # argparse: a usage error, exit 2
         rig(*args)
+    # the refusal is of this option and this value (a misspelt option exits 2 as well)
+    last = capsys.readouterr().err.strip().splitlines()[-1]
     assert stopped.value.code == 2
+    assert f"argument {args[-2]}: must be a number > 0 and <= " in last and args[-1] in last
 
 
 @pytest.mark.parametrize("value", ["nan", "inf", "-inf"])

@@ -1,8 +1,6 @@
 import json
 from pathlib import Path
 
-import pytest
-
 ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -95,12 +93,33 @@ def test_demo_runs_the_study_on_the_virtual_lab(rig, tmp_path, monkeypatch):
     assert 0 < summary["delta_e"]["cie1976"]["median"] < 13
 
 
-def test_bench_campaign_reports_overhead_and_throughput(rig):
-    status, out, _ = rig("bench", "campaign", "--campaign", "quick", "--json")
+def stored_span_s(db, run_id: int) -> tuple[int, float]:
+    """(readings, seconds from the first reading's measured_at to the last) of a stored run:
+    the store's own clock, apart from the benchmark's timers."""
+    from rig.store.readers import meter_frame
+    from rig.store.store import Store
+
+    with Store.existing(db, read_only=True) as store:
+        frame = meter_frame(store, run_id)
+    times = frame["measured_at"]
+    return len(frame), (times.max() - times.min()).total_seconds()
+
+
+def test_bench_campaign_reports_overhead_and_throughput(rig, tmp_path):
+    db = tmp_path / "bench.sqlite"
+    status, out, _ = rig("bench", "campaign", "--campaign", "quick", "--db", db, "--json")
     result = json.loads(out)
     assert status == 0 and result["status"] == "completed" and result["steps"] == 81
-    assert 0 < result["device_s"] < result["run_s"] <= result["total_s"]
-    assert result["runner_overhead_ms_per_step"] > 0
+    # what the store holds bounds what the benchmark reports: its 81 readings were taken
+    # within the run's time (the store's clock against the benchmark's timer), itself
+    # within the whole command's
+    readings, span_s = stored_span_s(db, result["run_id"])
+    assert readings == result["steps"]
+    assert 0 < span_s <= result["run_s"] <= result["total_s"]
+    assert 0 < result["device_s"] < result["run_s"]
+    # the overhead is the part of the run outside the device calls: neither none nor all
+    overhead_s = result["runner_overhead_ms_per_step"] * result["steps"] / 1e3
+    assert 0 < overhead_s < result["run_s"]
 
 
 def test_bench_patterns_writes_every_image_and_reports_its_error(rig):
@@ -128,9 +147,25 @@ def test_bench_campaign_into_postgresql_runs_sqlite_then_the_server_then_runners
     for backend in ("sqlite", "postgresql"):
         assert result[backend]["status"] == "completed" and result[backend]["steps"] == 81
         assert 0 < result[backend]["device_s"] < result[backend]["run_s"]
-    assert result["postgresql_over_sqlite"] == pytest.approx(
-        result["postgresql"]["run_s"] / result["sqlite"]["run_s"], rel=1e-12)
+    # each backend's run holds its 81 readings within the time reported for it (the store's
+    # clock against the benchmark's), and the ratio is of those two runs
+    readings, span_s = stored_span_s(pg_url, result["postgresql"]["run_id"])
+    assert readings == 81 and 0 < span_s <= result["postgresql"]["run_s"]
+    assert result["postgresql_over_sqlite"] * result["sqlite"]["run_s"] >= span_s
     runners = result["concurrent"]["runners"]
     assert [r["status"] for r in runners] == ["completed"] * 2
     assert sorted(r["run_id"] for r in runners) == [2, 3]  # each its own run, at once
     assert count(pg_url, "meter_readings") == 3 * 81 and count(pg_url, "runs") == 3
+
+
+def test_bench_startup_times_each_lab_command_and_names_what_it_loaded(rig, tmp_path):
+    from rig.bench.startup import LAB_COMMANDS
+
+    status, out, err = rig("bench", "startup", "--repeats", "1", "--json")
+    assert status == 0, err
+    rows = json.loads(out)["rows"]
+    assert [r["command"] for r in rows] == [f"rig {c} --help" for c in LAB_COMMANDS]
+    assert all(0 < r["min_s"] <= r["median_s"] and r["heavy"] == [] for r in rows)
+    # another checkout's package is timed too, and one that is none is refused
+    status, _, err = rig("bench", "startup", "--tree", tmp_path)
+    assert status == 2 and f"--tree {tmp_path}: not a checkout (no rig/cli.py in it)" in err

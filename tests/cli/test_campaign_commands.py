@@ -75,7 +75,8 @@ def test_an_unknown_run_is_bad_input(lab_db, rig, command):
 
 def test_a_characterisation_run_cannot_be_compared_without_simulation(lab_db, rig):
     status, _, err = rig("compare", "--db", lab_db, "--run", 1, "--characterization", 1)
-    assert status == 2
+    assert status == 2 and len(err.strip().splitlines()) == 1
+    assert "run 1: not simulated from run 1 yet; run rig simulate --run 1" in err
 
 
 def test_resume_of_a_completed_store_says_so(lab_db, rig):

@@ -45,7 +45,9 @@ def test_the_ratio_interpolates_mitsubas_spp_for_delta_E_1():
     ratio = _ratio({"mitsuba": rows, "ours": ours})
     # from 2.0 at 1024 to 0.5 at 4096 spp (ΔE ~ 1/spp on this rung): 1.0 at 2048 spp
     assert ratio["mitsuba_spp_for_1"] == pytest.approx(2048, rel=1e-9)
-    assert ratio["speedup"] == pytest.approx(ratio["mitsuba_spp_for_1"] / 100.0 / 0.5)
+    # by hand from the rows: 2048 spp at 0.01 s each is 20.48 s, over our 0.5 s
+    assert ratio["mitsuba_seconds_for_1"] == pytest.approx(20.48, rel=1e-9)
+    assert ratio["speedup"] == pytest.approx(40.96, rel=1e-9)
     # never reached: extrapolated as spp^-1/2
     rows[-1]["mean_dE00"] = 1.5
     assert _ratio({"mitsuba": rows, "ours": ours})["mitsuba_spp_for_1"] == pytest.approx(

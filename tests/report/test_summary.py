@@ -3,10 +3,10 @@ import json
 import numpy as np
 import pytest
 
-from rig.analysis.comparison import compare_run
 from rig.report import write_report
 from rig.report.data import load_report_data
 from rig.report.summary import fixed_floats, summary_json
+from rig.store.readers import meter_frame, simulated_frame
 from rig.store.store import Store
 from sim.tolerance import classify
 
@@ -19,25 +19,45 @@ def test_summary_json_is_byte_for_byte_the_same_on_a_rerun(lab_store, tmp_path):
     assert json.loads(first.read_text())["virtual"] is True
 
 
+def colour_science_delta_E(path, grid: int, char: int):
+    """The run's patterns (levels) and their ΔE*ab and ΔE00, measured against simulated, by
+    colour-science alone from the stored XYZ: each colour relative (Y = 1), white D65, the
+    report's convention (docs/report.md), none of rig's comparison code."""
+    import colour
+
+    with Store(path) as store:
+        measured = meter_frame(store, grid)
+        simulated = simulated_frame(store, grid, char)
+    rows = measured[measured["kind"] == "pattern"].merge(
+        simulated[["step_index", "X", "Y", "Z"]], on="step_index", suffixes=("", "_sim"))
+    D65 = colour.CCS_ILLUMINANTS["CIE 1931 2 Degree Standard Observer"]["D65"]
+
+    def Lab(XYZ):
+        return colour.XYZ_to_Lab(XYZ / XYZ[:, 1:2], D65)
+
+    a = Lab(rows[["X_sim", "Y_sim", "Z_sim"]].to_numpy())
+    b = Lab(rows[["X", "Y", "Z"]].to_numpy())
+    return (rows, colour.delta_E(a, b, method="CIE 1976"),
+            colour.delta_E(a, b, method="CIE 2000"))
+
+
 def test_counts_and_breakdown_agree_with_an_independent_comparison(written_report):
     page, (path, grid, char) = written_report
     summary = json.loads(page.with_name("summary.json").read_text())
-    with Store(path) as store:
-        found = compare_run(store, grid, char)
-    dE = found.comparison.delta_E_1976
+    patterns, dE, dE00 = colour_science_delta_E(path, grid, char)
     assert summary["n"] == dE.size == 81
     assert summary["excluded"]["reference readings"] == 6
     counts = np.bincount(classify(dE), minlength=9)
     assert [c["count"] for c in summary["classes"]["cie1976"]] == counts.tolist()
     assert sum(c["count"] for c in summary["classes"]["ciede2000"]) == 81
     assert summary["delta_e"]["cie1976"]["max"] == pytest.approx(dE.max(), rel=1e-5)
-    assert summary["delta_e"]["ciede2000"]["median"] == pytest.approx(
-        np.median(found.comparison.delta_E_2000), rel=1e-5)
+    assert summary["delta_e"]["ciede2000"]["median"] == pytest.approx(np.median(dE00),
+                                                                      rel=1e-5)
     for channel in "RGBY":
         rows = summary["by_channel_level"][channel]
         assert [r["level"] for r in rows] == [100, 550, 1000]
         assert [r["n"] for r in rows] == [27, 27, 27]
-        at_1000 = found.patterns[f"level_{channel}"].to_numpy() == 1000
+        at_1000 = patterns[f"level_{channel}"].to_numpy() == 1000
         assert rows[2]["cie1976"]["mean"] == pytest.approx(dE[at_1000].mean(), rel=1e-5)
     drift = summary["reference_drift"]
     assert drift["n"] == 6 and drift["levels"] == [550, 550, 550, 550]
