@@ -94,3 +94,13 @@ def test_each_emulator_serves_loading_nothing_heavy(device):
     assert f"drivers.{'cl200a' if device == 'meter' else device}_emulator".replace(
         "spectro_", "specbos_") in modules
     assert not heavy(modules), heavy(modules)
+
+
+def test_the_render_package_imports_its_parts_at_first_use():
+    probe = ("import sys\nfrom sim.render import meshing\n"
+             "print(sorted(m for m in ('sim.render.transport', 'sim.render.solved', 'embreex')"
+             " if m in sys.modules))\nimport sim.render\nsim.render.solve_transport\n"
+             "print('sim.render.transport' in sys.modules, 'solve_transport' in dir(sim.render))\n")
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                          cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)}, timeout=60)
+    assert done.stdout.splitlines() == ["[]", "True True"], done.stderr[-2000:]
