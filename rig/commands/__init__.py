@@ -74,6 +74,7 @@ def whole_number(low: int, high: int):
 
 
 MAX_ID = 2**63 - 1
-"""The largest run id: a store keeps ids as SQLite (or PostgreSQL bigint) 64-bit integers."""
+"""The largest run id (:data:`rig.store.store.MAX_RUN_ID`, not imported here: ``rig --help``
+loads no store): a store keeps ids as SQLite (or PostgreSQL bigint) 64-bit integers."""
 RUN_ID = whole_number(1, MAX_ID)
 """The ``type`` of every run id option: a larger one was an OverflowError in the store."""

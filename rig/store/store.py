@@ -67,6 +67,10 @@ __all__ = ["BUSY_TIMEOUT_S", "RunRecord", "StepLike", "Store", "encode_event",
            "check_schema_version", "is_server_target", "timestamp"]
 
 
+MAX_RUN_ID = 2**63 - 1
+"""The largest run id a store holds (a 64-bit integer in SQLite and PostgreSQL)."""
+
+
 class StepLike(Protocol):
     """What the store needs of a step; :class:`rig.campaign.plan.Step` is one."""
 
@@ -324,6 +328,8 @@ class Store:
                                                          "ORDER BY run_id")]
 
     def run(self, run_id: int) -> RunRecord:
+        if not 1 <= run_id <= MAX_RUN_ID:  # no store holds it, and SQL cannot bind it
+            self._require_runs(run_id)
         row = self._execute(
             "SELECT run_id, uid, campaign_name, campaign_toml, rig_toml, software_version, "
             "device_identities, virtual, plan_steps, started_at, stopped_at, status, "

@@ -211,3 +211,13 @@ def test_the_virtual_labs_integers_and_durations(capsys, tmp_path, setting, key)
     path.write_text(setting + "\n" + "\n".join(lines) + "\n")
     shown = refused(capsys, ["run", "quick", "--lab", path, "--db", tmp_path / "x.sqlite"])
     assert f"key {key!r}" in shown, shown
+
+
+def test_the_store_itself_refuses_a_run_id_beyond_2_63(tmp_path):
+    from rig.errors import UnknownRunError
+    from rig.store.store import Store
+
+    with Store(tmp_path / "x.sqlite") as store:
+        for run_id in (0, -1, 2**63, BEYOND_ID):
+            with pytest.raises(UnknownRunError, match=f"no run {run_id} "):
+                store.run(run_id)
