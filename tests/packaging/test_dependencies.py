@@ -56,3 +56,17 @@ def test_the_sources_import_no_undeclared_third_party_package():
                | {"rig", "sim", "drivers"})
     third_party = {n for n in imported() if n not in sys.stdlib_module_names}
     assert third_party <= allowed, third_party - allowed
+
+
+def test_every_extras_package_is_named_with_its_extra_for_the_one_line_error():
+    """rig.errors.EXTRAS (the message 'this needs the [EXTRA] extra') matches pyproject.toml:
+    each package of render, photos and postgres, under its own extra."""
+    from rig.errors import EXTRAS
+
+    extras = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"][
+        "optional-dependencies"]
+    named = {IMPORT_NAMES.get(_name(d), _name(d)): extra
+             for extra in ("render", "photos", "postgres") for d in extras[extra]}
+    assert named == EXTRAS
+    assert extras["all"] == ["spectral-rig[render,photos,postgres]"]
+    assert "spectral-rig[all]" in extras["test"]
