@@ -71,7 +71,7 @@ def photo_content(folder, channels, highest) -> dict:
     from rig.io.images import XYZ_to_display, default_exposure, png_bytes
     from rig.io.photos import read_photo
     from rig.report.comparisons import PHOTO_SUFFIXES, ImageSources
-    from sim.camera import camera_observer, fit_camera_to_XYZ, short_name
+    from sim.camera import CHARTS, camera_observer, fit_camera_to_XYZ, short_name
     from sim.image_comparison import photo_to_XYZ
 
     folder = Path(folder)
@@ -94,7 +94,7 @@ def photo_content(folder, channels, highest) -> dict:
         if photo.space == "camera":
             camera = short_name(photo.camera or ImageSources.camera)
             if camera not in fits:
-                fits[camera] = fit_camera_to_XYZ(camera_observer(camera), "D65", None)
+                fits[camera] = fit_camera_to_XYZ(camera_observer(camera), "D65", CHARTS[0])
             fit = fits[camera]
         XYZ = photo_to_XYZ(photo.values, photo.space, fit)
         srgb = XYZ_to_display(XYZ, default_exposure(XYZ))

@@ -13,9 +13,8 @@ import tempfile
 from html.parser import HTMLParser
 from pathlib import Path
 
-FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-         "--disable-background-networking", "--disable-component-update", "--disable-sync",
-         "--hide-scrollbars")
+from rig.bench.chromium import FLAGS
+
 RUN_TIMEOUT_S = 60
 INSTALL_TIMEOUT_S = 600
 
@@ -45,9 +44,11 @@ def _run(chromium: str, *args: str) -> subprocess.CompletedProcess:
                               capture_output=True, text=True, timeout=RUN_TIMEOUT_S)
 
 
-def dump_dom(chromium: str, page: Path) -> str:
-    """The page's DOM after load (scripts run; 5 s of virtual time for them)."""
-    done = _run(chromium, "--virtual-time-budget=5000", "--dump-dom", page.resolve().as_uri())
+def dump_dom(chromium: str, page: Path, query: str = "") -> str:
+    """The page's DOM after load (scripts run; 5 s of virtual time for them); ``query``
+    (``?...``) is added to its file:// URL."""
+    done = _run(chromium, "--virtual-time-budget=5000", "--dump-dom",
+                page.resolve().as_uri() + query)
     if done.returncode != 0:
         raise RuntimeError(f"chromium --dump-dom exited {done.returncode}: {done.stderr[-2000:]}")
     return done.stdout
