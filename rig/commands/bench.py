@@ -67,6 +67,18 @@ def register(subparsers) -> None:
     peers_parser.add_argument("--spp", default="256,1024,4096",
                               help="Mitsuba's samples per pixel, comma-separated")
     peers_parser.set_defaults(func=run_peers)
+    view_parser = which.add_parser(
+        "view", help="rig view's page of the lab room in headless Chromium: its size and "
+                     "how fast a slider move redraws it")
+    view_parser.add_argument("--json", action="store_true")
+    view_parser.add_argument("--page", metavar="view.html",
+                             help="time this page instead of writing one")
+    view_parser.add_argument("--db", metavar="DB",
+                             help="with --characterization: the page from a stored "
+                                  "characterisation instead of a fresh VIRTUAL one; " + DB_HELP)
+    view_parser.add_argument("--characterization", metavar="RUN", type=int)
+    view_parser.add_argument("--quality", default="normal", choices=("draft", "normal", "high"))
+    view_parser.set_defaults(func=run_view)
 
 
 def run_peers(args) -> int:
@@ -167,4 +179,21 @@ def run_patterns(args) -> int:
     virtual = args.db is None or "VIRTUAL" in result["channels"]
     return show(args, result, "synthetic RGBY channels" if args.db is None else
                 "VIRTUAL characterisation" if virtual else "measured characterisation",
+                format_result)
+
+
+def run_view(args) -> int:
+    from rig.bench.view import format_result, run_benchmark
+    from rig.errors import InputError
+
+    if (args.db is None) != (args.characterization is None):
+        raise InputError("--db and --characterization go together: the store and the "
+                         "characterisation run in it")
+    if args.page is not None and args.db is not None:
+        raise InputError("give --page or --db/--characterization, not both")
+    result = run_benchmark(args.page, args.db, args.characterization, args.quality,
+                           progress=lambda text: print(f"rig bench view: {text}",
+                                                       file=sys.stderr, flush=True))
+    result["load_average"] = os.getloadavg()
+    return show(args, result, "headless Chromium, the page's performance timing",
                 format_result)

@@ -7,7 +7,6 @@ import sys
 import time
 
 from rig.commands import DB_HELP, add_command
-from rig.errors import InputError
 
 QUALITIES = ("draft", "normal", "high")
 
@@ -45,46 +44,19 @@ def register(subparsers) -> None:
 
 
 def run_view(args) -> int:
-    from rig.analysis.rendering import (
-        Progress,
-        channels_from_store,
-        scene_channel_model,
-        solved_transport,
-    )
-    from rig.config.scenes import load_scene
-    from rig.io.output import check_output_path, write_output
-    from rig.report.view import view_html
-    from rig.report.view_build import grid_content, photo_content, view_content
-    from sim.render import transport_settings
+    from rig.report.view_build import write_view
 
     started = time.perf_counter()
-    out = check_output_path(args.out)
-    scene = load_scene(args.scene)
-    if not scene.uses_channels:
-        raise InputError(f"{args.scene}: no luminaire with spectrum = \"channels\", so the "
-                         "sliders would change nothing; rig view needs a scene lit by the "
-                         "characterised luminaire")
-    if scene.camera is None:
-        raise InputError(f"{args.scene}: no [camera]; the page shows the room's image")
-    channels = channels_from_store(args.db, args.characterization)
-    model = scene_channel_model(scene, channels, args.scene)
-    grid = None if args.run is None else grid_content(args.db, args.run,
-                                                      args.characterization)
-    photos = None if args.photos is None else photo_content(args.photos, model.channels,
-                                                            model.highest_level)
-    settings = transport_settings(args.quality, method=args.method, image=True)
-    solved, cached = solved_transport(scene, settings, args.cache, not args.no_cache,
-                                      Progress("rig view"))
-    content = view_content(scene, args.scene, solved, channels, model, quality=args.quality,
-                           grid=grid, photos=photos)
-    page = view_html(content)
-    write_output(out, page)
-    check = content.meta["basis_check"]
-    label = " (VIRTUAL)" if content.meta["virtual"] else ""
-    print(f"rig view: {scene.name}{label}: {1 + sum(content.meta['ranks'])} basis images "
-          f"(ranks {content.meta['basis_ranks']}), ΔE00 against the 1 nm synthesis at most "
-          f"{check['max']:.3f} on {check['patterns']} patterns; {len(page) / 1e6:.1f} MB "
-          f"in {time.perf_counter() - started:.0f} s"
-          f"{' (transport from the cache)' if cached else ''} -> {out}", file=sys.stderr)
-    print(out)
+    written = write_view(args.scene, args.db, args.characterization, args.out, grid_run=args.run,
+                         photos=args.photos, quality=args.quality, method=args.method,
+                         cache=args.cache, use_cache=not args.no_cache)
+    check = written.meta["basis_check"]
+    label = " (VIRTUAL)" if written.meta["virtual"] else ""
+    print(f"rig view: {written.meta['scene']}{label}: {1 + sum(written.meta['ranks'])} basis "
+          f"images (ranks {written.meta['basis_ranks']}), ΔE00 against the 1 nm synthesis "
+          f"at most {check['max']:.3f} on {check['patterns']} patterns; "
+          f"{written.size_bytes / 1e6:.1f} MB in {time.perf_counter() - started:.0f} s"
+          f"{' (transport from the cache)' if written.cached else ''} -> {written.path}",
+          file=sys.stderr)
+    print(written.path)
     return 0

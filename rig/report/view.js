@@ -111,37 +111,71 @@
     return mat3(Bi, mat3(D, B));
   }
 
+  // the k-th smallest of a (0-based; a is reordered): Hoare's selection, O(n); after it
+  // every element right of k is >= a[k]
+  function select(a, k) {
+    let lo = 0, hi = a.length - 1;
+    while (hi > lo) {
+      const pivot = a[(lo + hi) >> 1];
+      let i = lo, j = hi;
+      while (i <= j) {
+        while (a[i] < pivot) i++;
+        while (a[j] > pivot) j--;
+        if (i <= j) { const t = a[i]; a[i] = a[j]; a[j] = t; i++; j--; }
+      }
+      if (k <= j) hi = j; else if (k >= i) lo = i; else break;
+    }
+    return a[k];
+  }
+
   function autoExposure() {  // numpy's percentile 99 (linear), as rig render picks it
     const n = open.length;
     if (!n) return 1;
     for (let j = 0; j < n; j++) sortedY[j] = xyz[3 * open[j] + 1];
-    sortedY.sort();
-    const at = 0.99 * (n - 1), lo = Math.floor(at), hi = Math.min(lo + 1, n - 1);
-    const e = sortedY[lo] + (sortedY[hi] - sortedY[lo]) * (at - lo);
+    const at = 0.99 * (n - 1), lo = Math.floor(at);
+    const low = select(sortedY, lo);
+    let high = low;
+    if (lo + 1 < n) {
+      high = Infinity;
+      for (let j = lo + 1; j < n; j++) if (sortedY[j] < high) high = sortedY[j];
+    }
+    const e = low + (high - low) * (at - lo);
     return e > 0 ? e : 1;
   }
 
-  function drawRoom() {
-    const w = weights();
+  function accumulate(w) {  // xyz = sum_k w_k basis_k, four images a pass
+    const live = [];
+    for (let k = 0; k < K; k++) if (w[k] !== 0) live.push(k);
     xyz.fill(0);
-    for (let k = 0; k < K; k++) {
-      const wk = w[k];
-      if (wk === 0) continue;
-      const b = basis[k];
-      for (let i = 0; i < N3; i++) xyz[i] += wk * b[i];
+    for (let g = 0; g < live.length; g += 4) {
+      const k = live.slice(g, g + 4);
+      while (k.length < 4) k.push(-1);
+      const b0 = basis[k[0]], w0 = w[k[0]];
+      const b1 = k[1] >= 0 ? basis[k[1]] : b0, w1 = k[1] >= 0 ? w[k[1]] : 0;
+      const b2 = k[2] >= 0 ? basis[k[2]] : b0, w2 = k[2] >= 0 ? w[k[2]] : 0;
+      const b3 = k[3] >= 0 ? basis[k[3]] : b0, w3 = k[3] >= 0 ? w[k[3]] : 0;
+      for (let i = 0; i < N3; i++) xyz[i] += w0 * b0[i] + w1 * b1[i] + w2 * b2[i] + w3 * b3[i];
     }
+  }
+
+  function drawRoom() {
+    accumulate(weights());
     const exposure = state.exposure === "auto" ? autoExposure() : state.fixed;
     let M = meta.srgb_matrix;
     if (state.white === "pattern") M = mat3(M, adaptation(Array.from(
       sumTable(A.white_dark, A.white_table, 3))));
-    const s = 65535 / exposure, m = M.map(v => v * s), out = pixels.data;
-    for (let p = 0; p < N; p++) {
-      const X = xyz[3 * p], Y = xyz[3 * p + 1], Z = xyz[3 * p + 2];
-      for (let k = 0; k < 3; k++) {
-        let v = m[3 * k] * X + m[3 * k + 1] * Y + m[3 * k + 2] * Z;
-        v = v < 0 ? 0 : v > 65535 ? 65535 : v;
-        out[4 * p + k] = encode[(v + 0.5) | 0];
-      }
+    const s = 65535 / exposure, out = pixels.data;
+    const [m0, m1, m2, m3, m4, m5, m6, m7, m8] = M.map(v => v * s);
+    for (let p = 0, q = 0; p < N3; p += 3, q += 4) {
+      const X = xyz[p], Y = xyz[p + 1], Z = xyz[p + 2];
+      let r = m0 * X + m1 * Y + m2 * Z, g = m3 * X + m4 * Y + m5 * Z,
+        b = m6 * X + m7 * Y + m8 * Z;
+      r = r < 0 ? 0 : r > 65535 ? 65535 : r;
+      g = g < 0 ? 0 : g > 65535 ? 65535 : g;
+      b = b < 0 ? 0 : b > 65535 ? 65535 : b;
+      out[q] = encode[(r + 0.5) | 0];
+      out[q + 1] = encode[(g + 0.5) | 0];
+      out[q + 2] = encode[(b + 0.5) | 0];
     }
     context.putImageData(pixels, 0, 0);
     return exposure;
@@ -154,16 +188,16 @@
     if (!(d > 0)) return [NaN, NaN];
     const u = 4 * X / d, v = 6 * Y / d;
     let best = 0, bestD = Infinity;
-    const dist = new Float64Array(P);
     for (let i = 0; i < P; i++) {
-      dist[i] = Math.hypot(planck[3 * i + 1] - u, planck[3 * i + 2] - v);
-      if (dist[i] < bestD) { bestD = dist[i]; best = i; }
+      const du = planck[3 * i + 1] - u, dv = planck[3 * i + 2] - v, d2 = du * du + dv * dv;
+      if (d2 < bestD) { bestD = d2; best = i; }
     }
     const i = Math.min(Math.max(best, 1), P - 2);
+    const dist = j => Math.hypot(planck[3 * j + 1] - u, planck[3 * j + 2] - v);
     const Tp = planck[3 * (i - 1)], up = planck[3 * (i - 1) + 1], vp = planck[3 * (i - 1) + 2];
     const Ti = planck[3 * i], Tn = planck[3 * (i + 1)], un = planck[3 * (i + 1) + 1],
       vn = planck[3 * (i + 1) + 2];
-    const dp = dist[i - 1], di = dist[i], dn = dist[i + 1];
+    const dp = dist(i - 1), di = dist(i), dn = dist(i + 1);
     const l = Math.hypot(un - up, vn - vp), x = (dp * dp - dn * dn + l * l) / (2 * l);
     const Tt = Tp + (Tn - Tp) * (x / l), vtx = vp + (vn - vp) * (x / l);
     const sign = Math.sign(v - vtx), Dt = Math.sqrt(dp * dp - x * x) * sign;
@@ -306,9 +340,11 @@
 
   // -- redraw on every change ----------------------------------------------------------------
   window.viewRedraws = 0;
+  window.viewInputMs = [];
   function redraw() {
     performance.mark("redraw-start");
     const exposure = drawRoom();
+    performance.measure("room", "redraw-start");
     const rows = sensorRows();
     fillSensors(document.querySelector("#sensor-table tbody"), rows, false);
     drawXY(drawSpectrum(), rows);
@@ -330,10 +366,11 @@
     const slider = document.getElementById("slider-" + c);
     const number = document.getElementById("number-" + c);
     slider.value = number.value = state.levels[i];
-    slider.addEventListener("input", () => {
+    slider.addEventListener("input", event => {
       state.levels[i] = Number(slider.value);
       number.value = slider.value;
       redraw();
+      window.viewInputMs.push(performance.now() - event.timeStamp);  // for rig bench view
     });
     number.addEventListener("change", () => {
       const v = Math.round(Number(number.value));

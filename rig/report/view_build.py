@@ -3,6 +3,7 @@ solved transport, a characterisation, and optionally a grid run and photographs.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -193,3 +194,49 @@ def view_content(scene, scene_path, solved, channels, model, *, quality: str, gr
         content.grid = grid[0]
         content.arrays.update(grid[1])
     return content
+
+
+@dataclass(frozen=True)
+class WrittenView:
+    path: Path
+    size_bytes: int
+    meta: dict
+    cached: bool
+    """The transport came from the cache."""
+
+
+def write_view(scene_path, db, char_run: int, out, *, grid_run: int | None = None,
+               photos=None, quality: str = "normal", method: str = "radiosity", cache=None,
+               use_cache: bool = True) -> WrittenView:
+    """``rig view``: check the inputs, solve (or load) the transport, write the page."""
+    from rig.analysis.rendering import (
+        Progress,
+        channels_from_store,
+        scene_channel_model,
+        solved_transport,
+    )
+    from rig.config.scenes import load_scene
+    from rig.io.output import check_output_path, write_output
+    from rig.report.view import view_html
+    from sim.render import transport_settings
+
+    out = check_output_path(out)
+    scene = load_scene(scene_path)
+    if not scene.uses_channels:
+        raise InputError(f"{scene_path}: no luminaire with spectrum = \"channels\", so the "
+                         "sliders would change nothing; rig view needs a scene lit by the "
+                         "characterised luminaire")
+    if scene.camera is None:
+        raise InputError(f"{scene_path}: no [camera]; the page shows the room's image")
+    channels = channels_from_store(db, char_run)
+    model = scene_channel_model(scene, channels, scene_path)
+    grid = None if grid_run is None else grid_content(db, grid_run, char_run)
+    photographs = None if photos is None else photo_content(photos, model.channels,
+                                                            model.highest_level)
+    settings = transport_settings(quality, method=method, image=True)
+    solved, cached = solved_transport(scene, settings, cache, use_cache, Progress("rig view"))
+    content = view_content(scene, scene_path, solved, channels, model, quality=quality,
+                           grid=grid, photos=photographs)
+    page = view_html(content)
+    write_output(out, page)
+    return WrittenView(out, len(page.encode("utf-8")), content.meta, cached)
