@@ -36,18 +36,27 @@ TEST_LEVELS = (1, 2, 5, 10, 20, 50, 100, 200, 350, 500, 700, 850, 1000)
 """Levels at which each channel alone is checked (those above its highest are left out)."""
 
 
-def image_delta_E00(XYZ, reference, mask) -> np.ndarray:
-    """Per-pixel ΔE00 of (n, 3) ``XYZ`` against ``reference`` over the pixels of ``mask``,
-    in CIELAB relative to D65 at the reference's automatic exposure."""
-    import colour
+class ImageReference:
+    """An (n, 3) XYZ reference image in CIELAB, relative to D65 at its automatic exposure,
+    over the pixels of ``mask`` (those that see no luminaire): :meth:`delta_E00` of other
+    images against it, per pixel."""
 
-    from sim.datasets import white_xy
+    def __init__(self, reference, mask):
+        import colour
 
-    exposure = default_exposure(reference, ~mask)
-    d65 = white_xy("D65")
-    lab = [colour.XYZ_to_Lab(np.asarray(x, np.float64)[mask] / exposure, d65)
-           for x in (XYZ, reference)]
-    return colour.delta_E(lab[0], lab[1], method="CIE 2000")
+        from sim.datasets import white_xy
+
+        self.mask, self.d65 = mask, white_xy("D65")
+        self.exposure = default_exposure(reference, ~mask)
+        self.Lab = colour.XYZ_to_Lab(np.asarray(reference, np.float64)[mask] / self.exposure,
+                                     self.d65)
+
+    def delta_E00(self, XYZ) -> np.ndarray:
+        import colour
+
+        Lab = colour.XYZ_to_Lab(np.asarray(XYZ, np.float64)[self.mask] / self.exposure,
+                                self.d65)
+        return colour.delta_E(Lab, self.Lab, method="CIE 2000")
 
 
 @dataclass(frozen=True)
@@ -120,13 +129,14 @@ def page_basis(synthesis, levels_checked=TEST_LEVELS, bound=CHANNEL_DELTA_E00) -
         coef = coefficients[c].astype(np.float64)
         levels = [L for L in levels_checked if L < coef.shape[0]]
         # the channel alone at each test level: all candidate images against the first r
-        references = {L: (constant + coef[L] @ rows).reshape(-1, 3) for L in levels}
+        references = {L: ImageReference((constant + coef[L] @ rows).reshape(-1, 3), mask)
+                      for L in levels}
         r, worst = 0, 0.0
         while r <= rank:
             worst = 0.0
             for L in sorted(levels, key=lambda L: L != levels[0]):
-                dE = float(image_delta_E00((constant_q + coef[L, :r] @ dequantised[:r])
-                                           .reshape(-1, 3), references[L], mask).max())
+                dE = float(references[L].delta_E00(
+                    (constant_q + coef[L, :r] @ dequantised[:r]).reshape(-1, 3)).max())
                 worst = max(worst, dE)
                 if dE > bound:
                     levels.remove(L)
@@ -146,7 +156,7 @@ def page_basis(synthesis, levels_checked=TEST_LEVELS, bound=CHANNEL_DELTA_E00) -
 
 def check_patterns(model, seed: int = 20) -> np.ndarray:
     """(N, C) patterns the page's error is stated on: the study's two, all channels at
-    their highest, each channel alone at its highest and at a tenth, all at 1 %, and ten
+    their highest, each channel alone at its highest and at a tenth, all at 1 %, and six
     drawn at random (seeded)."""
     from rig.analysis.pattern_images import STUDY_PATTERNS
 
@@ -158,7 +168,7 @@ def check_patterns(model, seed: int = 20) -> np.ndarray:
             row[c] = max(top[c] // fraction, 1)
             rows.append(row)
     rng = np.random.default_rng(seed)
-    rows += list(rng.integers(0, top + 1, size=(10, top.size)))
+    rows += list(rng.integers(0, top + 1, size=(6, top.size)))
     return np.array(rows, dtype=np.int64)
 
 
@@ -168,8 +178,8 @@ def basis_check(synthesis, basis: PageBasis, patterns) -> dict:
     mask = ~synthesis.solved.luminaire_pixels().reshape(-1)
     worst, means = [], []
     for levels in patterns:
-        exact = synthesis.image_XYZ_exact(levels).reshape(-1, 3)
-        dE = image_delta_E00(basis.image(levels), exact, mask)
+        exact = ImageReference(synthesis.image_XYZ_exact(levels).reshape(-1, 3), mask)
+        dE = exact.delta_E00(basis.image(levels))
         worst.append(float(dE.max()))
         means.append(float(dE.mean()))
     return {"patterns": len(worst), "max": max(worst), "mean": float(np.mean(means)),

@@ -13,8 +13,9 @@
 7. write the tolerance report (``rig report``) with its section of renders against
    photographs;
 8. end by rendering the room for one pattern, the study's R=600,G=1000,B=1000,Y=1000
-   (``rig render --pattern``: ``lab-room.png`` and ``lab-room.exr``, Y in cd/m^2), and
-   print where everything is.
+   (``rig render --pattern``: ``lab-room.png`` and ``lab-room.exr``, Y in cd/m^2),
+9. write the live page of the room under any pattern (``rig view``: ``view.html``, which
+   the report links), and print where everything is.
 
 Every reading comes from the virtual lab's simulated instruments, and the
 output says so. The store is written afresh in ``--out``. ``--quick`` takes
@@ -109,9 +110,11 @@ def run(args) -> int:
     scene = args.scene or str(builtin_file("scenes", DEMO_SCENE))
     renders, photos = _renders_and_photos(args, scene, db, grid_run, char_run, out)
     report = write_report(db, grid_run, char_run, out / "report",
-                          ImageSources(renders, photos))
+                          ImageSources(renders, photos), view_page=out / "view.html")
     image, xyz = _render_one(scene, db, char_run, out)
+    view = _view_page(scene, db, grid_run, char_run, photos, out)
     print(f"\nreport: {report}  (with renders set against VIRTUAL photographs)")
+    print(f"view: {view}  (open it in a browser: the room under any pattern, live)")
     print(f"render: {image}, XYZ {xyz}  (pattern {ONE_PATTERN})")
     print(f"store: {db}  (rig runs --db {db})")
     print(f"compare again: rig compare --db {db} --run {grid_run} --characterization {char_run}")
@@ -158,3 +161,13 @@ def _renders_and_photos(args, scene: str, db: Path, grid_run: int, char_run: int
                                          "--no-cache", *(["--lab", args.lab] if args.lab
                                                          else [])])
     return renders, photos
+
+
+def _view_page(scene: str, db: Path, grid_run: int, char_run: int, photos: Path, out: Path):
+    page = out / "view.html"
+    print(f"\nwriting the live page of {Path(scene).name} under any pattern (rig view)",
+          flush=True)
+    _command("rig.commands.view", ["view", scene, "--db", db, "--characterization", char_run,
+                                   "--run", grid_run, "--photos", photos, "--out", page,
+                                   "--no-cache"])
+    return page

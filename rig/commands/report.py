@@ -27,6 +27,8 @@ def register(subparsers) -> None:
                         "writes them), e.g. R0600_G1000_B1000_Y1000.tif")
     parser.add_argument("--camera", default="nikon-5100",
                         help="the photographs' camera: nikon-5100 (default) or sigma-sdmerill")
+    parser.add_argument("--view", metavar="view.html",
+                        help="a rig view page to link from the report")
     parser.set_defaults(func=run)
 
 
@@ -38,7 +40,8 @@ def run(args) -> int:
         raise InputError("--photos goes with --renders DIR: the renders they are set against")
     images = None if args.renders is None else ImageSources(args.renders, args.photos,
                                                             args.camera)
-    page = write_report(args.db, args.run, args.characterization, args.out, images)
+    page = write_report(args.db, args.run, args.characterization, args.out, images,
+                        args.view)
     if images is not None:
         import json
         import sys

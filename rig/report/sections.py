@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from html import escape
+from pathlib import Path
 
 from rig.report.html import Image, image_html, table_html
 from sim.tolerance import CLASS_B_LIMIT, TOLERANCE_CLASSES
@@ -98,3 +99,13 @@ def metadata_section(summary: dict) -> str:
             f" report by spectral-rig {escape(summary['report_software_version'])}. Colours "
             f"compared {escape(summary['comparison']['mode'])}, CIELAB white "
             f"{escape(summary['comparison']['white'])}.</p>")
+
+
+def view_section(href: str) -> str:
+    """The link to the ``rig view`` page (``href`` relative to the report)."""
+    target = escape(Path(href).as_posix())
+    return (f'<p><a id="view-link" href="{target}">{target}</a>: the lit room under any '
+            "pattern, live (rig view): R, G, B, Y sliders relight the rendered room and "
+            "give each sensor's illuminance, chromaticity, CCT and Duv, the pattern's "
+            "spectrum and the nearest measured grid pattern; one page, opened from the "
+            "disk, no server.</p>")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+import os
 from pathlib import Path
 
 import matplotlib.pyplot as plt
@@ -77,14 +78,16 @@ def _figures(data: ReportData) -> dict[str, Image | None]:
 
 
 def write_report(store_path, grid_run: int, char_run: int | None, out_dir,
-                 image_sources: ImageSources | None = None) -> Path:
+                 image_sources: ImageSources | None = None, view_page=None) -> Path:
     """Write ``summary.json``, one PNG per figure and ``report.html`` into ``out_dir``.
 
     ``char_run`` None: the only characterisation run the grid run was simulated from.
     ``image_sources``: renders (and photographs) of chosen patterns for the section of
     comparison images (:mod:`rig.report.comparisons`), figures in ``out_dir/comparisons``.
-    Returns the path of ``report.html``. Raises :class:`rig.errors.InputError` on an
-    unknown run, a run that was not simulated, or a store that does not exist.
+    ``view_page``: a ``rig view`` page to link (by its path relative to ``out_dir``; it may
+    be written afterwards). Returns the path of ``report.html``. Raises
+    :class:`rig.errors.InputError` on an unknown run, a run that was not simulated, or a
+    store that does not exist.
     """
     out_dir = prepare_output_dir(out_dir)
     data = load_report_data(store_path, grid_run, char_run)
@@ -121,6 +124,9 @@ def write_report(store_path, grid_run: int, char_run: int | None, out_dir,
     if comparisons is not None:
         body.append(("images", "Renders against photographs",
                      comparisons_section(comparisons)))
+    if view_page is not None:
+        body.append(("view", "The room under any pattern", sections.view_section(
+            os.path.relpath(Path(view_page).absolute(), out_dir.absolute()))))
     body.append(("metadata", "Runs, devices and software", sections.metadata_section(summary)))
     page = out_dir / "report.html"
     write_output(page, page_html(title, VIRTUAL_BANNER if data.virtual else None, body))

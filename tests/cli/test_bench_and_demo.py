@@ -25,6 +25,7 @@ def test_bench_colour_prints_every_row_with_its_error(rig):
     assert by_method["vectorised, 10 nm, float64"]["max_dE00"] > exact["max_dE00"]
 
 
+@pytest.mark.timeout(600)  # the whole study, renders, photographs and the live page
 def test_demo_runs_the_study_on_the_virtual_lab(rig, tmp_path):
     status, out, _ = rig("demo", "--out", tmp_path,
                          "--characterization",
@@ -63,6 +64,11 @@ def test_demo_runs_the_study_on_the_virtual_lab(rig, tmp_path):
     one = Image.open(tmp_path / "lab-room.png")
     assert "R=600,G=1000,B=1000,Y=1000" in one.text["pattern"] and "VIRTUAL" in one.text["spectra"]
     assert (tmp_path / "lab-room.exr").stat().st_size > 0
+    # and the live page of the room, which the report links (tests/report/test_view.py
+    # opens such a page in Chromium)
+    assert f"view: {tmp_path / 'view.html'}" in out
+    assert (tmp_path / "view.html").stat().st_size > 1_000_000
+    assert 'id="view-link" href="../view.html"' in page
     status, out, _ = rig("compare", "--db", tmp_path / "lab.sqlite", "--run", 2,
                          "--characterization", 1, "--json")
     summary = json.loads(out)

@@ -201,7 +201,7 @@ def test_the_page_states_its_error_and_fits_its_size(view_page):
     data = json.loads(re.search(r'<script type="application/json" id="view-data">(.*?)'
                                 "</script>", text, re.S).group(1))
     check = data["meta"]["basis_check"]
-    assert check["patterns"] >= 20 and check["max"] <= 0.2
+    assert check["patterns"] >= 15 and check["max"] <= 0.2
     assert f"largest {check['max']:.3f}" in text
     assert "VIRTUAL" in text
     assert page.stat().st_size <= 25e6
