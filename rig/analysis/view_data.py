@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rig.io.images import default_exposure
+from sim.colour_difference import XYZ_to_Lab, delta_E
 
 PAGE_DELTA_E00 = 0.2
 """The stated bound: the page's image against the exact 1 nm synthesis, ΔE00 per pixel."""
@@ -42,21 +43,13 @@ class ImageReference:
     images against it, per pixel."""
 
     def __init__(self, reference, mask):
-        import colour
-
-        from sim.datasets import white_xy
-
-        self.mask, self.d65 = mask, white_xy("D65")
+        self.mask = mask
         self.exposure = default_exposure(reference, ~mask)
-        self.Lab = colour.XYZ_to_Lab(np.asarray(reference, np.float64)[mask] / self.exposure,
-                                     self.d65)
+        self.Lab = XYZ_to_Lab(np.asarray(reference, np.float64)[mask], "D65", self.exposure)
 
     def delta_E00(self, XYZ) -> np.ndarray:
-        import colour
-
-        Lab = colour.XYZ_to_Lab(np.asarray(XYZ, np.float64)[self.mask] / self.exposure,
-                                self.d65)
-        return colour.delta_E(Lab, self.Lab, method="CIE 2000")
+        Lab = XYZ_to_Lab(np.asarray(XYZ, np.float64)[self.mask], "D65", self.exposure)
+        return delta_E(Lab, self.Lab, "ciede2000")
 
 
 @dataclass(frozen=True)

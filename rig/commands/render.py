@@ -20,9 +20,7 @@ def _common(parser) -> None:
     parser.add_argument("--pattern", metavar="R=..,G=..,B=..,Y=..",
                         help="channel levels (missing channels are 0); needed when the scene "
                              "uses spectrum = \"channels\"")
-    parser.add_argument("--quality", choices=QUALITIES, default="normal")
-    parser.add_argument("--method", choices=("radiosity", "pathtrace"), default="radiosity",
-                        help="transport of the interreflected light (default radiosity)")
+    add_transport_options(parser)
     parser.add_argument("--db", metavar="DB",
                         help=DB_HELP + "; it holds the characterisation run")
     parser.add_argument("--characterization", metavar="RUN", type=int,
@@ -33,6 +31,14 @@ def _common(parser) -> None:
     parser.add_argument("--distance-m", type=float, metavar="M",
                         help="with --channels: the on-axis distance (m) at which the CSV's "
                              "spectral irradiances were measured (an absolute scene needs it)")
+
+
+def add_transport_options(parser) -> None:
+    """--quality, --method, --cache, --no-cache: how the scene's transport is solved and
+    kept (rig render, rig illuminance, rig view)."""
+    parser.add_argument("--quality", choices=QUALITIES, default="normal")
+    parser.add_argument("--method", choices=("radiosity", "pathtrace"), default="radiosity",
+                        help="transport of the interreflected light (default radiosity)")
     parser.add_argument("--cache", metavar="DIR",
                         help="transport cache folder (default $XDG_CACHE_HOME/spectral-rig/"
                              "transport or ~/.cache/spectral-rig/transport)")

@@ -7,8 +7,7 @@ import sys
 import time
 
 from rig.commands import DB_HELP, add_command
-
-QUALITIES = ("draft", "normal", "high")
+from rig.commands.render import add_transport_options
 
 
 def register(subparsers) -> None:
@@ -33,12 +32,7 @@ def register(subparsers) -> None:
     parser.add_argument("--photos", metavar="DIR",
                         help="photographs named by pattern (R0600_G1000_B1000_Y1000.tif, as "
                              "rig photograph --index writes them), shown beside the render")
-    parser.add_argument("--quality", choices=QUALITIES, default="normal")
-    parser.add_argument("--method", choices=("radiosity", "pathtrace"), default="radiosity",
-                        help="transport of the interreflected light (default radiosity)")
-    parser.add_argument("--cache", metavar="DIR",
-                        help="transport cache folder (as rig render's)")
-    parser.add_argument("--no-cache", action="store_true", help="neither read nor write it")
+    add_transport_options(parser)
     parser.add_argument("--out", metavar="view.html", required=True)
     parser.set_defaults(func=run_view)
 
