@@ -246,19 +246,18 @@
     const wl = meta.spectrum_wavelengths, left = 50, bottom = h - 30;
     g.clearRect(0, 0, w, h);
     const top = Math.max(...S, 1e-30);
-    g.strokeStyle = "#888"; g.strokeRect(left, 10, w - left - 10, bottom - 10);
+    g.strokeStyle = "#888"; g.strokeRect(left, 20, w - left - 10, bottom - 20);
     g.fillStyle = "#222"; g.font = "11px sans-serif";
     for (let nm = 400; nm <= 780; nm += 50) {
       const x = left + (nm - wl[0]) / (wl[wl.length - 1] - wl[0]) * (w - left - 10);
       g.fillText(String(nm), x - 10, bottom + 14);
     }
     g.fillText("nm", w - 30, h - 4);
-    g.save(); g.translate(12, bottom); g.rotate(-Math.PI / 2);
-    g.fillText(meta.spectrum_unit + " (peak " + top.toPrecision(3) + ")", 0, 0); g.restore();
+    g.fillText(meta.spectrum_unit + ", peak " + top.toPrecision(3), left, 12);
     g.beginPath(); g.strokeStyle = "#c0392b"; g.lineWidth = 1.5;
     wl.forEach((nm, j) => {
       const x = left + (nm - wl[0]) / (wl[wl.length - 1] - wl[0]) * (w - left - 10);
-      const y = bottom - Math.max(S[j], 0) / top * (bottom - 15);
+      const y = bottom - Math.max(S[j], 0) / top * (bottom - 25);
       j ? g.lineTo(x, y) : g.moveTo(x, y);
     });
     g.stroke();
@@ -267,8 +266,8 @@
     const [T, duv] = cctDuv(XYZ[0], XYZ[1], XYZ[2]);
     document.getElementById("pattern-note").textContent = "Pattern " + patternText() +
       ": sum of its channels' spectra (" + meta.spectrum_note + "); " + fmt(XYZ[1], 2) +
-      " lx, x " + fmt(xy[0], 4) + ", y " + fmt(xy[1], 4) + ", CCT " + fmt(T, 0) + " K, Duv " +
-      fmt(duv, 4) + ".";
+      " lx at the spectroradiometer, x " + fmt(xy[0], 4) + ", y " + fmt(xy[1], 4) + ", CCT " +
+      fmt(T, 0) + " K, Duv " + fmt(duv, 4) + ".";
     return xy;
   }
 

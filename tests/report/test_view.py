@@ -195,6 +195,18 @@ def test_the_photograph_shows_beside_its_pattern_marked_virtual(chromium, view_p
     assert b.console_errors == [] and b.exceptions == []
 
 
+def test_rig_bench_view_times_the_page_through_its_performance_timing(chromium, view_page,
+                                                                      rig):
+    page, _, _ = view_page
+    status, out, err = rig("bench", "view", "--page", page, "--json")
+    assert status == 0, err
+    result = json.loads(out)
+    assert result["redraw"]["n"] >= 4 * 40  # a redraw for each key press, more for the drag
+    assert 0 < result["room"]["median_ms"] <= result["redraw"]["median_ms"]
+    assert result["errors"] == [] and result["page_mb"] == pytest.approx(
+        page.stat().st_size / 1e6)
+
+
 def test_the_page_states_its_error_and_fits_its_size(view_page):
     page, _, _ = view_page
     text = page.read_text(encoding="utf-8")
