@@ -256,6 +256,14 @@ def test_a_grid_run_of_another_characterisation_is_refused(lab_store, rig, tmp_p
               f"--characterization {other.run_id}")
 
 
+def test_a_photos_folder_without_photographs_of_patterns_is_refused(lab_store, rig, tmp_path):
+    db, _, char = lab_store
+    (tmp_path / "holiday.tif").write_bytes(b"not a pattern's photograph")
+    status, _, err = rig("view", SCENE, "--db", db, "--characterization", char, "--photos",
+                         tmp_path, "--out", tmp_path / "v.html")
+    _one_line(status, err, f"--photos {tmp_path}", "R0600_G1000_B1000_Y1000.tif")
+
+
 @pytest.mark.parametrize("where", ["missing-folder", "a-folder"])
 def test_an_unwritable_out_is_refused(lab_store, rig, tmp_path, where):
     db, _, char = lab_store
