@@ -69,6 +69,7 @@ body { font-family: system-ui, sans-serif; margin: 0 auto; padding: 0 1.2em; col
                   align-items: center; margin: 0.2em 0; }
 .controls input[type=range] { width: 22em; }
 canvas.room, .photo img { width: 512px; image-rendering: pixelated; border: 1px solid #999; }
+.room-column, .photo { width: 514px; }
 table { border-collapse: collapse; margin: 0.4em 0; }
 th, td { border: 1px solid #bbb; padding: 0.2em 0.5em; text-align: right; }
 th { background: #eee; } td.text { text-align: left; }
@@ -78,7 +79,7 @@ th { background: #eee; } td.text { text-align: left; }
 
 BODY = """<h1>{title}</h1>{banner}
 <div class="row">
- <div><canvas id="room" class="room" width="{width}" height="{height}"></canvas>
+ <div class="room-column"><canvas id="room" class="room" width="{width}" height="{height}"></canvas>
   <p class="note" id="exposure-note"></p></div>
  <div class="photo" id="photo-area"><p id="photo-note"></p><img id="photo" alt="photograph"
   hidden></div>
