@@ -27,6 +27,7 @@ import numpy as np
 
 from rig.io.images import default_exposure
 from sim.colour_difference import XYZ_to_Lab, delta_E
+from sim.render.solved import ChannelSynthesis
 
 PAGE_DELTA_E00 = 0.2
 """The stated bound: the page's image against the exact 1 nm synthesis, ΔE00 per pixel."""
@@ -84,24 +85,18 @@ def _quantise(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return (rows / scale[:, None]).astype(np.float16), scale
 
 
-class CandidateSynthesis:
-    """Builds the ChannelSynthesis whose images the page's are chosen from: its
+CANDIDATE_TOLERANCE = 1e-4
+"""Largest relative residual of a level's colour weights in the candidate images: far
+below what the page keeps (a few 1e-3), so that they stand for the full rank."""
+
+
+class CandidateSynthesis(ChannelSynthesis):
+    """The ChannelSynthesis whose images the page's are chosen from: its
     :attr:`~sim.render.solved.ChannelSynthesis.IMAGE_TOLERANCE` loosened to
     :data:`CANDIDATE_TOLERANCE` (ranks 15-26 a channel instead of 51-64 for the virtual
     lab's characterisation, a third of the images to form; the page keeps fewer still)."""
 
-    def __new__(cls, solved, model):
-        from sim.render.solved import ChannelSynthesis
-
-        class Candidates(ChannelSynthesis):
-            IMAGE_TOLERANCE = CANDIDATE_TOLERANCE
-
-        return Candidates(solved, model)
-
-
-CANDIDATE_TOLERANCE = 1e-4
-"""Largest relative residual of a level's colour weights in the candidate images: far
-below what the page keeps (a few 1e-3), so that they stand for the full rank."""
+    IMAGE_TOLERANCE = CANDIDATE_TOLERANCE
 
 
 def page_basis(synthesis, levels_checked=TEST_LEVELS, bound=CHANNEL_DELTA_E00) -> PageBasis:

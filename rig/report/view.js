@@ -83,11 +83,9 @@
 
   function weights() {
     const w = [meta.scale0];
-    let row = 0;
     for (let c = 0; c < C; c++) {
       const table = A["coef" + c], r = ranks[c], L = state.levels[c];
       for (let j = 0; j < r; j++) w.push(table[L * r + j]);
-      row += r;
     }
     return w;
   }
