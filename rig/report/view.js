@@ -401,5 +401,6 @@
     fillSensors(document.querySelector("#sensors tbody"), rows, true);
     document.body.dataset.snapshot = "ready";
   }
+  window.viewCCT = cctDuv;  // for the tests: the page's CCT, Duv of any XYZ
   document.body.dataset.viewReady = "true";
 })();

@@ -195,6 +195,23 @@ def test_the_photograph_shows_beside_its_pattern_marked_virtual(chromium, view_p
     assert b.console_errors == [] and b.exceptions == []
 
 
+def test_the_pages_cct_and_duv_are_colour_sciences_on_both_branches(chromium, view_page):
+    """Ohno (2013): the triangular solution within |Duv| < 0.002, the parabolic one
+    beyond; the page against colour-science at 2000-20000 K on and off the locus."""
+    page, _, _ = view_page
+    points = [colour.temperature.CCT_to_XYZ_Ohno2013([T, duv])
+              for T in (2000, 2700, 4000, 6500, 20000)
+              for duv in (0.0, 0.0015, -0.0019, 0.004, -0.012, 0.02)]
+    with Browser(chromium) as b:
+        b.open(file_url(page))
+        found = b.evaluate(f"{json.dumps([list(map(float, p)) for p in points])}"
+                           ".map(p => window.viewCCT(p[0], p[1], p[2]))")
+    for XYZ, (cct, duv) in zip(points, found, strict=True):
+        want_cct, want_duv = colour.temperature.XYZ_to_CCT_Ohno2013(XYZ)
+        assert cct == pytest.approx(want_cct, rel=1e-9)
+        assert duv == pytest.approx(want_duv, abs=1e-9)  # the parabola cancels digits
+
+
 def test_rig_bench_view_times_the_page_through_its_performance_timing(chromium, view_page,
                                                                       rig):
     page, _, _ = view_page
