@@ -13,8 +13,9 @@
 7. write the tolerance report (as ``rig report``) with its section of renders against
    photographs;
 8. end by rendering the room for one pattern, the study's R=600,G=1000,B=1000,Y=1000
-   (as ``rig render --pattern``: ``lab-room.png`` and ``lab-room.exr``, Y in cd/m^2), and
-   print where everything is.
+   (as ``rig render --pattern``: ``lab-room.png`` and ``lab-room.exr``, Y in cd/m^2);
+9. write the live page of the room under any pattern (as ``rig view``: ``view.html``,
+   which the report links, from the same solved transport), and print where everything is.
 
 Each step calls the functions its command calls, not the command's line: the
 room's transport is solved once for the renders of steps 5 and 8 (the closing image
@@ -114,9 +115,12 @@ def run(args) -> int:
     renders = _render_patterns(room, args.patterns, db, grid_run, found, out / "renders")
     photos = _photograph(room, args.lab, renders, out / "photos")
     report = write_report(db, grid_run, char_run, out / "report",
-                          ImageSources(renders, photos), compared=found)
+                          ImageSources(renders, photos), compared=found,
+                          view_page=out / "view.html")
     image, xyz = _render_one(room, out)
+    view = _view_page(room, db, grid_run, photos, out)
     print(f"\nreport: {report}  (with renders set against VIRTUAL photographs)")
+    print(f"view: {view}  (open it in a browser: the room under any pattern, live)")
     print(f"render: {image}, XYZ {xyz}  (pattern {ONE_PATTERN})")
     print(f"store: {db}  (rig runs --db {db})")
     print(f"compare again: rig compare --db {db} --run {grid_run} --characterization {char_run}")
@@ -234,3 +238,20 @@ def _render_one(room: _Room, out: Path):
     write_render(image, xyz, room.scene, room.solved, False, room.synthesis.spectra(pattern),
                  pattern, room.channels)
     return image, xyz
+
+
+def _view_page(room: _Room, db: Path, grid_run: int, photos: Path, out: Path) -> Path:
+    """The live page (as ``rig view``), from the room's transport already solved."""
+    from rig.io.output import write_output
+    from rig.report.view import view_html
+    from rig.report.view_build import grid_content, photo_content, view_content
+
+    page = out / "view.html"
+    print(f"\nwriting the live page of {Path(room.path).name} under any pattern (rig view)",
+          flush=True)
+    grid = grid_content(db, grid_run, room.char_run)
+    shots = photo_content(photos, room.model.channels, room.model.highest_level)
+    content = view_content(room.scene, room.path, room.solved, room.channels, room.model,
+                           quality=RENDER_QUALITY, grid=grid, photos=shots)
+    write_output(page, view_html(content))
+    return page

@@ -1,6 +1,8 @@
 import json
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -34,6 +36,7 @@ def _counted(monkeypatch, calls: list, module, name: str):
     monkeypatch.setattr(module, name, counting)
 
 
+@pytest.mark.timeout(600)  # the whole study, renders, photographs and the live page
 def test_demo_runs_the_study_on_the_virtual_lab(rig, tmp_path, monkeypatch):
     from importlib import import_module  # (``import rig.x`` would hide the fixture)
 
@@ -85,6 +88,11 @@ def test_demo_runs_the_study_on_the_virtual_lab(rig, tmp_path, monkeypatch):
     one = Image.open(tmp_path / "lab-room.png")
     assert "R=600,G=1000,B=1000,Y=1000" in one.text["pattern"] and "VIRTUAL" in one.text["spectra"]
     assert (tmp_path / "lab-room.exr").stat().st_size > 0
+    # and the live page of the room, which the report links (tests/report/test_view.py
+    # opens such a page in Chromium)
+    assert f"view: {tmp_path / 'view.html'}" in out
+    assert (tmp_path / "view.html").stat().st_size > 1_000_000
+    assert 'id="view-link" href="../view.html"' in page
     status, out, _ = rig("compare", "--db", tmp_path / "lab.sqlite", "--run", 2,
                          "--characterization", 1, "--json")
     summary = json.loads(out)
