@@ -118,7 +118,7 @@ def run(args) -> int:
                           ImageSources(renders, photos), compared=found,
                           view_page=out / "view.html")
     image, xyz = _render_one(room, out)
-    view = _view_page(room, db, grid_run, photos, out)
+    view = _view_page(room, db, grid_run, found, photos, out)
     print(f"\nreport: {report}  (with renders set against VIRTUAL photographs)")
     print(f"view: {view}  (open it in a browser: the room under any pattern, live)")
     print(f"render: {image}, XYZ {xyz}  (pattern {ONE_PATTERN})")
@@ -240,7 +240,7 @@ def _render_one(room: _Room, out: Path):
     return image, xyz
 
 
-def _view_page(room: _Room, db: Path, grid_run: int, photos: Path, out: Path) -> Path:
+def _view_page(room: _Room, db: Path, grid_run: int, found, photos: Path, out: Path) -> Path:
     """The live page (as ``rig view``), from the room's transport already solved."""
     from rig.io.output import write_output
     from rig.report.view import view_html
@@ -249,7 +249,7 @@ def _view_page(room: _Room, db: Path, grid_run: int, photos: Path, out: Path) ->
     page = out / "view.html"
     print(f"\nwriting the live page of {Path(room.path).name} under any pattern (rig view)",
           flush=True)
-    grid = grid_content(db, grid_run, room.char_run)
+    grid = grid_content(db, grid_run, room.char_run, compared=found)
     shots = photo_content(photos, room.model.channels, room.model.highest_level)
     content = view_content(room.scene, room.path, room.solved, room.channels, room.model,
                            quality=RENDER_QUALITY, grid=grid, photos=shots)

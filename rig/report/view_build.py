@@ -25,9 +25,11 @@ def _white(synthesis, levels) -> np.ndarray:
                      for row in levels])
 
 
-def grid_content(db, grid_run: int, char_run: int) -> tuple[dict, dict]:
+def grid_content(db, grid_run: int, char_run: int, compared=None) -> tuple[dict, dict]:
     """The grid run's distinct patterns with the meter's mean reading (lx, x, y), ΔE*ab of
-    its simulation from ``char_run`` and the tolerance class: (grid, arrays)."""
+    its simulation from ``char_run`` and the tolerance class: (grid, arrays).
+    ``compared``: the run's comparison, when the caller has computed it (as
+    :func:`~rig.analysis.pattern_images.pattern_table` takes it)."""
     from rig.analysis.pattern_images import pattern_table
     from rig.report.data import simulated_from
     from rig.store.readers import meter_frame
@@ -45,7 +47,7 @@ def grid_content(db, grid_run: int, char_run: int) -> tuple[dict, dict]:
                              f"--characterization {char_run}; give the characterisation it "
                              f"was simulated from, or rig simulate --run {grid_run} "
                              f"--characterization {char_run} first")
-        table = pattern_table(store, grid_run, char_run)
+        table = pattern_table(store, grid_run, char_run, compared=compared)
         readings = meter_frame(store, grid_run)
     readings = readings[readings["kind"] == "pattern"]
     mean = readings.groupby(list(LEVEL_COLUMNS))[["Ev_lx", "cie_x", "cie_y"]].mean()
