@@ -76,7 +76,13 @@ def _to_2(execute: Callable[[str, tuple], Any], dialect: str) -> None:
                  run_id, stream))
 
 
-STEPS = {1: _to_2}
+def _to_3(execute: Callable[[str, tuple], Any], dialect: str) -> None:
+    """Every run so far is a campaign's (the column's default); descriptors are kept."""
+    for statement in migrations_sql(dialect)[2]:
+        execute(statement, ())
+
+
+STEPS = {1: _to_2, 2: _to_3}
 
 
 def _apply(execute: Callable[[str, tuple], Any], version: int, dialect: str) -> None:

@@ -17,9 +17,12 @@ from typing import Any
 
 from sim.channels import CHANNELS
 
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3
 """Version 2 added ``battery_low`` to meter readings and ``averages`` and ``saturated``
-to spectra (see :data:`MIGRATIONS`)."""
+to spectra; version 3 the runs' ``run_kind`` and the ``tune`` stream of ``rig tune``
+(see :data:`MIGRATIONS`)."""
+RUN_KINDS = ("campaign", "tune")
+"""What a run is: a campaign's plan (``rig run``), or a closed loop (``rig tune``)."""
 STATUSES = ("running", "completed", "interrupted", "failed", "stopped")
 FINAL_STATUSES = STATUSES[1:]
 KINDS = ("pattern", "dark", "reference")
@@ -68,10 +71,22 @@ def spectrometer_data_keys(spectral_unit: str = "W/(m^2 nm)") -> dict[str, dict[
     }
 
 
-STREAM_DATA_KEYS = {"meter": METER_DATA_KEYS, "spectrometer": spectrometer_data_keys()}
+TUNE_DATA_KEYS: dict[str, dict[str, Any]] = {
+    **{f"predicted_{c}": _key("number", "lx", source="the channel model at the step's levels")
+       for c in "XYZ"},
+    **{f"measured_{c}": _key("number", "lx", source="the step's meter reading") for c in "XYZ"},
+    "delta_e": _key("number", "1", source="ΔE*ab measured to target, each at Y = 100, D65"),
+    "e_error": _key("number", "1", source="measured illuminance / target - 1"),
+    "phase": _key("string", source="'model' (the model step) or 'correction'"),
+}
+"""A ``rig tune`` step: what the model predicted at its levels and what the meter read."""
+
+STREAM_DATA_KEYS = {"meter": METER_DATA_KEYS, "spectrometer": spectrometer_data_keys(),
+                    "tune": TUNE_DATA_KEYS}
 STREAMS = tuple(STREAM_DATA_KEYS)
-"""A run's streams are named after the instruments of its campaign."""
-STREAM_TABLES = {"meter": "meter_readings", "spectrometer": "spectra"}
+"""A campaign run's streams are named after the instruments of its campaign; a tune run
+has ``meter`` and ``tune``."""
+STREAM_TABLES = {"meter": "meter_readings", "spectrometer": "spectra", "tune": "tune_steps"}
 
 
 @dataclass(frozen=True)
@@ -84,6 +99,9 @@ class Column:
     """An SQL condition on the column, valid in every dialect."""
     references: str | None = None
     """``table(column)`` of a foreign key."""
+    default: str | None = None
+    """An SQL literal the column takes when an insert leaves it out (and, added to a
+    table, in the rows already there)."""
 
 
 @dataclass(frozen=True)
@@ -134,7 +152,8 @@ _EVENT_HEAD = (
 _MEASURED_AT = Column("measured_at", "text", not_null=True)
 
 
-ADDED_IN_2 = {"meter": ("battery_low",), "spectrometer": ("averages", "saturated")}
+ADDED_IN_2 = {"meter": ("battery_low",), "spectrometer": ("averages", "saturated"),
+              "tune": ()}
 """Data keys that version 2 added, per stream: NULL in rows written before it."""
 
 
@@ -152,6 +171,14 @@ def _event_table(stream: str) -> Table:
                  unique=(("run_id", "step_index", "repeat"),), checks=checks)
 
 
+_RUN_KIND = Column("run_kind", "text", not_null=True, check=f"run_kind IN {RUN_KINDS}",
+                   default="'campaign'")
+_DESCRIPTORS = Table("descriptors", (
+    Column("run_id", "integer", not_null=True, references="runs(run_id)"),
+    Column("stream", "text", not_null=True, check=f"stream IN {STREAMS}"),
+    Column("data_keys", "text", not_null=True), Column("created_at", "text", not_null=True)),
+    primary_key=("run_id", "stream"))
+
 TABLES = (
     Table("schema_version", (Column("version", "integer", not_null=True),
                              Column("created_at", "text", not_null=True))),
@@ -168,13 +195,9 @@ TABLES = (
         Column("virtual", "boolean", not_null=True), Column("plan_steps", "integer"),
         Column("started_at", "text", not_null=True), Column("stopped_at", "text"),
         Column("status", "text", not_null=True, check=f"status IN {STATUSES}"),
-        Column("stop_reason", "text"), Column("lab_toml", "text")),
+        Column("stop_reason", "text"), Column("lab_toml", "text"), _RUN_KIND),
         key="run_id", unique=(("uid",),)),
-    Table("descriptors", (
-        Column("run_id", "integer", not_null=True, references="runs(run_id)"),
-        Column("stream", "text", not_null=True, check=f"stream IN {STREAMS}"),
-        Column("data_keys", "text", not_null=True), Column("created_at", "text", not_null=True)),
-        primary_key=("run_id", "stream")),
+    _DESCRIPTORS,
     *(_event_table(stream) for stream in STREAMS),
     Table("failures", (
         Column("failure_id", "integer"),
@@ -225,6 +248,8 @@ def column_sql(column: Column, dialect: str) -> str:
     parts = [column.name, words[column.type]]
     if column.not_null:
         parts.append("NOT NULL")
+    if column.default is not None:
+        parts.append(f"DEFAULT {column.default}")
     checks = [column.check] if column.check else []
     if column.type == "boolean" and dialect == "sqlite":
         checks.append(f"{column.name} IN (0, 1)")
@@ -264,6 +289,16 @@ def migrations_sql(dialect: str = "sqlite") -> dict[int, list[str]]:
             add_column_sql("spectra", Column("averages", "integer"), dialect),
             add_column_sql("spectra", Column("saturated", "boolean"), dialect),
             table_sql(TABLES_BY_NAME["migrations"], dialect)],
+        # 3: the run's kind, the tune stream's table, and descriptors that accept the
+        # stream: a column's CHECK cannot be altered in SQLite, so the table is rebuilt
+        2: [add_column_sql("runs", _RUN_KIND, dialect),
+            table_sql(TABLES_BY_NAME["tune_steps"], dialect),
+            table_sql(Table("descriptors_v3", _DESCRIPTORS.columns,
+                            primary_key=_DESCRIPTORS.primary_key), dialect),
+            "INSERT INTO descriptors_v3 (run_id, stream, data_keys, created_at) "
+            "SELECT run_id, stream, data_keys, created_at FROM descriptors",
+            "DROP TABLE descriptors",
+            "ALTER TABLE descriptors_v3 RENAME TO descriptors"],
     }
 
 

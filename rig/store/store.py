@@ -54,6 +54,7 @@ from rig.store.schema import (
     FINAL_STATUSES,
     KINDS,
     LEVEL_COLUMNS,
+    RUN_KINDS,
     SCHEMA_VERSION,
     STREAM_DATA_KEYS,
     STREAM_TABLES,
@@ -95,6 +96,9 @@ class RunRecord:
     streams: tuple[str, ...]
     lab_toml: str | None = None
     """The virtual lab's physics parameters (TOML) for a virtual run; None for real ones."""
+    run_kind: str = "campaign"
+    """``campaign`` (``rig run``: :attr:`campaign_toml` is the campaign) or ``tune``
+    (``rig tune``: it is the tune's request)."""
 
     @property
     def measured_by(self) -> str:
@@ -215,13 +219,17 @@ class Store:
                   streams: Sequence[str], virtual: bool,
                   device_identities: Mapping[str, Any] | None = None,
                   plan_steps: int | None = None, spectral_unit: str = "W/(m^2 nm)",
-                  software_version: str = __version__, lab_toml: str | None = None) -> int:
+                  software_version: str = __version__, lab_toml: str | None = None,
+                  run_kind: str = "campaign") -> int:
         """Record the start of a run and a descriptor per stream; return its ``run_id``.
 
         ``streams`` are the campaign's instruments (``meter``, ``spectrometer``);
         ``device_identities`` (JSON-able: model, serial, firmware of each device) and
-        ``virtual`` (data from the virtual lab) are kept with the run.
+        ``virtual`` (data from the virtual lab) are kept with the run; ``run_kind`` is one
+        of :data:`rig.store.schema.RUN_KINDS`.
         """
+        if run_kind not in RUN_KINDS:
+            raise StoreError(f"run kind {run_kind!r}: expected one of {', '.join(RUN_KINDS)}")
         unknown = [s for s in streams if s not in STREAMS]
         if unknown or not streams or len(set(streams)) != len(streams):
             raise StoreError(f"streams {list(streams)!r}: expected distinct names of "
@@ -232,10 +240,11 @@ class Store:
             run_id = int(self._execute(
                 "INSERT INTO runs (uid, campaign_name, campaign_toml, rig_toml, "
                 "software_version, device_identities, virtual, plan_steps, started_at, status, "
-                "lab_toml) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, 'running', ?) RETURNING run_id",
+                "lab_toml, run_kind) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, 'running', ?, ?) "
+                "RETURNING run_id",
                 (str(uuid.uuid4()), campaign_name, campaign_toml, rig_toml, software_version,
                  json.dumps(dict(device_identities or {}), sort_keys=True), bool(virtual),
-                 plan_steps, now, lab_toml)).fetchone()[0])
+                 plan_steps, now, lab_toml, run_kind)).fetchone()[0])
             self._executemany(
                 "INSERT INTO descriptors VALUES (?, ?, ?, ?)",
                 [(run_id, s, json.dumps(keys[s], sort_keys=True), now) for s in streams])
@@ -327,7 +336,7 @@ class Store:
         row = self._execute(
             "SELECT run_id, uid, campaign_name, campaign_toml, rig_toml, software_version, "
             "device_identities, virtual, plan_steps, started_at, stopped_at, status, "
-            "stop_reason, lab_toml FROM runs WHERE run_id = ?", (run_id,)).fetchone()
+            "stop_reason, lab_toml, run_kind FROM runs WHERE run_id = ?", (run_id,)).fetchone()
         if row is None:
             self._require_runs(run_id)
         streams = tuple(r[0] for r in self._execute(
@@ -336,7 +345,7 @@ class Store:
             return RunRecord(row[0], row[1], row[2], row[3], row[4], row[5], json.loads(row[6]),
                              bool(row[7]), row[8], datetime.fromisoformat(row[9]),
                              datetime.fromisoformat(row[10]) if row[10] else None, row[11],
-                             row[12], streams, row[13])
+                             row[12], streams, row[13], row[14])
         except (TypeError, ValueError) as error:
             raise StoreError(f"{self.path}: damaged store: the row of run {run_id} in table "
                              f"runs cannot be read ({error})") from None

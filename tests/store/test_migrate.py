@@ -1,5 +1,6 @@
-"""A store written by schema 1 (kept as fixtures/stores/schema-v1.sqlite) is refused until
-``rig store upgrade`` migrates it; afterwards it opens, reads and records as a new one."""
+"""Stores written by schema 1 and 2 (kept as fixtures/stores/schema-v1.sqlite and
+schema-v2.sqlite) are refused until ``rig store upgrade`` migrates them; afterwards they
+open, read and record as a new one (a tune run too)."""
 
 import hashlib
 import shutil
@@ -17,6 +18,7 @@ from rig.store.store import Store
 from tests.store.events import meter_data
 
 V1 = Path(__file__).resolve().parents[2] / "fixtures" / "stores" / "schema-v1.sqlite"
+V2 = V1.with_name("schema-v2.sqlite")
 
 
 def digest(path: Path) -> str:
@@ -69,7 +71,7 @@ def test_upgrade_keeps_a_backup_and_every_reading(v1, rig):
     assert len(simulated) == 19 and np.isfinite(simulated[["X", "Y", "Z"]].to_numpy()).all()
     assert descriptor["meter"]["battery_low"]["nullable"] is True
     assert "schema version 2" in descriptor["spectrometer"]["averages"]["note"]
-    assert migrations == [(1, 2)]
+    assert migrations == [(1, 2), (2, 3)]
     code, out, _ = rig("compare", "--db", v1, "--run", 2, "--characterization", 1, "--json")
     assert code == 0 and '"n": 16' in out
 
@@ -103,3 +105,32 @@ def test_upgrade_refuses_what_is_not_a_store(tmp_path, rig):
     code, _, err = rig("store", "upgrade", "--db", foreign)
     assert code == 2 and "not a spectral-rig store" in err and digest(foreign) == before
     assert rig("store", "upgrade", "--db", tmp_path / "none.sqlite")[0] == 2
+
+
+def test_a_schema_2_store_upgrades_to_hold_tune_runs(tmp_path, rig):
+    from rig.store.schema import TUNE_DATA_KEYS
+
+    path = tmp_path / "v2.sqlite"
+    shutil.copy(V2, path)
+    with pytest.raises(NotAStoreError, match="schema version 2"):
+        Store(path)
+    with sqlite3.connect(f"file:{V2}?mode=ro", uri=True) as db:
+        before = db.execute("SELECT * FROM descriptors ORDER BY run_id, stream").fetchall()
+        readings = db.execute("SELECT * FROM meter_readings ORDER BY step_index").fetchall()
+    code, out, _ = rig("store", "upgrade", "--db", path)
+    assert code == 0 and "from schema version 2 to 3" in out
+    assert path.with_name("v2.sqlite.v2.bak").is_file()
+    with sqlite3.connect(path) as db:
+        assert db.execute("SELECT * FROM descriptors ORDER BY run_id, stream").fetchall() \
+            == before
+        assert db.execute("SELECT * FROM meter_readings ORDER BY step_index").fetchall() \
+            == readings
+    with Store(path) as store:
+        assert [r.run_kind for r in store.runs()] == ["campaign", "campaign"]
+        assert store.rows("SELECT from_version, to_version FROM migrations")[1] == [(2, 3)]
+        run_id = store.start_run(campaign_name="tune", campaign_toml="", rig_toml="",
+                                 streams=("meter", "tune"), virtual=True, run_kind="tune")
+        data = {k: ("model" if k == "phase" else 1.0) for k in TUNE_DATA_KEYS}
+        assert store.record_event(run_id, "tune", Step(0, "pattern", (1, 1, 1, 1), 0), data)
+        assert store.run(run_id).run_kind == "tune"
+        assert store.descriptors(run_id)["tune"]["delta_e"]["units"] == "1"

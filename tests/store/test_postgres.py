@@ -148,7 +148,7 @@ def test_the_run_lock_is_the_server_s_and_goes_with_the_connection(pg_url):
 
 
 def test_a_store_of_schema_1_is_refused_until_upgraded(pg_url, rig, tmp_path):
-    # schema 1 on the server: the v1 fixture, upgraded and synced, then what 2 added
+    # schema 1 on the server: the v1 fixture, upgraded and synced, then what 2 and 3 added
     # taken away again
     v1 = tmp_path / "v1.sqlite"
     shutil.copy(ROOT / "fixtures" / "stores" / "schema-v1.sqlite", v1)
@@ -157,18 +157,21 @@ def test_a_store_of_schema_1_is_refused_until_upgraded(pg_url, rig, tmp_path):
     for statement in ("ALTER TABLE meter_readings DROP COLUMN battery_low",
                       "ALTER TABLE spectra DROP COLUMN averages",
                       "ALTER TABLE spectra DROP COLUMN saturated", "DROP TABLE migrations",
+                      "ALTER TABLE runs DROP COLUMN run_kind", "DROP TABLE tune_steps",
                       "UPDATE schema_version SET version = 1"):
         execute(pg_url, statement)
     status, _, err = rig("runs", "--db", pg_url)
     assert status == 2 and f"rig store upgrade --db {pg_url}" in err
     status, out, err = rig("store", "upgrade", "--db", pg_url)
-    assert status == 0 and "from schema version 1 to 2 in one transaction" in out, err
+    assert status == 0 and "from schema version 1 to 3 in one transaction" in out, err
     with Store(pg_url) as store, Store(v1) as local:
         assert meter_frame(store, 2).drop(columns="battery_low").equals(
             meter_frame(local, 2).drop(columns="battery_low"))
         assert meter_frame(store, 2)["battery_low"].isna().all()
         assert store.descriptors(2)["meter"]["battery_low"]["nullable"] is True
-        assert store.rows("SELECT from_version, to_version FROM migrations")[1] == [(1, 2)]
+        assert store.rows("SELECT from_version, to_version FROM migrations")[1] == [(1, 2),
+                                                                                 (2, 3)]
+        assert {r.run_kind for r in store.runs()} == {"campaign"}
         run_id = new_run(store)
         assert store.record_event(run_id, "meter", Step(0, "pattern", (1, 1, 1, 1), 0),
                                   meter_data(battery_low=True))
