@@ -93,13 +93,26 @@ class TristimulusMeter:
     def f1_prime(self) -> float:
         return f1_prime(self.responsivities[:, 1], self.grid)
 
+    def observer(self):
+        """The filters as a :class:`sim.camera.Observer`: a transport's sensor reading
+        through them is what the meter reads standing at that sensor."""
+        from sim.camera import Observer
+
+        return Observer("colour meter filters (model)", ("X", "Y", "Z"), self.responsivities,
+                        self.grid, K_M_LM_PER_W, "lx")
+
     def filtered_XYZ(self, spectra) -> np.ndarray:
         """(N, 3) what the calibrated filters integrate, lx, before noise and rounding."""
         return np.atleast_2d(spectra) @ self.responsivities * (K_M_LM_PER_W * self.grid.step_nm)
 
     def noisy_XYZ(self, spectra, rng: np.random.Generator) -> np.ndarray:
         """(N, 3) filtered XYZ plus the meter's noise, lx, before the display rounds it."""
-        XYZ = self.filtered_XYZ(spectra)
+        return self.add_noise(self.filtered_XYZ(spectra), rng)
+
+    def add_noise(self, XYZ, rng: np.random.Generator) -> np.ndarray:
+        """(N, 3) the meter's noise added to filtered XYZ (lx) it integrated, however the
+        light reached it (straight from the luminaire, or through a room)."""
+        XYZ = np.atleast_2d(np.asarray(XYZ, dtype=np.float64))
         sigma = np.hypot(self.noise_floor_lx, self.relative_noise * XYZ)
         return XYZ + rng.normal(0.0, 1.0, XYZ.shape) * sigma
 

@@ -37,6 +37,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
                                       "OpenEXR) or for a grid run's patterns (--run)"),
     "illuminance": ("rig.commands.render", "illuminance, XYZ and x, y at a scene's sensors "
                                            "for a pattern"),
+    "tune": ("rig.commands.tune", "set the luminaire to a target colour and illuminance, "
+                                  "the meter in the loop (a run of kind tune)"),
     "bench": ("rig.commands.bench", "benchmarks: run time against error"),
     "demo": ("rig.commands.demo", "the whole study on the built-in virtual lab"),
 }

@@ -107,7 +107,20 @@ def run_campaign(args) -> int:
 
 
 def resume_campaign(args) -> int:
-    return _report(session.resume(args.db, args.run, faults=parse_faults(args.faults)), args.db)
+    faults = parse_faults(args.faults)
+    run_id = args.run
+    with Store.existing(args.db, read_only=True) as store:
+        if run_id is None:  # the latest run not completed, of either kind
+            unfinished = [r for r in store.runs() if r.status != "completed"]
+            run_id = unfinished[-1].run_id if unfinished else None
+        kind = store.run(run_id).run_kind if run_id is not None else "campaign"
+    if kind == "tune":
+        from rig.commands.tune import resume_tune
+
+        if faults:
+            raise InputError("--faults: a tune is resumed without injected faults")
+        return resume_tune(args.db, run_id)
+    return _report(session.resume(args.db, run_id, faults=faults), args.db)
 
 
 def list_runs(args) -> int:
@@ -115,7 +128,8 @@ def list_runs(args) -> int:
         rows = []
         for r in store.runs():
             counts = len(store.done_steps(r.run_id))
-            rows.append({"run": r.run_id, "campaign": r.campaign_name, "status": r.status,
+            rows.append({"run": r.run_id, "kind": r.run_kind, "campaign": r.campaign_name,
+                         "status": r.status,
                          "steps": counts, "plan_steps": r.plan_steps, "virtual": r.virtual,
                          "started_at": r.started_at.isoformat(),
                          "stop_reason": r.stop_reason, "devices": r.device_identities})
@@ -125,7 +139,8 @@ def list_runs(args) -> int:
     for row in rows:
         lab = "  VIRTUAL (simulated instruments)" if row["virtual"] else ""
         reason = f"  ({row['stop_reason']})" if row["stop_reason"] else ""
-        print(f"run {row['run']}: {row['campaign']}  {row['status']}  "
+        kind = "" if row["kind"] == "campaign" else f" ({row['kind']})"
+        print(f"run {row['run']}: {row['campaign']}{kind}  {row['status']}  "
               f"{row['steps']}/{row['plan_steps']} steps  {row['started_at']}{lab}{reason}")
     return 0
 

@@ -100,7 +100,7 @@ class Runner:
         todo = [s for s in self.campaign.plan() if (s.index, s.repeat) not in done]
         progress = Progress(self.campaign.step_count(), len(done), self.progress_out)
         measured = skipped = 0
-        with _stop_on_sigint(self.request_stop):
+        with stop_on_sigint(self.request_stop):
             self._warm_up()
             for step in todo:
                 if self._stop_requested.is_set():
@@ -172,7 +172,7 @@ class Runner:
             self._device_s += time.perf_counter() - start
 
 
-class _stop_on_sigint:
+class stop_on_sigint:
     """While running, Ctrl-C requests a stop after the current step instead of raising."""
 
     def __init__(self, request_stop: Callable[[], None]):

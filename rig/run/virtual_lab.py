@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import itertools
 import logging
+from collections.abc import Callable
 
 import numpy as np
 
@@ -61,6 +62,10 @@ class VirtualLab:
         self._servers: list = []
         self.ports: dict[str, str] = {}
         self.identities = {"dimmer": DIMMER_IDENTITY, "meter": METER_IDENTITY}
+        self.meter_optics: Callable[[np.ndarray], np.ndarray] | None = None
+        """Where the meter stands elsewhere than on the luminaire's axis (``rig tune
+        --scene --sensor``): the luminaire's spectrum (:meth:`true_spectrum`) to the
+        filtered XYZ (lx) the meter integrates there; None: on the axis."""
 
     # --- the physics, as the emulators ask for it --------------------------
     def _on_levels(self, levels) -> None:
@@ -80,9 +85,13 @@ class VirtualLab:
         return self.config.luminaire.spectra(self.levels[np.newaxis, :], self.time_on_s())[0]
 
     def meter_xyz(self) -> tuple[float, float, float]:
-        """XYZ (lx) the meter displays: noisy, at the lab's ``[meter] digits``."""
+        """XYZ (lx) the meter displays: noisy, at the lab's ``[meter] digits``; through
+        :attr:`meter_optics` when the meter stands in a room."""
         meter = self.config.meter
-        XYZ = meter.noisy_XYZ(self.true_spectrum(), self._rng("meter"))[0]
+        spectrum = self.true_spectrum()
+        filtered = meter.filtered_XYZ(spectrum) if self.meter_optics is None \
+            else self.meter_optics(spectrum)
+        XYZ = meter.add_noise(filtered, self._rng("meter"))[0]
         return tuple(float(v) for v in round_significant(XYZ, meter.digits))
 
     def spectrum(self, wavelength_nm: np.ndarray,

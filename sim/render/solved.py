@@ -150,18 +150,20 @@ class SolvedTransport:
         out += comp.emission[:, None] * weights[unit, 0]
         return observer_constant(observer) * out
 
-    def sensor_XYZ(self, spectra, direct_only: bool = False) -> np.ndarray:
-        """(..., S, 3) sensor XYZ in lx from component spectra, each (W,) or (N, W)."""
+    def sensor_XYZ(self, spectra, direct_only: bool = False, observer=None) -> np.ndarray:
+        """(..., S, 3) sensor XYZ in lx from component spectra, each (W,) or (N, W); with
+        an ``observer`` (:class:`sim.camera.Observer`) its three signals instead (a colour
+        meter's filters: what it reads standing at the sensor)."""
         total = 0.0
         unit = len(self.material_names) + 1
         for comp, S in zip(self.components, spectra, strict=True):
-            W = self.weights(S, [unit])[..., 0, :, :]  # (..., 1 + kept, 3)
+            W = self.weights(S, [unit], observer)[..., 0, :, :]  # (..., 1 + kept, 3)
             coef = comp.sensor_coef
             if direct_only:
                 coef = coef.copy()
                 coef[:, 1:] = 0.0
             total = total + np.einsum("sk,...kc->...sc", coef, W)
-        return K_M_LM_PER_W * np.asarray(total)
+        return observer_constant(observer) * np.asarray(total)
 
     # -- storage ---------------------------------------------------------------------------
     def save(self, path) -> None:

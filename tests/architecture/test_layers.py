@@ -15,7 +15,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 RIG_LAYERS = ("errors", "builtin", "io", "campaign", "config", "store", "run", "analysis",
-              "report", "bench", "commands", "cli")
+              "tune", "report", "bench", "commands", "cli")
 """rig's sub-packages (and top modules) from the bottom up."""
 BASE = {"rig"}
 """``rig/__init__.py`` (the version) may be imported from anywhere."""

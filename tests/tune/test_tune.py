@@ -1,0 +1,97 @@
+"""``rig tune`` on the virtual lab, whose sum-of-channels model is several percent wrong
+once its shared heat sink is warm (``warmup_s``) and whose meter's filters are not the
+CMFs: the loop must still meet each target within the tolerances in a few steps."""
+
+import json
+
+import colour
+import numpy as np
+
+from rig.config.rigs import load_rig
+from rig.store.store import Store
+from rig.tune import session
+from rig.tune.loop import stored_steps
+from rig.tune.model import tune_model
+from rig.tune.request import TuneRequest
+from sim.colour_quality import spectrum_to_sd
+from sim.tuning import model_step
+from tests.tune.conftest import random_targets
+
+WARM = 1800.0
+"""Virtual seconds at the first levels before the first reading: the heat sink warm."""
+
+
+def test_fifty_random_reachable_targets_converge_in_five_steps(lab_db):
+    targets = random_targets(lab_db, 50, seed=19)
+    requests = [TuneRequest(t, 1, max_steps=5, warmup_s=WARM, settle_s=0.0) for t in targets]
+    outcomes = session.start_many(lab_db, requests, load_rig("virtual"))
+    first_errors = [o.steps[0].delta_e for o in outcomes]
+    assert max(first_errors) > 0.5  # the model alone misses: the loop has work to do
+    for target, outcome in zip(targets, outcomes, strict=True):
+        assert outcome.converged, (target, [s.as_json() for s in outcome.steps])
+        last = outcome.steps[-1]
+        assert len(outcome.steps) <= 5
+        assert last.delta_e <= 0.5 and abs(last.e_error) <= 0.01
+    with Store(lab_db) as store:
+        runs = store.runs()[1:]
+        assert [r.run_kind for r in runs] == ["tune"] * 50
+        assert all(r.status == "completed" and r.virtual for r in runs)
+        tune, meter = stored_steps(store, runs[0].run_id)
+    assert len(tune) == len(outcomes[0].steps) == len(meter)
+
+
+def test_an_unreachable_target_is_refused_before_any_hardware_step(lab_db, rig, tmp_path):
+    record = tmp_path / "traffic"
+    code, out, err = rig("tune", "--rig", "virtual-serial", "--db", lab_db,
+                         "--characterization", 1, "--target", "E=5000,cct=3000",
+                         "--record", record)
+    assert code == 2 and out == ""
+    assert "above the most the luminaire gives" in err and "nearest reachable target is" in err
+    assert not record.exists()  # no device was opened: no dimmer (nor meter) traffic
+    with Store(lab_db) as store:
+        assert len(store.runs()) == 1  # nothing stored
+    nearest = err.split("nearest reachable target is ")[1].split()[0]
+    code, out, err = rig("tune", "--db", lab_db, "--characterization", 1, "--target", nearest,
+                         "--max-steps", 6, "--json")
+    assert code == 0, err
+    code, _, err = rig("tune", "--db", lab_db, "--characterization", 1, "--target",
+                       "E=10,x=0.1,y=0.1")
+    assert code == 2 and "outside the luminaire's gamut" in err
+    assert "nearest reachable target is E=" in err
+
+
+def test_the_objective_changes_the_levels_and_ra_rf_are_colour_sciences(lab_db, rig):
+    chosen = {}
+    for objective in ("ra", "rf", "flux"):
+        code, out, err = rig("tune", "--db", lab_db, "--characterization", 1, "--target",
+                             "E=25,cct=4000", "--objective", objective, "--json")
+        assert code == 0, err
+        result = json.loads(out)
+        assert result["converged"] and result["target"]["objective"] == objective
+        final = result["final"]
+        levels = tuple(final["levels"][c] for c in "RGBY")
+        spectrum = tune_model(lab_db, TuneRequest("E=25,cct=4000", 1)).spectra([levels])[0]
+        sd = spectrum_to_sd(spectrum)
+        assert np.isclose(final["ra"], colour.colour_rendering_index(sd), atol=1e-9)
+        assert np.isclose(final["rf"], colour.colour_fidelity_index(
+            sd, method="ANSI/IES TM-30-18"), atol=1e-9)
+        chosen[objective] = (tuple(result["steps"][0]["levels"].values()), final)
+    assert len({levels for levels, _ in chosen.values()}) == 3
+    model = tune_model(lab_db, TuneRequest("E=25,cct=4000", 1))
+    steps = {o: model_step(model.tables, model.spectra, 25, *TuneRequest(
+        "E=25,cct=4000", 1).target_xy()[1:], objective=o) for o in ("ra", "rf", "flux")}
+    spectra = {o: model.spectra([s.levels])[0] for o, s in steps.items()}
+    flux = {o: s.sum() for o, s in spectra.items()}
+    assert flux["flux"] <= min(flux.values())  # each objective wins at its own game
+    assert steps["ra"].score >= colour.colour_rendering_index(spectrum_to_sd(spectra["flux"]))
+    assert steps["rf"].score >= colour.colour_fidelity_index(
+        spectrum_to_sd(spectra["flux"]), method="ANSI/IES TM-30-18")
+
+
+def test_runs_lists_a_tune_run(lab_db, rig):
+    assert rig("tune", "--db", lab_db, "--characterization", 1, "--target",
+               "E=20,x=0.38,y=0.38")[0] == 0
+    code, out, _ = rig("runs", "--db", lab_db)
+    assert code == 0 and "run 2: tune (tune)  completed" in out
+    code, out, _ = rig("runs", "--db", lab_db, "--json")
+    assert json.loads(out)[1]["kind"] == "tune"
