@@ -317,7 +317,8 @@ def model_step(tables: LevelTables, spectra: Callable, E_lx: float, x: float, y:
     E_lx, x, y : the target: illuminance (lx) and CIE 1931 chromaticity.
     objective : a key of :data:`OBJECTIVES`.
     tolerances : candidates whose rounded levels predict a colour outside half of them
-        are dropped (the loop corrects the model's error; the rounding's is its own).
+        (or of the defaults, when looser) are dropped (the loop corrects the model's
+        error; the rounding's is its own).
     candidates : metamers scored in the first pass along the whole segment, and in the
         second around the first pass's best.
     """
@@ -327,7 +328,11 @@ def model_step(tables: LevelTables, spectra: Callable, E_lx: float, x: float, y:
     target = target_XYZ(E_lx, x, y)
     segment = _Segment(tables)
     low, high, _ = segment.interval(target)
-    half = Tolerances(tolerances.delta_e / 2, tolerances.illuminance / 2)
+    # the model is off by about ΔE 1 anyway: tighter tolerances than the defaults are the
+    # loop's to meet, not the rounding's
+    default = Tolerances()
+    half = Tolerances(max(tolerances.delta_e, default.delta_e) / 2,
+                      max(tolerances.illuminance, default.illuminance) / 2)
     kept_levels, kept_scores, kept_t = [], [], []
     closest = (np.inf, None)
     ts = np.linspace(low, high, candidates[0])

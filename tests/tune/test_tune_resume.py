@@ -1,0 +1,64 @@
+"""A tune killed (SIGKILL) mid-way resumes with ``rig resume`` and stores exactly what an
+uninterrupted tune stores: each step and each reading once, the same levels and values."""
+
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from rig.config.rigs import load_rig
+from rig.store.store import Store
+from rig.tune import session
+from rig.tune.loop import stored_steps
+from rig.tune.request import TuneRequest
+from tests.stores import count
+
+TARGET = "E=28,cct=3000"
+NEVER = ("--tolerance-de", "0.001", "--max-steps", "4", "--warmup-s", "1800", "--settle-s", "0")
+"""A tolerance no reading meets: four steps of 16 readings each, all of them run."""
+
+
+def steps_of(db, run_id=2):
+    with Store(db) as store:
+        tune, meter = stored_steps(store, run_id)
+        record = store.run(run_id)
+    return tune, {k: [tuple(r.values()) for r in v] for k, v in meter.items()}, record
+
+
+@pytest.fixture(scope="module")
+def whole(char_store, tmp_path_factory):
+    """The same tune, uninterrupted."""
+    db = tmp_path_factory.mktemp("whole") / "whole.sqlite"
+    shutil.copy(char_store, db)
+    request = TuneRequest(TARGET, 1, tolerance_de=0.001, max_steps=4, warmup_s=1800.0,
+                          settle_s=0.0)
+    outcome = session.start(db, request, load_rig("virtual"), progress=None)
+    assert outcome.status == "completed" and not outcome.converged and len(outcome.steps) == 4
+    return db
+
+
+@pytest.mark.parametrize("kill_at", [20, 48])
+def test_a_killed_tune_resumes_to_what_an_uninterrupted_one_stores(char_store, whole, tmp_path,
+                                                                   kill_at):
+    killed = tmp_path / "killed.sqlite"
+    shutil.copy(char_store, killed)
+    with open(tmp_path / "rig.log", "w") as log:
+        process = subprocess.Popen(
+            [sys.executable, "-m", "rig.cli", "tune", "--db", str(killed), "--characterization",
+             "1", "--target", TARGET, *NEVER], stdout=log, stderr=subprocess.STDOUT)
+        deadline = time.monotonic() + 60
+        while count(killed, "meter_readings") < kill_at:
+            assert process.poll() is None and time.monotonic() < deadline
+            time.sleep(0.002)
+        process.send_signal(signal.SIGKILL)
+        assert process.wait(timeout=10) == -signal.SIGKILL
+    tune, _, record = steps_of(killed)
+    assert record.status == "running" and len(tune) < 4  # died mid-way
+    done = subprocess.run([sys.executable, "-m", "rig.cli", "resume", "--db", str(killed)],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 1 and "not converged in 4 steps" in done.stdout, done.stderr
+    assert steps_of(killed)[:2] == steps_of(whole)[:2]
+    assert steps_of(killed)[2].status == "completed"
