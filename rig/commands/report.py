@@ -14,7 +14,8 @@ def register(subparsers) -> None:
         "report.html into DIR.",
     )
     parser.add_argument("--db", required=True, metavar="DB", help=DB_HELP)
-    parser.add_argument("--run", required=True, type=int, metavar="GRID_RUN")
+    parser.add_argument("--run", required=True, type=int, metavar="GRID_RUN",
+                        help="a grid run; or a tune run: its convergence and final pattern")
     parser.add_argument("--characterization", type=int, metavar="CHAR_RUN",
                         help="the characterisation run of the simulation (default: the only "
                         "one the grid run was simulated from)")
@@ -33,7 +34,19 @@ def register(subparsers) -> None:
 def run(args) -> int:
     from rig.errors import InputError
     from rig.report.comparisons import ImageSources
+    from rig.store.store import Store
 
+    with Store.existing(args.db, read_only=True) as store:
+        kind = store.run(args.run).run_kind
+    if kind == "tune":  # its convergence and final pattern (docs/tune.md)
+        from rig.report.tune import write_tune_report
+
+        if args.renders or args.photos or args.characterization is not None:
+            raise InputError(f"run {args.run} is a tune run: its report takes no "
+                             "--characterization, --renders or --photos")
+        print(f"run {args.run}: tune report written to "
+              f"{write_tune_report(args.db, args.run, args.out)}")
+        return 0
     if args.photos and not args.renders:
         raise InputError("--photos goes with --renders DIR: the renders they are set against")
     images = None if args.renders is None else ImageSources(args.renders, args.photos,

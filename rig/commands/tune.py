@@ -6,8 +6,6 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-import numpy as np
-
 from rig.commands import DB_HELP, add_command
 from rig.errors import InputError
 from rig.io.json_output import print_json
@@ -94,38 +92,14 @@ def resume_tune(db, run_id: int, json_out: bool = False) -> int:
     return report_outcome(db, outcome, request, json_out)
 
 
-def outcome_json(db, outcome, request) -> dict:
-    """The ``--json`` object (docs/tune.md)."""
-    from rig.store.store import Store
-    from rig.tune.model import tune_model
-    from sim.colour_quality import spectrum_quality, xy_to_CCT_Duv
-
-    E, x, y = request.target_xy()
-    with Store.existing(db, read_only=True) as store:
-        virtual = store.run(outcome.run_id).virtual
-    final = None
-    if outcome.steps:
-        last = outcome.steps[-1]
-        spectrum = tune_model(db, request).spectra([last.levels])[0]
-        measured = np.asarray(last.measured)
-        CCT, Duv = xy_to_CCT_Duv(measured[:2] / measured.sum())
-        final = {"levels": dict(zip("RGBY", last.levels, strict=True)),
-                 **spectrum_quality(spectrum), "cct": float(CCT), "duv": float(Duv),
-                 "measured": dict(zip("XYZ", last.measured, strict=True)),
-                 "delta_e": last.delta_e, "e_error": last.e_error}
-    return {"run": outcome.run_id, "status": outcome.status, "virtual": virtual,
-            "target": {"text": request.target, "E_lx": E, "x": x, "y": y,
-                       "objective": request.objective, "tolerance_de": request.tolerance_de,
-                       "tolerance_e": request.tolerance_e, "scene": request.scene,
-                       "sensor": request.sensor},
-            "steps": [s.as_json() for s in outcome.steps], "converged": outcome.converged,
-            "reason": outcome.reason or None, "model_step_ms":
-                None if outcome.model_step_s is None else 1000 * outcome.model_step_s,
-            "final": final}
-
-
 def report_outcome(db, outcome, request, json_out: bool) -> int:
-    result = outcome_json(db, outcome, request)
+    from rig.tune.summary import tune_summary
+
+    result = tune_summary(db, outcome.run_id)
+    if result["final"] is not None:  # the spectrum goes to the report, not to the terminal
+        result["final"].pop("spectrum_W_m2_nm")
+    result["model_step_ms"] = None if outcome.model_step_s is None \
+        else 1000 * outcome.model_step_s
     code = 0 if outcome.converged else {"interrupted": 130}.get(outcome.status, 1)
     if json_out:
         print_json(result)

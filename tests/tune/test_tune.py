@@ -6,6 +6,7 @@ import json
 
 import colour
 import numpy as np
+import pytest
 
 from rig.config.rigs import load_rig
 from rig.store.store import Store
@@ -95,3 +96,20 @@ def test_runs_lists_a_tune_run(lab_db, rig):
     assert code == 0 and "run 2: tune (tune)  completed" in out
     code, out, _ = rig("runs", "--db", lab_db, "--json")
     assert json.loads(out)[1]["kind"] == "tune"
+
+
+def test_report_of_a_tune_run_shows_its_convergence_and_final_pattern(lab_db, rig, tmp_path):
+    code, out, _ = rig("tune", "--db", lab_db, "--characterization", 1, "--target",
+                       "E=25,cct=3200", "--warmup-s", WARM, "--json")
+    tuned = json.loads(out)
+    code, out, err = rig("report", "--db", lab_db, "--run", tuned["run"], "--out",
+                         tmp_path / "report")
+    assert code == 0, err
+    summary = json.loads((tmp_path / "report" / "summary.json").read_text())
+    assert [s["levels"] for s in summary["steps"]] == [s["levels"] for s in tuned["steps"]]
+    assert summary["converged"] and summary["final"]["ra"] == pytest.approx(
+        tuned["final"]["ra"], abs=1e-3)
+    assert len(summary["final"]["spectrum_W_m2_nm"]) == 401
+    page = (tmp_path / "report" / "report.html").read_text()
+    assert "VIRTUAL LAB" in page and 'id="tune-steps"' in page and "Ra " in page
+    assert (tmp_path / "report" / "tune-convergence.png").stat().st_size > 1000
