@@ -32,12 +32,15 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from rig.errors import InputError
+    from rig.errors import InputError, RigError
     from rig.report.comparisons import ImageSources
     from rig.store.store import Store
 
-    with Store.existing(args.db, read_only=True) as store:
-        kind = store.run(args.run).run_kind
+    try:
+        with Store.existing(args.db, read_only=True) as store:
+            kind = {r.run_id: r.run_kind for r in store.runs()}.get(args.run)
+    except RigError:  # no store, or not one: the grid report says so in its words
+        kind = None
     if kind == "tune":  # its convergence and final pattern (docs/tune.md)
         from rig.report.tune import write_tune_report
 
