@@ -30,6 +30,16 @@ def _check_rig(rig: RigConfig) -> None:
                          "colour meter")
 
 
+def _wait(rig: RigConfig):
+    """How the loop waits: real time, except on a rig whose every port replays a cassette
+    without its recorded timing, where a wait would only cost time (the bytes do not
+    depend on it)."""
+    ports = [rig.dimmer.port, *(c.port for c in (rig.meter, rig.spectrometer) if c)]
+    if all(p.startswith("replay://") and "timing=recorded" not in p for p in ports):
+        return lambda seconds: None
+    return time.sleep
+
+
 def _first_step(model: TuneModel, request: TuneRequest):
     started = time.perf_counter()
     chosen = model_step(model.tables, model.spectra, *request.target_xy(),
@@ -87,7 +97,7 @@ def _tune(store: Store, opened, request: TuneRequest, rig: RigConfig, lab_config
                 scene_meter_optics(model, lab_config)
             lab.begin_run(request.settle_s, request.warmup_s)
         loop = TuneLoop(store, run_id, request, model, devices,
-                        sleep=lab.sleep if lab else time.sleep,
+                        sleep=lab.sleep if lab else _wait(rig),
                         begin_step=lab.begin_step if lab else None,
                         first_levels=first[0].levels if first else None,
                         model_step_s=first[1] if first else None, progress=progress)
