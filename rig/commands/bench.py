@@ -1,4 +1,4 @@
-"""``rig bench colour|campaign|render|patterns|peers``: the project's benchmarks
+"""``rig bench colour|campaign|render|patterns|peers|tune``: the project's benchmarks
 (see docs/benchmarks.md)."""
 
 from __future__ import annotations
@@ -67,6 +67,13 @@ def register(subparsers) -> None:
     peers_parser.add_argument("--spp", default="256,1024,4096",
                               help="Mitsuba's samples per pixel, comma-separated")
     peers_parser.set_defaults(func=run_peers)
+    tune_parser = which.add_parser(
+        "tune", help="rig tune over random reachable targets on the virtual lab: steps to "
+                     "converge, the model's first guess, the model step's time")
+    tune_parser.add_argument("--targets", type=int, default=100)
+    tune_parser.add_argument("--seed", type=int, default=19)
+    tune_parser.add_argument("--json", action="store_true")
+    tune_parser.set_defaults(func=run_tune)
 
 
 def run_peers(args) -> int:
@@ -84,6 +91,18 @@ def run_peers(args) -> int:
                        progress=lambda text: print(f"rig bench peers: {text}",
                                                    file=sys.stderr, flush=True))
     return show(args, result, "synthetic RGBY channels", format_peers)
+
+
+def run_tune(args) -> int:
+    from rig.bench.tune import format_result, run_benchmark
+    from rig.errors import InputError
+
+    if args.targets < 1:
+        raise InputError(f"--targets {args.targets}: expected 1 or more")
+    result = run_benchmark(args.targets, args.seed,
+                           progress=lambda text: print(f"rig bench tune: {text}",
+                                                       file=sys.stderr, flush=True))
+    return show(args, result, "virtual lab: simulated instruments", format_result)
 
 
 def cpu_model() -> str:

@@ -3,14 +3,12 @@ targets."""
 
 import shutil
 
-import numpy as np
 import pytest
 
 from rig.config.campaigns import load_campaign
 from rig.config.rigs import load_rig
 from rig.run.session import start
 from rig.tune.request import TuneRequest
-from sim.tuning import xy_text
 
 
 @pytest.fixture(scope="session")
@@ -31,13 +29,9 @@ def lab_db(char_store, tmp_path):
     return path
 
 
-def random_targets(db, count: int, seed: int, low: int = 250, high: int = 800) -> list[str]:
-    """``count`` targets the luminaire's model reaches: the predicted XYZ of random levels
-    (from ``low``: a dim, saturated colour is below what the meter resolves to ΔE*ab 0.5; to
-    ``high``: the warm luminaire gives less than the model, most in the red)."""
+def random_targets(db, count: int, seed: int) -> list[str]:
+    """``count`` targets the luminaire's model reaches, as ``rig bench tune`` draws them."""
+    from rig.bench.tune import random_targets as draw
     from rig.tune.model import tune_model
 
-    tables = tune_model(db, TuneRequest("E=1,x=0.3,y=0.3", 1)).tables
-    levels = np.random.default_rng(seed).integers(low, high, (count, 4))
-    XYZ = tables.XYZ(levels)
-    return [xy_text(Y, X / (X + Y + Z), Y / (X + Y + Z)) for X, Y, Z in XYZ]
+    return draw(tune_model(db, TuneRequest("E=1,x=0.3,y=0.3", 1)).tables, count, seed)
