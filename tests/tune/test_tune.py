@@ -113,3 +113,20 @@ def test_report_of_a_tune_run_shows_its_convergence_and_final_pattern(lab_db, ri
     page = (tmp_path / "report" / "report.html").read_text()
     assert "VIRTUAL LAB" in page and 'id="tune-steps"' in page and "Ra " in page
     assert (tmp_path / "report" / "tune-convergence.png").stat().st_size > 1000
+
+
+@pytest.mark.parametrize("args,message", [
+    (("--target", "E=abc,x=0.3,y=0.3"), "expected E=LX,x=X,y=Y or E=LX,cct=K,duv=D"),
+    (("--target", "E=30"), "expected E=LX,x=X,y=Y or E=LX,cct=K,duv=D"),
+    (("--target", "E=30,x=0.3,y=0.3,cct=3000"), "expected E=LX,x=X,y=Y"),
+    (("--target", "E=-1,x=0.3,y=0.3"), "expected an illuminance > 0"),
+    (("--target", "E=30,x=0.9,y=0.5"), "is no chromaticity"),
+    (("--target", "E=30,cct=300"), "expected cct 1000..25000 K"),
+    (("--target", "E=30,cct=3000", "--max-steps", "0"), "--max-steps 0"),
+    (("--target", "E=30,cct=3000", "--tolerance-de", "0"), "--tolerance-de 0.0"),
+    (("--target", "E=30,cct=3000", "--characterization", "99"), "no run 99"),
+])
+def test_bad_input_is_one_line_and_status_2(lab_db, rig, args, message):
+    base = ("tune", "--db", lab_db, "--characterization", 1)
+    code, out, err = rig(*base, *args)
+    assert code == 2 and out == "" and message in err and err.count("\n") == 1, err

@@ -62,3 +62,20 @@ def test_a_killed_tune_resumes_to_what_an_uninterrupted_one_stores(char_store, w
     assert done.returncode == 1 and "not converged in 4 steps" in done.stdout, done.stderr
     assert steps_of(killed)[:2] == steps_of(whole)[:2]
     assert steps_of(killed)[2].status == "completed"
+
+
+def test_a_device_failure_stops_the_tune_and_resume_finishes_it(char_store, whole, tmp_path):
+    db = tmp_path / "failed.sqlite"
+    shutil.copy(char_store, db)
+    request = TuneRequest(TARGET, 1, tolerance_de=0.001, max_steps=4, warmup_s=1800.0,
+                          settle_s=0.0)
+    # the meter asks for a power cycle at its 20th reading (step 1, reading 4)
+    outcome = session.start(db, request, load_rig("virtual"), faults={"meter": "error=1@xyz#20"},
+                            progress=None)
+    assert outcome.status == "failed" and outcome.reason.startswith("step 1: meter: measure")
+    with Store(db) as store:
+        failures = store.rows("SELECT step_index, device FROM failures")[1]
+    assert failures == [(1, "meter")]
+    resumed = session.resume(db, outcome.run_id, progress=None)
+    assert resumed.status == "completed" and len(resumed.steps) == 4
+    assert steps_of(db)[:2] == steps_of(whole)[:2]
