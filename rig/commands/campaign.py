@@ -53,9 +53,10 @@ def register(subparsers) -> None:
     export.add_argument("--db", required=True, metavar="DB", help=DB_HELP)
     export.add_argument("--run", required=True, type=int, metavar="RUN")
     export.add_argument("--format", choices=("parquet", "csv"), default="parquet")
-    export.add_argument("--stream", choices=("meter", "spectrometer", "simulated"),
-                        help="which readings (needed when the run has two streams); "
-                             "simulated: the run's simulated XYZ, with --characterization")
+    export.add_argument("--stream", choices=("meter", "spectrometer", "tune", "simulated"),
+                        help="which readings (needed when the run has two streams); tune: a "
+                             "tune run's steps; simulated: the run's simulated XYZ, with "
+                             "--characterization")
     export.add_argument("--characterization", type=int, metavar="CHAR_RUN",
                         help="with --stream simulated: the characterisation run it came from")
     export.add_argument("--out", metavar="FILE", help="default: run<RUN>.<format>")

@@ -26,7 +26,7 @@ from rig.store.schema import LEVEL_COLUMNS
 from rig.store.store import Store
 
 FORMATS = ("parquet", "csv")
-EXPORT_STREAMS = ("meter", "spectrometer", "simulated")
+EXPORT_STREAMS = ("meter", "spectrometer", "tune", "simulated")
 
 
 def _spectra_with_values(store: Store, run_id: int) -> pd.DataFrame:
@@ -71,10 +71,10 @@ def run_frame(store: Store, run_id: int, stream: str | None,
     elif stream not in record.streams:
         raise InputError(f"{store.path}: run {run_id} has no {stream!r} stream (it has "
                          f"{', '.join(record.streams)}, and simulated)")
-    elif stream == "meter":
-        frame = readers.meter_frame(store, run_id)
-    else:
+    elif stream == "spectrometer":
         frame = _spectra_with_values(store, run_id)
+    else:  # meter readings, a tune's steps: the stream's columns as stored
+        frame = readers.stream_frame(store, run_id, stream)
     frame.insert(0, "virtual", record.virtual)
     return frame
 

@@ -108,7 +108,7 @@ def test_export_chooses_a_stream_of_a_two_stream_run(rig, tmp_path):
     shutil.copy(ROOT / "fixtures" / "stores" / "schema-v1.sqlite", db)
     upgrade_store(db)
     status, _, err = rig("export", "--db", db, "--run", 2, "--out", tmp_path / "x.csv")
-    assert status == 2 and "choose one with --stream (meter, spectrometer, simulated)" in err
+    assert status == 2 and "choose one with --stream (meter, spectrometer, tune, simulated)" in err
     for stream, columns in (("meter", "Ev_lx"), ("spectrometer", "780")):
         out = tmp_path / f"{stream}.parquet"
         status, _, err = rig("export", "--db", db, "--run", 2, "--stream", stream, "--out", out)

@@ -96,6 +96,12 @@ def test_runs_lists_a_tune_run(lab_db, rig):
     assert code == 0 and "run 2: tune (tune)  completed" in out
     code, out, _ = rig("runs", "--db", lab_db, "--json")
     assert json.loads(out)[1]["kind"] == "tune"
+    code, out, err = rig("export", "--db", lab_db, "--run", 2, "--stream", "tune", "--format",
+                         "csv", "--out", lab_db.with_name("tune.csv"))
+    assert code == 0, err
+    steps = lab_db.with_name("tune.csv").read_text().splitlines()
+    assert "delta_e" in steps[0] and "measured_X" in steps[0] and len(steps) >= 2
+    assert rig("export", "--db", lab_db, "--run", 2, "--format", "csv")[0] == 2  # two streams
 
 
 def test_report_of_a_tune_run_shows_its_convergence_and_final_pattern(lab_db, rig, tmp_path):
