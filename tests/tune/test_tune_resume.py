@@ -79,3 +79,34 @@ def test_a_device_failure_stops_the_tune_and_resume_finishes_it(char_store, whol
     resumed = session.resume(db, outcome.run_id, progress=None)
     assert resumed.status == "completed" and len(resumed.steps) == 4
     assert steps_of(db)[:2] == steps_of(whole)[:2]
+
+
+def test_ctrl_c_stops_after_the_step_and_says_how_to_resume(char_store, whole, tmp_path):
+    db = tmp_path / "stopped.sqlite"
+    shutil.copy(char_store, db)
+    process = subprocess.Popen(
+        [sys.executable, "-m", "rig.cli", "tune", "--db", str(db), "--characterization", "1",
+         "--target", TARGET, *NEVER], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while count(db, "meter_readings") < 20:
+        assert process.poll() is None and time.monotonic() < deadline
+        time.sleep(0.002)
+    process.send_signal(signal.SIGINT)
+    out, err = process.communicate(timeout=60)
+    assert process.returncode == 130, err
+    assert f"continue with: rig resume --db {db} 2" in err
+    tune, meter, record = steps_of(db)
+    assert record.status == "interrupted" and len(tune) == 2  # step 1 finished, then stopped
+    assert all(len(readings) == 16 for readings in meter.values())
+    assert tune == steps_of(whole)[0][:2]  # what the uninterrupted tune's first two are
+
+
+def test_a_tune_on_a_postgresql_store(char_store, pg_url, rig):
+    assert rig("sync", "--from", char_store, "--to", pg_url)[0] == 0
+    code, out, err = rig("tune", "--db", pg_url, "--characterization", 1, "--target",
+                         "E=25,cct=3200", "--json")
+    assert code == 0, err
+    with Store(pg_url) as store:
+        record = store.run(2)
+        tune, _ = stored_steps(store, 2)
+    assert record.run_kind == "tune" and record.status == "completed" and tune
