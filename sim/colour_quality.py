@@ -204,8 +204,9 @@ def colour_fidelity_index_many(spectra, grid: SpectralGrid = CANONICAL_GRID) -> 
     uv = _uv(spectra @ cmfs_on(grid))
     CCT = np.asarray(colour.temperature.uv_to_CCT_Ohno2013(uv, start=1000, end=25000))[..., 0]
     reference = _cfi_reference(CCT, grid)
-    test = _cam02ucs_of_samples(spectra, samples, cmfs_10)
-    ref = _cam02ucs_of_samples(reference, samples, cmfs_10)
+    # test sources and references in one appearance-model call: half its fixed cost
+    both = _cam02ucs_of_samples(np.concatenate([spectra, reference]), samples, cmfs_10)
+    test, ref = both[:len(spectra)], both[len(spectra):]
     delta_E = np.linalg.norm(test - ref, axis=-1).mean(axis=-1)
     return 10 * np.log1p(np.exp((100 - 6.73 * delta_E) / 10))
 
