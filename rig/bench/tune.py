@@ -7,7 +7,8 @@ meter resolves to ΔE*ab 0.5, and the warm luminaire gives less than the model n
 level), and tunes each on the virtual lab with its heat sink warm (1800 virtual seconds
 at the first levels). Reports the steps to converge (median, max), the model's first
 guess against the meter (ΔE*ab and illuminance error, median and max), and the time of
-the model step per objective (median and max over the targets, after one warm-up call).
+the model step per objective (median and max over the targets of each one's best of
+:data:`REPEATS`, after one warm-up call).
 """
 
 from __future__ import annotations
@@ -27,6 +28,9 @@ from rig.tune.request import TuneRequest
 from sim.tuning import OBJECTIVES, LevelTables, model_step, xy_text
 
 WARM_S = 1800.0
+REPEATS = 3
+"""Timed model steps per target and objective; the best is kept, as ``rig bench colour``
+keeps the best of its repeats."""
 LEVELS = (250, 800)
 
 
@@ -50,9 +54,12 @@ def _model_step_times(model, targets: list[str]) -> dict:
         times = []
         for target in targets:
             E, x, y = TuneRequest(target, 1).target_xy()
-            started = time.perf_counter()
-            model_step(model.tables, model.spectra, E, x, y, objective=objective)
-            times.append(1000 * (time.perf_counter() - started))
+            best = np.inf
+            for _ in range(REPEATS):  # the best of a few: a busy machine's pauses left out
+                started = time.perf_counter()
+                model_step(model.tables, model.spectra, E, x, y, objective=objective)
+                best = min(best, 1000 * (time.perf_counter() - started))
+            times.append(best)
         out[objective] = _stats(times)
     return out
 
