@@ -136,3 +136,15 @@ def test_bad_input_is_one_line_and_status_2(lab_db, rig, args, message):
     base = ("tune", "--db", lab_db, "--characterization", 1)
     code, out, err = rig(*base, *args)
     assert code == 2 and out == "" and message in err and err.count("\n") == 1, err
+
+
+def test_bench_tune_reports_steps_first_guess_and_model_step_time(rig):
+    code, out, err = rig("bench", "tune", "--targets", 3, "--json")
+    assert code == 0, err
+    result = json.loads(out)
+    assert result["targets"] == 3 and result["converged"] == 3
+    assert 1 <= result["steps"]["median"] <= result["steps"]["max"] <= 8
+    assert result["first_guess_delta_e"]["max"] > 0
+    assert set(result["model_step_ms"]) == {"ra", "rf", "flux"}
+    assert all(0 < t["median"] <= t["max"] for t in result["model_step_ms"].values())
+    assert rig("bench", "tune", "--targets", 0)[0] == 2
