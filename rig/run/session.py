@@ -113,7 +113,7 @@ def _progress_stream(progress):
     return sys.stderr if progress is STDERR else progress
 
 
-def _lab_config(rig: RigConfig, lab_path=None, lab_toml: str | None = None,
+def lab_config_for(rig: RigConfig, lab_path=None, lab_toml: str | None = None,
                 source: str = "") -> VirtualLabConfig | None:
     """The virtual lab's parameters for a virtual rig (from a file, a run's record or the
     built-in ones); None for a real rig."""
@@ -129,7 +129,7 @@ def _lab_config(rig: RigConfig, lab_path=None, lab_toml: str | None = None,
 def start(db_path, campaign: Campaign, rig: RigConfig, *, lab_path=None,
           record_dir: Path | None = None, faults: dict[str, str] | None = None,
           progress: TextIO | None = STDERR) -> RunOutcome:
-    return _execute(db_path, campaign, rig, _lab_config(rig, lab_path), None,
+    return _execute(db_path, campaign, rig, lab_config_for(rig, lab_path), None,
                     record_dir, faults, _progress_stream(progress))
 
 
@@ -146,6 +146,6 @@ def resume(db_path, run_id: int | None = None, *, faults: dict[str, str] | None 
         raise RigError(f"{db_path}: run {run_id} is completed; nothing to resume")
     campaign = campaign_from_toml(record.campaign_toml, f"run {run_id} campaign")
     rig = rig_from_toml(record.rig_toml, f"run {run_id} rig")
-    lab = _lab_config(rig, lab_toml=record.lab_toml, source=f"run {run_id} virtual lab")
+    lab = lab_config_for(rig, lab_toml=record.lab_toml, source=f"run {run_id} virtual lab")
     return _execute(db_path, campaign, rig, lab, run_id, None, faults,
                     _progress_stream(progress))

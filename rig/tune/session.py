@@ -16,7 +16,7 @@ from typing import TextIO
 from rig.config.rigs import RigConfig, rig_from_toml
 from rig.errors import InputError, RigError
 from rig.run.devices import open_devices
-from rig.run.session import _lab_config
+from rig.run.session import lab_config_for
 from rig.store.store import Store
 from rig.tune.loop import TuneLoop, TuneOutcome
 from rig.tune.model import TuneModel, scene_meter_optics, tune_model
@@ -120,7 +120,7 @@ def start_many(db, requests: list[TuneRequest], rig: RigConfig, *, lab_path=None
     what a lab's sequence of targets, the tests and ``rig bench tune`` do. Every request
     is checked (model step, reachability) before any device opens."""
     _check_rig(rig)
-    lab_config = _lab_config(rig, lab_path)
+    lab_config = lab_config_for(rig, lab_path)
     with Store.existing(db) as store:
         store.require_runs(*{r.characterization for r in requests})
     models: dict = {}
@@ -147,7 +147,7 @@ def resume(db, run_id: int, *, faults=None, progress: TextIO | None = sys.stderr
         raise RigError(f"{db}: run {run_id} is completed; nothing to resume")
     request = request_from_toml(record.campaign_toml, f"run {run_id} tune request")
     rig = rig_from_toml(record.rig_toml, f"run {run_id} rig")
-    lab_config = _lab_config(rig, lab_toml=record.lab_toml, source=f"run {run_id} virtual lab")
+    lab_config = lab_config_for(rig, lab_toml=record.lab_toml, source=f"run {run_id} virtual lab")
     model = tune_model(db, request)
     with Store(db) as store, store.lock_run(run_id):
         store.resume_run(run_id)
