@@ -101,12 +101,17 @@ def test_ctrl_c_stops_after_the_step_and_says_how_to_resume(char_store, whole, t
     assert tune == steps_of(whole)[0][:2]  # what the uninterrupted tune's first two are
 
 
-def test_a_tune_on_a_postgresql_store(char_store, pg_url, rig):
-    assert rig("sync", "--from", char_store, "--to", pg_url)[0] == 0
+def test_a_tune_syncs_to_and_runs_on_a_postgresql_store(char_store, whole, pg_url, rig):
+    # the uninterrupted tune of the SQLite store synced (run 2 there), then one on the server
+    assert rig("sync", "--from", whole, "--to", pg_url)[0] == 0
+    with Store(whole) as local:
+        expected = stored_steps(local, 2)
+    with Store(pg_url) as store:
+        assert store.run(2).run_kind == "tune" and stored_steps(store, 2) == expected
     code, out, err = rig("tune", "--db", pg_url, "--characterization", 1, "--target",
                          "E=25,cct=3200", "--json")
     assert code == 0, err
     with Store(pg_url) as store:
-        record = store.run(2)
-        tune, _ = stored_steps(store, 2)
+        record = store.run(3)
+        tune, _ = stored_steps(store, 3)
     assert record.run_kind == "tune" and record.status == "completed" and tune
