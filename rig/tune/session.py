@@ -83,7 +83,8 @@ def _tune(store: Store, opened, request: TuneRequest, rig: RigConfig, lab_config
         identities = devices.identities()
         virtual = rig.virtual or any("EMULATED" in i for i in identities.values())
         run_id = store.start_run(
-            campaign_name="tune", campaign_toml=request.to_toml(), rig_toml=rig.toml_text,
+            campaign_name=f"tune {request.target}", campaign_toml=request.to_toml(),
+            rig_toml=rig.toml_text,
             streams=("meter", "tune"), virtual=virtual, device_identities=identities,
             plan_steps=request.max_steps, lab_toml=lab_config.toml_text if lab else None,
             run_kind="tune")

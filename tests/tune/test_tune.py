@@ -93,7 +93,7 @@ def test_runs_lists_a_tune_run(lab_db, rig):
     assert rig("tune", "--db", lab_db, "--characterization", 1, "--target",
                "E=20,x=0.38,y=0.38")[0] == 0
     code, out, _ = rig("runs", "--db", lab_db)
-    assert code == 0 and "run 2: tune (tune)  completed" in out
+    assert code == 0 and "run 2: tune E=20,x=0.38,y=0.38 (tune)  completed" in out
     code, out, _ = rig("runs", "--db", lab_db, "--json")
     assert json.loads(out)[1]["kind"] == "tune"
     code, out, err = rig("export", "--db", lab_db, "--run", 2, "--stream", "tune", "--format",
