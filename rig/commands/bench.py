@@ -70,8 +70,10 @@ def register(subparsers) -> None:
     tune_parser = which.add_parser(
         "tune", help="rig tune over random reachable targets on the virtual lab: steps to "
                      "converge, the model's first guess, the model step's time")
-    tune_parser.add_argument("--targets", type=int, default=100)
-    tune_parser.add_argument("--seed", type=int, default=19)
+    tune_parser.add_argument("--targets", type=int, default=100,
+                             help="random reachable targets to tune (default 100)")
+    tune_parser.add_argument("--seed", type=int, default=19,
+                             help="of the targets' random levels (default 19)")
     tune_parser.add_argument("--json", action="store_true")
     tune_parser.set_defaults(func=run_tune)
 
