@@ -41,6 +41,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
                                            "for a pattern"),
     "view": ("rig.commands.view", "one self-contained HTML page: the room relit live by R, "
                                   "G, B, Y sliders"),
+    "tune": ("rig.commands.tune", "set the luminaire to a target colour and illuminance, "
+                                  "the meter in the loop (a run of kind tune)"),
     "bench": ("rig.commands.bench", "benchmarks: run time against error"),
     "demo": ("rig.commands.demo", "the whole study on the built-in virtual lab"),
 }

@@ -1,4 +1,4 @@
-"""``rig bench colour|campaign|render|patterns|peers|startup``: the project's benchmarks
+"""``rig bench colour|campaign|render|patterns|peers|startup|view|tune``: the project's benchmarks
 (see docs/benchmarks.md)."""
 
 from __future__ import annotations
@@ -87,9 +87,18 @@ def register(subparsers) -> None:
     view_parser.add_argument("--db", metavar="DB",
                              help="with --characterization: the page from a stored "
                                   "characterisation instead of a fresh VIRTUAL one; " + DB_HELP)
-    view_parser.add_argument("--characterization", metavar="RUN", type=int)
+    view_parser.add_argument("--characterization", metavar="RUN", type=RUN_ID)
     view_parser.add_argument("--quality", default="normal", choices=("draft", "normal", "high"))
     view_parser.set_defaults(func=run_view)
+    tune_parser = which.add_parser(
+        "tune", help="rig tune over random reachable targets on the virtual lab: steps to "
+                     "converge, the model's first guess, the model step's time")
+    tune_parser.add_argument("--targets", type=whole_number(1, 100000), default=100,
+                             help="random reachable targets to tune (default 100)")
+    tune_parser.add_argument("--seed", type=whole_number(0, 2**32 - 1), default=19,
+                             help="of the targets' random levels (default 19)")
+    tune_parser.add_argument("--json", action="store_true")
+    tune_parser.set_defaults(func=run_tune)
 
 
 def run_peers(args) -> int:
@@ -107,6 +116,18 @@ def run_peers(args) -> int:
                        progress=lambda text: print(f"rig bench peers: {text}",
                                                    file=sys.stderr, flush=True))
     return show(args, result, "synthetic RGBY channels", format_peers)
+
+
+def run_tune(args) -> int:
+    from rig.bench.tune import format_result, run_benchmark
+    from rig.errors import InputError
+
+    if args.targets < 1:
+        raise InputError(f"--targets {args.targets}: expected 1 or more")
+    result = run_benchmark(args.targets, args.seed,
+                           progress=lambda text: print(f"rig bench tune: {text}",
+                                                       file=sys.stderr, flush=True))
+    return show(args, result, "virtual lab: simulated instruments", format_result)
 
 
 def cpu_model() -> str:

@@ -6,7 +6,7 @@ from __future__ import annotations
 import sys
 import time
 
-from rig.commands import DB_HELP, add_command
+from rig.commands import DB_HELP, RUN_ID, add_command
 from rig.commands.render import add_transport_options
 
 
@@ -23,9 +23,9 @@ def register(subparsers) -> None:
     parser.add_argument("scene", metavar="SCENE.toml")
     parser.add_argument("--db", metavar="DB", required=True,
                         help=DB_HELP + "; it holds the characterisation run")
-    parser.add_argument("--characterization", metavar="RUN", type=int, required=True,
+    parser.add_argument("--characterization", metavar="RUN", type=RUN_ID, required=True,
                         help="characterisation run id in --db")
-    parser.add_argument("--run", metavar="GRID_RUN", type=int,
+    parser.add_argument("--run", metavar="GRID_RUN", type=RUN_ID,
                         help="a grid run in --db simulated from --characterization: the page "
                              "shows the nearest measured pattern, its meter reading, ΔE*ab "
                              "and class")

@@ -51,6 +51,10 @@ INTEGER_OPTIONS = [
     ("bench campaign --runners {}", "--runners", (-1, 0, HUGE)),
     ("bench patterns --size {}", "--size", (-1, 0, HUGE)),
     ("bench startup --repeats {}", "--repeats", (-1, 0, HUGE)),
+    ("bench tune --targets {}", "--targets", (-1, 0, HUGE)),
+    ("bench tune --seed {}", "--seed", (-1, HUGE)),
+    ("tune --db t.sqlite --characterization 1 --target E=100,x=0.4,y=0.4 --max-steps {}", "--max-steps", (-1, 0, HUGE)),
+    ("tune --db t.sqlite --characterization 1 --target E=100,x=0.4,y=0.4 --readings {}", "--readings", (-1, 0, HUGE)),
 ]
 RUN_ID_OPTIONS = [
     f"resume --db {STORE} {{}}",
@@ -66,6 +70,10 @@ RUN_ID_OPTIONS = [
     f"render s.toml --db {STORE} --characterization {{}} --pattern R=1 --out x.png",
     f"sync --from {STORE} --to t.sqlite --run {{}}",
     f"bench patterns --db {STORE} --characterization {{}}",
+    f"bench view --db {STORE} --characterization {{}}",
+    f"tune --db {STORE} --characterization {{}} --target E=100,x=0.4,y=0.4",
+    f"view s.toml --db {STORE} --characterization {{}} --out v.html",
+    f"view s.toml --db {STORE} --characterization 1 --run {{}} --out v.html",
 ]
 
 
@@ -98,6 +106,8 @@ def test_every_run_id_beyond_2_63_is_refused(capsys, tmp_path, monkeypatch, line
     ("emulate meter --duration 1e300", "--duration"),
     ("emulate meter --duration 0.1 --lux 1e300", "--lux"),
     ("photograph s.toml --pattern R=1 --out x.tif --exposure-time 1e300", "--exposure-time"),
+    ("tune --db t.sqlite --characterization 1 --target E=100,x=0.4,y=0.4 --settle-s 1e300", "--settle-s"),
+    ("tune --db t.sqlite --characterization 1 --target E=100,x=0.4,y=0.4 --warmup-s 1e300", "--warmup-s"),
 ])
 def test_every_duration_option_refuses_1e300(capsys, tmp_path, monkeypatch, line, option):
     monkeypatch.chdir(tmp_path)
