@@ -13,6 +13,7 @@ from rig.cli import main
 
 ROOT = Path(__file__).resolve().parents[2]
 HUGE = 2**70
+TUNE = "tune --db t.sqlite --characterization 1 --target E=100,x=0.4,y=0.4"
 BEYOND_ID = 10**23  # beyond 2^63: no store holds it
 STORE = ROOT / "fixtures" / "stores" / "schema-v1.sqlite"
 
@@ -53,8 +54,8 @@ INTEGER_OPTIONS = [
     ("bench startup --repeats {}", "--repeats", (-1, 0, HUGE)),
     ("bench tune --targets {}", "--targets", (-1, 0, HUGE)),
     ("bench tune --seed {}", "--seed", (-1, HUGE)),
-    ("tune --db t.sqlite --characterization 1 --target E=100,x=0.4,y=0.4 --max-steps {}", "--max-steps", (-1, 0, HUGE)),
-    ("tune --db t.sqlite --characterization 1 --target E=100,x=0.4,y=0.4 --readings {}", "--readings", (-1, 0, HUGE)),
+    (TUNE + " --max-steps {}", "--max-steps", (-1, 0, HUGE)),
+    (TUNE + " --readings {}", "--readings", (-1, 0, HUGE)),
 ]
 RUN_ID_OPTIONS = [
     f"resume --db {STORE} {{}}",
@@ -106,8 +107,8 @@ def test_every_run_id_beyond_2_63_is_refused(capsys, tmp_path, monkeypatch, line
     ("emulate meter --duration 1e300", "--duration"),
     ("emulate meter --duration 0.1 --lux 1e300", "--lux"),
     ("photograph s.toml --pattern R=1 --out x.tif --exposure-time 1e300", "--exposure-time"),
-    ("tune --db t.sqlite --characterization 1 --target E=100,x=0.4,y=0.4 --settle-s 1e300", "--settle-s"),
-    ("tune --db t.sqlite --characterization 1 --target E=100,x=0.4,y=0.4 --warmup-s 1e300", "--warmup-s"),
+    (TUNE + " --settle-s 1e300", "--settle-s"),
+    (TUNE + " --warmup-s 1e300", "--warmup-s"),
 ])
 def test_every_duration_option_refuses_1e300(capsys, tmp_path, monkeypatch, line, option):
     monkeypatch.chdir(tmp_path)

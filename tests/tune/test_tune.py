@@ -147,4 +147,13 @@ def test_bench_tune_reports_steps_first_guess_and_model_step_time(rig):
     assert result["first_guess_delta_e"]["max"] > 0
     assert set(result["model_step_ms"]) == {"ra", "rf", "flux"}
     assert all(0 < t["median"] <= t["max"] for t in result["model_step_ms"].values())
-    assert rig("bench", "tune", "--targets", 0)[0] == 2
+
+
+
+def test_bench_tune_refuses_no_targets(capsys):
+    from rig.cli import main
+
+    with pytest.raises(SystemExit) as stopped:  # argparse: usage, then one error line
+        main(["bench", "tune", "--targets", "0"])
+    assert stopped.value.code == 2
+    assert "--targets: expected a whole number 1..100000, got 0" in capsys.readouterr().err
