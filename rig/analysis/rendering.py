@@ -9,6 +9,8 @@
   :func:`scene_channel_model` turns it into the axis spectral intensity
   ``I(lambda) = E(lambda) d^2`` in W/(sr nm), which a scene's absolute ``"channels"``
   luminaire spreads by its photometric file's shape, with no free factor;
+- :func:`table_notes` says, for each scene table coarser than 10 nm (or clipped), how far
+  the other interpolation rules would move its colour under the scene's light;
 - :func:`solved_transport` solves a scene's transport once and keeps it in
   the cache folder (:func:`cache_folder`), keyed by the transport's hash, so a
   second render of the same scene with another pattern traces no ray.
@@ -164,6 +166,73 @@ def scene_channel_model(scene, channels: Channels, scene_path="SCENE") -> Channe
         return model
     table = axis_irradiance_to_intensity(model.table, channels.distance_m)
     return ChannelModel(table, model.channels, model.grid)
+
+
+def scene_light(scene, model: ChannelModel | None = None, pattern=None) -> np.ndarray | None:
+    """The (W,) light of the scene for colour notes: each luminaire's spectrum (a
+    ``"channels"`` one at ``pattern``) scaled to the same luminous value, summed; None when a
+    ``"channels"`` luminaire has no pattern to take."""
+    from sim.datasets import cmfs_on
+
+    ybar = cmfs_on()[:, 1]
+    light = np.zeros(ybar.size)
+    for lum in scene.luminaires:
+        if lum.emission.is_channels:
+            if model is None or pattern is None:
+                return None
+            S = model.pattern_spectra(pattern)[0]
+        else:
+            S = np.asarray(lum.emission.spectrum)
+        if S @ ybar > 0:
+            light += S / (S @ ybar)
+    return light if light @ ybar > 0 else None
+
+
+def table_notes(scene, light: np.ndarray | None, pattern_text: str = "") -> list[str]:
+    """One line per material (and luminaire) whose tabulated spectrum has a step over 10 nm
+    (:data:`sim.spectral_tables.COARSE_STEP_NM`): the ΔE00 by which each other
+    interpolation rule would move its colour (a material's under ``light``, see
+    :func:`scene_light`; a luminaire's own), and any overshoot its own rule clipped. A finer
+    table gets a line only when its rule clipped."""
+    from sim.spectral_tables import (
+        TABLE_INTERPOLATIONS,
+        emission_shift_delta_E00,
+        reflectance_shift_delta_E00,
+        rule_problem,
+    )
+
+    lines = []
+    under = f" under the scene's light{f' at {pattern_text}' if pattern_text else ''}"
+    items = [("material", m.name, m.table, True) for m in scene.materials] + \
+        [("luminaire", lum.name, lum.emission.table, False) for lum in scene.luminaires]
+    for what, name, table, reflectance in items:
+        if table is None:
+            continue
+        clipped = table.on_grid().clipped
+        if not (table.coarse or clipped):
+            continue
+        wl = table.wavelength_nm
+        parts = [f"{what} {name!r}: {wl.size} points {wl[0]:g}-{wl[-1]:g} nm, steps up to "
+                 f"{table.largest_step_nm:g} nm, joined {table.interpolation!r}"]
+        if table.coarse:
+            if reflectance and light is None:
+                shifts = {}
+                parts.append("(no light to judge its colour by)")
+            else:
+                shifts = reflectance_shift_delta_E00(table, light) if reflectance \
+                    else emission_shift_delta_E00(table)
+            for rule, dE in shifts.items():
+                parts.append(f"{rule!r} would move its colour{under if reflectance else ''} "
+                             f"by ΔE00 {dE:.2f}")
+            parts += [problem for problem in (rule_problem(wl, r) for r in TABLE_INTERPOLATIONS)
+                      if problem is not None]
+        if clipped:
+            limits = "0..1" if reflectance else ">= 0"
+            parts.append(f"its {table.interpolation!r} values overshoot to "
+                         f"{clipped.worst_value:.4g} at {clipped.worst_nm:g} nm "
+                         f"({clipped.samples} samples of 1 nm), clipped to {limits}")
+        lines.append("; ".join(parts))
+    return lines
 
 
 def cache_folder(override=None) -> Path:

@@ -83,7 +83,9 @@ def _prepare(args, image: bool):
         channels_from_store,
         parse_pattern,
         scene_channel_model,
+        scene_light,
         solved_transport,
+        table_notes,
     )
     from rig.config.scenes import load_scene
     from sim.render import transport_settings
@@ -123,8 +125,12 @@ def _prepare(args, image: bool):
     pattern = parse_pattern(args.pattern) if args.pattern is not None else None
     if pattern is not None and channels is not None:
         pattern = channels.model.check_levels(pattern)[0]
+    command = f"rig {'render' if image else 'illuminance'}"
+    for line in table_notes(scene, scene_light(scene, model, pattern),
+                            _pattern_text(pattern) if pattern is not None else ""):
+        print(f"{command}: {line}", file=sys.stderr)
     settings = transport_settings(args.quality, method=args.method, image=image)
-    progress = Progress(f"rig {'render' if image else 'illuminance'}")
+    progress = Progress(command)
     solved, cached = solved_transport(scene, settings, args.cache, not args.no_cache, progress)
     if model is not None and pattern is not None:
         from sim.render.solved import ChannelSynthesis

@@ -31,8 +31,17 @@ from sim.render.scene import (
     Scene,
     Sensor,
 )
-from sim.spectral_grid import CANONICAL_GRID, resample_spectra
+from sim.spectral_grid import CANONICAL_GRID, check_wavelengths
+from sim.spectral_tables import (
+    DEFAULT_TABLE_INTERPOLATION,
+    TABLE_INTERPOLATIONS,
+    SpectralTable,
+    applicable_rules,
+    rule_problem,
+)
 
+INTERPOLATION_KEY = "interpolation"
+"""Beside a tabulated ``reflectance`` or ``spectrum``: how its points are joined."""
 SHAPES = ("box", "cube", "quad", "sphere", "mesh")
 LUMINAIRE_KINDS = ("area", "point")
 PHOTOMETRIC_SUFFIXES = (".ies", ".ldt")
@@ -105,20 +114,28 @@ class _Reader:
 
     def spectrum(self, section: TomlSection, key: str, *, reflectance: bool,
                  allow_channels: bool = False):
-        """A (W,) spectrum from a number, a CSV path, an illuminant name or an inline table."""
+        """``(spectrum, table)``: a (W,) spectrum from a number, a CSV path, an illuminant
+        name or an inline table, and the :class:`SpectralTable` a CSV or inline table gave
+        (joined by the section's ``interpolation``), else None."""
         value = section.data.get(key)
         what = ("a number in 0..1, a CSV path or an inline table {wavelength_nm, value}"
                 if reflectance else f"{CHANNELS_SPECTRUM!r}, a CIE illuminant name (D65, A, ...),"
                 " a CSV path or an inline table {wavelength_nm, value}")
         if value is None:
             raise InputError(f"{self.path}: missing key {section.dotted(key)!r}; expected {what}")
+        tabulated = isinstance(value, dict) or (isinstance(value, str)
+                                                and value.lower().endswith(".csv"))
+        if section.has(INTERPOLATION_KEY) and not tabulated:
+            raise section.error(INTERPOLATION_KEY, f"only allowed with a tabulated {key} (a "
+                                                   "CSV path or an inline table {wavelength_nm,"
+                                                   f" value}}); {value!r} is not one")
         if reflectance and isinstance(value, int | float) and not isinstance(value, bool):
             values = np.full(CANONICAL_GRID.size, float(value))
             self._check_reflectance(section, key, values, values)
-            return values
+            return values, None
         if isinstance(value, str):
             if allow_channels and value == CHANNELS_SPECTRUM:
-                return CHANNELS_SPECTRUM
+                return CHANNELS_SPECTRUM, None
             if value.lower().endswith(".csv"):
                 return self._csv_spectrum(section, key, value, reflectance)
             if reflectance:
@@ -126,7 +143,7 @@ class _Reader:
             from sim.datasets import illuminant_on
 
             try:
-                return np.asarray(illuminant_on(value), dtype=np.float64)
+                return np.asarray(illuminant_on(value), dtype=np.float64), None
             except SimError as error:
                 raise section.error(key, f"{error}; or give {what}") from None
         if isinstance(value, dict):
@@ -141,7 +158,7 @@ class _Reader:
             if wl.ndim != 1 or raw.shape != wl.shape or wl.size < 2:
                 raise section.error(key, f"wavelength_nm ({wl.size}) and value ({raw.size}) "
                                          "must be lists of the same length, at least 2")
-            return self._resampled(section, key, wl, raw, reflectance)
+            return self._joined(section, key, wl, raw, reflectance)
         raise section.error(key, f"{value!r} is not allowed; expected {what}")
 
     def _csv_spectrum(self, section, key, value, reflectance):
@@ -155,19 +172,29 @@ class _Reader:
         if len(names) != 1:
             raise section.error(key, f"the CSV {value!r} has {len(names)} spectrum columns "
                                      f"({', '.join(names[:4])}); expected exactly one")
-        return self._resampled(section, key, wl, values[0], reflectance)
+        return self._joined(section, key, wl, values[0], reflectance)
 
-    def _resampled(self, section, key, wl, raw, reflectance):
+    def _joined(self, section, key, wl, raw, reflectance):
+        """A scene table joined by its section's ``interpolation`` (default linear)."""
+        rule = section.choice(INTERPOLATION_KEY, TABLE_INTERPOLATIONS,
+                              DEFAULT_TABLE_INTERPOLATION)
+        if reflectance:
+            self._check_reflectance(section, key, raw, raw)
+        elif np.all(np.isfinite(raw)) and raw.min() < 0:
+            raise section.error(key, "a negative spectral value; an emitted spectrum is >= 0")
         try:
-            values = resample_spectra(wl, raw).values[0]
+            check_wavelengths(wl)
         except SimError as error:
             raise section.error(key, str(error)) from None
-        if reflectance:
-            self._check_reflectance(section, key, raw, values)
-            values = np.clip(values, 0.0, 1.0)  # interpolation overshoot of valid data
-        elif raw.min() < 0:
-            raise section.error(key, "a negative spectral value; an emitted spectrum is >= 0")
-        return np.clip(values, 0.0, None)
+        problem = rule_problem(wl, rule)
+        if problem is not None:
+            raise section.error(INTERPOLATION_KEY, f"{problem}; allowed for this table: "
+                                f"{', '.join(map(repr, applicable_rules(wl)))}")
+        try:
+            table = SpectralTable(wl, raw, rule, 1.0 if reflectance else np.inf)
+            return table.on_grid().values, table
+        except SimError as error:
+            raise section.error(key, str(error)) from None
 
     @staticmethod
     def _check_reflectance(section, key, raw, values):
@@ -192,10 +219,10 @@ def load_scene(path: str | Path) -> Scene:
     materials, index = [], {}
     for material_name in materials_section.data:
         m = materials_section.table(material_name)
-        m.only(("reflectance",))
-        rho = reader.spectrum(m, "reflectance", reflectance=True)
+        m.only(("reflectance", INTERPOLATION_KEY))
+        rho, table = reader.spectrum(m, "reflectance", reflectance=True)
         index[material_name] = len(materials)
-        materials.append(Material(material_name, rho))
+        materials.append(Material(material_name, rho, table))
     if not materials:
         raise InputError(f"{path}: key 'materials': no material; define at least one")
 
@@ -225,10 +252,11 @@ def load_scene(path: str | Path) -> Scene:
         s = TomlSection(path, item, f"luminaires[{i}]")
         kind = s.choice("kind", LUMINAIRE_KINDS)
         geometry_keys = ("corners", "normal") if kind == "area" else ("position", "axis", "aim")
-        s.only(("name", "kind", "spectrum", "photometry", "rotate_deg") + geometry_keys
-               + SCALE_KINDS)
+        s.only(("name", "kind", "spectrum", INTERPOLATION_KEY, "photometry", "rotate_deg")
+               + geometry_keys + SCALE_KINDS)
         lum_name = s.string("name", f"luminaire{i}")
-        spectrum = reader.spectrum(s, "spectrum", reflectance=False, allow_channels=True)
+        spectrum, table = reader.spectrum(s, "spectrum", reflectance=False,
+                                          allow_channels=True)
         scales = [k for k in SCALE_KINDS if s.has(k)]
         if len(scales) > 1:
             raise s.error(scales[1], f"give one of {', '.join(SCALE_KINDS)}, not "
@@ -236,7 +264,7 @@ def load_scene(path: str | Path) -> Scene:
         scale = (scales[0], s.number(scales[0], 0.0)) if scales else None
         photometric = reader.photometry(s, kind)
         try:
-            emission = Emission(spectrum, scale)
+            emission = Emission(spectrum, scale, table)
             if kind == "area":
                 normal = reader.vector(s, "normal")
                 extra = {}

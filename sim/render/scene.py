@@ -7,6 +7,9 @@ read them. Units: metres, spectra on :data:`sim.spectral_grid.CANONICAL_GRID`.
 Conventions:
 
 - materials are Lambertian and two-sided; ``reflectance`` is (W,) in 0..1;
+  a material (or an emission) read from a scene's table also keeps that
+  :class:`~sim.spectral_tables.SpectralTable` (its points and the rule that
+  joined them), so the rule can be reported and enters the transport key;
 - a :class:`Surface` holds triangles (n, 3, 3) with one material index per
   triangle; ``one_sided`` surfaces (a box seen from inside, a closed cube,
   sphere or watertight mesh) reflect only on the side their triangle normal
@@ -39,6 +42,7 @@ import numpy as np
 from sim.errors import SceneError
 from sim.render.distribution import ISOTROPIC, Distribution
 from sim.spectral_grid import CANONICAL_GRID
+from sim.spectral_tables import SpectralTable
 
 CHANNELS_SPECTRUM = "channels"
 """The spectrum name of the characterised multi-channel luminaire."""
@@ -73,10 +77,12 @@ def _unit(value, name: str) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Material:
-    """A Lambertian two-sided material; ``reflectance`` (W,) in 0..1 on the canonical grid."""
+    """A Lambertian two-sided material; ``reflectance`` (W,) in 0..1 on the canonical grid;
+    ``table``: the scene's table it was joined from, if any."""
 
     name: str
     reflectance: np.ndarray
+    table: SpectralTable | None = None
 
     def __post_init__(self):
         rho = np.asarray(self.reflectance, dtype=np.float64)
@@ -118,11 +124,13 @@ class Emission:
     """What a luminaire emits: a spectrum and, optionally, the photometric level it has.
 
     ``spectrum``: ``"channels"`` or (W,) non-negative; ``scale``: ``None``
-    (absolute) or ``(kind, value)`` with ``kind`` in :data:`SCALE_KINDS`.
+    (absolute) or ``(kind, value)`` with ``kind`` in :data:`SCALE_KINDS`; ``table``: the
+    scene's table the spectrum was joined from, if any.
     """
 
     spectrum: object
     scale: tuple | None = None
+    table: SpectralTable | None = None
 
     def __post_init__(self):
         if isinstance(self.spectrum, str):

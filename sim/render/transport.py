@@ -119,17 +119,19 @@ transport of older estimators is solved again rather than mixed with new ones.""
 
 
 def transport_key(scene: Scene, settings: TransportSettings, band_keep) -> str:
-    """The hash of everything a solved transport depends on: geometry, materials,
-    luminaires and their distributions, camera, sensors, settings and bands kept."""
+    """The hash of everything a solved transport depends on: geometry, materials (with the
+    rule that joined a scene table's points), luminaires and their distributions, camera,
+    sensors, settings and bands kept."""
     parts = [scene.name, f"estimators {ESTIMATORS}"]
     for m in scene.materials:
-        parts += [m.name, m.reflectance]
+        parts += [m.name, m.reflectance, _interpolation(m.table)]
     for s in scene.surfaces:
         parts += [s.name, s.triangles, s.material, s.one_sided]
     for lum in scene.luminaires:
         e = lum.emission
         parts += [type(lum).__name__, lum.name, lum.distribution.key(),
-                  e.spectrum if isinstance(e.spectrum, str) else np.asarray(e.spectrum), e.scale]
+                  e.spectrum if isinstance(e.spectrum, str) else np.asarray(e.spectrum), e.scale,
+                  _interpolation(e.table)]
         if isinstance(lum, AreaLuminaire):
             parts += [lum.corners, lum.normal]
         else:
@@ -141,6 +143,11 @@ def transport_key(scene: Scene, settings: TransportSettings, band_keep) -> str:
         parts += [s.name, s.position, s.normal]
     parts += [sorted(settings.key_fields().items()), np.asarray(band_keep)]
     return digest(*parts)
+
+
+def _interpolation(table) -> str:
+    """A scene table's joining rule for the key ("" for a spectrum given on the grid)."""
+    return "" if table is None else table.interpolation
 
 
 def camera_rays(camera, spp: int, rows: slice, rng: np.random.Generator):

@@ -15,7 +15,8 @@ from sim.render.scene import (
     Scene,
     Sensor,
 )
-from sim.spectral_grid import CANONICAL_GRID, resample_spectra
+from sim.spectral_grid import CANONICAL_GRID
+from sim.spectral_tables import table_to_grid
 
 CORNELL_WL = [400, 440, 480, 520, 560, 600, 640, 680, 700]
 CORNELL = {
@@ -26,7 +27,8 @@ CORNELL = {
 
 
 def cornell_materials():
-    return tuple(Material(name, np.clip(resample_spectra(CORNELL_WL, v).values[0], 0, 1))
+    """The published points joined linearly, as the scene file's default joins them."""
+    return tuple(Material(name, table_to_grid(CORNELL_WL, v, "linear", 1.0).values)
                  for name, v in CORNELL.items())
 
 
