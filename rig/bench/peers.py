@@ -30,7 +30,9 @@ from rig.bench.render import (
     _image,
     channel_model,
     delta_E00,
+    region_means,
     scene_at,
+    whole_regions,
 )
 from sim.datasets import K_M_LM_PER_W
 from sim.render import solve_transport, transport_settings
@@ -41,6 +43,9 @@ from sim.spectral_grid import CANONICAL_GRID
 
 MITSUBA_SPP = (64, 256, 1024, 4096)
 MITSUBA_VARIANT = "llvm_ad_spectral"
+MITSUBA_AGREEMENT_SPP = 8192
+"""Mitsuba's samples for :func:`table_agreement`: its per-pixel noise about ΔE00 0.5, its
+8 x 8-region noise about 0.06, both well below the targets (1.5 and 0.5)."""
 
 
 def _write_ply(path: Path, triangles: np.ndarray) -> None:
@@ -119,8 +124,9 @@ def radiance_spectra(scene, spectra) -> dict:
     return out
 
 
-def mitsuba_rows(scene, spectra, reference, mask, spp_ladder=MITSUBA_SPP) -> list[dict]:
-    """Mitsuba's seconds and ΔE00 against our reference at each spp of the ladder."""
+def mitsuba_images(scene, spectra, spp_ladder):
+    """(spp, seconds, XYZ (H, W, 3) with Y in cd/m^2) of Mitsuba's render at each spp of
+    the ladder, the scene loaded and its kernels compiled once, outside the timing."""
     import drjit as dr
     import mitsuba as mi
 
@@ -128,26 +134,90 @@ def mitsuba_rows(scene, spectra, reference, mask, spp_ladder=MITSUBA_SPP) -> lis
     # Mitsuba normalises its XYZ film by integral ybar dl over 360..830 nm, its CIE range
     scale = K_M_LM_PER_W * float(mi.MI_CIE_Y_NORMALIZATION) ** -1 if hasattr(
         mi, "MI_CIE_Y_NORMALIZATION") else K_M_LM_PER_W * 106.856895
-    rows = []
     with tempfile.TemporaryDirectory(prefix="rig-mitsuba-") as folder:
         description = mitsuba_scene(scene, radiance_spectra(scene, spectra), Path(folder))
         loaded = mi.load_dict(description)
-        warm = mi.render(loaded, spp=4)  # compile the kernels once, outside the timing
+        warm = mi.render(loaded, spp=4)
         dr.eval(warm)
         for spp in spp_ladder:
             started = time.perf_counter()
             image = mi.render(loaded, spp=spp)
             XYZ = np.array(image, dtype=np.float64)
             seconds = time.perf_counter() - started
-            XYZ = XYZ[..., :3] * scale
-            dE = delta_E00(XYZ, reference, mask)
-            rows.append({"peer": f"Mitsuba {mi.__version__} {MITSUBA_VARIANT} path",
-                         "spp": spp, "seconds": seconds, "mean_dE00": float(dE.mean()),
-                         "p95_dE00": float(np.percentile(dE, 95)),
-                         "mean_Y_ratio": float(XYZ[..., 1][mask].mean()
-                                               / reference[..., 1][mask].mean()),
-                         "threads": os.cpu_count()})
+            yield spp, seconds, XYZ[..., :3] * scale
+
+
+def mitsuba_peer() -> str:
+    import mitsuba as mi
+
+    return f"Mitsuba {mi.__version__} {MITSUBA_VARIANT} path"
+
+
+def mitsuba_rows(scene, spectra, reference, mask, spp_ladder=MITSUBA_SPP) -> list[dict]:
+    """Mitsuba's seconds and ΔE00 against our reference at each spp of the ladder."""
+    rows = []
+    for spp, seconds, XYZ in mitsuba_images(scene, spectra, spp_ladder):
+        dE = delta_E00(XYZ, reference, mask)
+        rows.append({"peer": mitsuba_peer(), "spp": spp, "seconds": seconds,
+                     "mean_dE00": float(dE.mean()), "p95_dE00": float(np.percentile(dE, 95)),
+                     "mean_Y_ratio": float(XYZ[..., 1][mask].mean()
+                                           / reference[..., 1][mask].mean()),
+                     "threads": os.cpu_count()})
     return rows
+
+
+def table_agreement(spp: int = MITSUBA_AGREEMENT_SPP, rules=("linear", "cubic"),
+                    qualities=("normal", "reference"), progress=print) -> dict:
+    """The Cornell box with its 9 published points, against Mitsuba 3 (unlimited depth,
+    ``spp``) given the points joined linearly at 1 nm, as Mitsuba's own ``irregular``
+    spectrum joins them: our image with the points joined by each of ``rules`` at each of
+    ``qualities`` (``reference``: :data:`rig.bench.render.REFERENCE`). Mean ΔE00 per pixel
+    and worst ΔE00 of the 8 x 8-pixel region means, the luminaire's pixels (and regions
+    touching them) left out, Mitsuba's image as the white's reference."""
+    from dataclasses import replace
+
+    model = channel_model()
+    scene = scene_at("cornell-box", 256, 256)
+    linear = [m for m in scene.materials if m.table is not None
+              and m.table.interpolation == "linear"]
+    if len(linear) != len(scene.materials):
+        raise ValueError("the Cornell box's materials are expected as linear tables")
+    rows, mitsuba = [], None
+    for rule in rules:
+        joined = replace(scene, materials=tuple(
+            replace(m, reflectance=m.table.on_grid(rule).values,
+                    table=replace(m.table, interpolation=rule)) for m in scene.materials))
+        for quality in qualities:
+            progress(f"cornell-box: ours, tables joined {rule!r}, {quality}")
+            settings = REFERENCE if quality == "reference" else transport_settings(quality)
+            started = time.perf_counter()
+            solved = solve_transport(joined, settings)
+            seconds = time.perf_counter() - started
+            synthesis, ours, mask = _image(solved, model)
+            if mitsuba is None:  # once: Mitsuba always gets the linear tables
+                progress(f"cornell-box: Mitsuba 3 at {spp} spp, tables joined 'linear'")
+                _, mitsuba_seconds, mitsuba = next(iter(mitsuba_images(
+                    scene, synthesis.spectra(PATTERN), (spp,))))
+            dE = delta_E00(ours, mitsuba, mask)
+            dE_regions = delta_E00(region_means(ours, 8), region_means(mitsuba, 8),
+                                   whole_regions(mask, 8))
+            rows.append({"rule": rule, "quality": quality, "seconds": seconds,
+                         "mean_dE00": float(dE.mean()),
+                         "worst_region_dE00": float(dE_regions.max())})
+    return {"scene": "cornell-box", "pattern": "R=600,G=1000,B=1000,Y=1000",
+            "peer": mitsuba_peer(), "spp": spp, "peer_seconds": mitsuba_seconds,
+            "rows": rows}
+
+
+def format_table_agreement(result: dict) -> str:
+    lines = [f"{result['scene']}, pattern {result['pattern']}, 256 x 256: ours against "
+             f"{result['peer']} at {result['spp']} spp ({result['peer_seconds']:.0f} s), "
+             "its tables joined 'linear' at 1 nm"]
+    for r in result["rows"]:
+        lines.append(f"ours, tables {r['rule']:<8} {r['quality']:<10} {r['seconds']:>7.1f} s  "
+                     f"mean ΔE00 {r['mean_dE00']:.2f}  worst 8x8 region ΔE00 "
+                     f"{r['worst_region_dE00']:.2f}")
+    return "\n".join(lines)
 
 
 def radiance_rows(name, scene, spectra, ours_seconds, ours_lx) -> list[dict]:

@@ -61,6 +61,23 @@ def delta_E00(XYZ, reference, mask) -> np.ndarray:
                    "ciede2000")
 
 
+def _regions(x, size: int) -> np.ndarray:
+    """``x`` (H, W, ...) as (H // size, size, W // size, size, ...) regions (the edge's
+    partial regions dropped)."""
+    h, w = x.shape[0] // size, x.shape[1] // size
+    return x[:size * h, :size * w].reshape(h, size, w, size, *x.shape[2:])
+
+
+def region_means(x, size: int) -> np.ndarray:
+    """Means of ``x`` (H, W, ...) over ``size`` x ``size``-pixel regions."""
+    return _regions(x, size).mean(axis=(1, 3))
+
+
+def whole_regions(mask, size: int) -> np.ndarray:
+    """Whether each ``size`` x ``size``-pixel region lies wholly in ``mask`` (H, W)."""
+    return _regions(mask, size).all(axis=(1, 3))
+
+
 def _image(solved, model):
     synthesis = ChannelSynthesis(solved, model)
     XYZ = synthesis.image_XYZ_exact(PATTERN)  # errors measured on the 1 nm synthesis
@@ -278,13 +295,7 @@ def convergence_row(name, scene128, model):
     seconds = time.perf_counter() - started
     _, A, mask = _image(rad, model)
     _, B, _ = _image(path, model)
-    h, w = A.shape[0] // 2, A.shape[1] // 2
-
-    def blocks(x):
-        return x[:2 * h, :2 * w].reshape(h, 2, w, 2, -1).mean(axis=(1, 3))
-
-    block_mask = mask[:2 * h, :2 * w].reshape(h, 2, w, 2).all(axis=(1, 3))
-    dE = delta_E00(blocks(A), blocks(B), block_mask)
+    dE = delta_E00(region_means(A, 2), region_means(B, 2), whole_regions(mask, 2))
     sa = ChannelSynthesis(rad, model).sensor_XYZ(PATTERN)[0, :, 1]
     sb = ChannelSynthesis(path, model).sensor_XYZ(PATTERN)[0, :, 1]
     return {"scene": name, "mean_dE00": float(dE.mean()), "p95_dE00": float(np.percentile(dE, 95)),

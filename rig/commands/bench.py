@@ -64,22 +64,40 @@ def register(subparsers) -> None:
     peers_parser.add_argument("--quality", default="normal",
                               choices=("draft", "normal", "high"),
                               help="our renderer's quality to set against them")
-    peers_parser.add_argument("--spp", default="256,1024,4096",
-                              help="Mitsuba's samples per pixel, comma-separated")
+    peers_parser.add_argument("--spp", default=None,
+                              help="Mitsuba's samples per pixel, comma-separated (default "
+                                   "256,1024,4096; with --tables one number, default 8192)")
+    peers_parser.add_argument("--tables", action="store_true",
+                              help="instead: the Cornell box's 9 published points joined "
+                                   "linearly and by the cubic spline against Mitsuba given "
+                                   "them joined linearly (mean and worst 8x8-region ΔE00)")
     peers_parser.set_defaults(func=run_peers)
 
 
 def run_peers(args) -> int:
-    from rig.bench.peers import format_peers, run_peers
+    from rig.bench.peers import (
+        MITSUBA_AGREEMENT_SPP,
+        MITSUBA_SPP,
+        format_peers,
+        format_table_agreement,
+        run_peers,
+        table_agreement,
+    )
     from rig.errors import InputError
 
+    text = args.spp or ",".join(map(str, (MITSUBA_AGREEMENT_SPP,) if args.tables
+                                    else MITSUBA_SPP[1:]))
     try:
-        spp = tuple(int(v) for v in args.spp.split(","))
+        spp = tuple(int(v) for v in text.split(","))
     except ValueError:
-        raise InputError(f"--spp {args.spp!r}: expected whole numbers such as "
+        raise InputError(f"--spp {text!r}: expected whole numbers such as "
                          "256,1024,4096") from None
-    if not spp or min(spp) < 1:
-        raise InputError(f"--spp {args.spp!r}: expected whole numbers >= 1")
+    if not spp or min(spp) < 1 or (args.tables and len(spp) != 1):
+        raise InputError(f"--spp {text!r}: expected whole numbers >= 1 (one with --tables)")
+    if args.tables:
+        result = table_agreement(spp[0], progress=lambda line: print(
+            f"rig bench peers: {line}", file=sys.stderr, flush=True))
+        return show(args, result, "synthetic RGBY channels", format_table_agreement)
     result = run_peers(args.quality, spp,
                        progress=lambda text: print(f"rig bench peers: {text}",
                                                    file=sys.stderr, flush=True))

@@ -65,3 +65,15 @@ def test_mitsuba_sees_the_same_light_as_we_do():
     mask = np.ones(ours.shape[:2], bool)
     row = mitsuba_rows(scene, solved.component_spectra(), ours, mask, (256,))[0]
     assert row["mean_Y_ratio"] == pytest.approx(1.0, abs=0.03)
+
+
+def test_regions_are_the_means_of_whole_blocks_and_the_mask_keeps_only_whole_ones():
+    from rig.bench.render import region_means, whole_regions
+
+    x = np.arange(10 * 12 * 3, dtype=float).reshape(10, 12, 3)
+    means = region_means(x, 4)  # the edge's partial rows (8, 9) are dropped
+    assert means.shape == (2, 3, 3)
+    np.testing.assert_allclose(means[1, 2], x[4:8, 8:12].reshape(-1, 3).mean(axis=0))
+    mask = np.ones((10, 12), bool)
+    mask[5, 1] = False  # a luminaire pixel: its whole region is left out
+    assert whole_regions(mask, 4).tolist() == [[True, True, True], [False, True, True]]

@@ -24,25 +24,12 @@ from sim.spectral_grid import CANONICAL_GRID
 from sim.spectral_tables import SpectralTable, reflectance_shift_delta_E00, table_to_grid
 
 from .scenes import CORNELL, CORNELL_WL, FIXTURES
+from .test_scene_files import BASE
 
 GRID = CANONICAL_GRID.wavelengths_nm
 CHANNELS = FIXTURES.parents[1] / "fixtures" / "spectra" / "rgby-channels-synthetic.csv"
 
-SCENE = """
-[scene]
-name = "t"
-[materials.paint]
-reflectance = {{ wavelength_nm = {wl}, value = {values} }}
-{rule}
-[[surfaces]]
-shape = "quad"
-corners = [[0, 0, 0], [1, 0, 0], [1, 0, 1], [0, 0, 1]]
-material = "paint"
-[[luminaires]]
-kind = "point"
-position = [0.5, 1, 0.5]
-spectrum = "D65"
-intensity_cd = 100
+SENSOR = """
 [[sensors]]
 name = "floor"
 position = [0.5, 0.001, 0.5]
@@ -50,10 +37,16 @@ normal = [0, 1, 0]
 """
 
 
+def scene_text(wl, values, rule=""):
+    """test_scene_files' scene with its material 'white' tabulated, and a sensor."""
+    table = (f"reflectance = {{ wavelength_nm = {[float(w) for w in wl]}, value = "
+             f"{[float(v) for v in values]} }}\n{rule}")
+    return BASE.replace("reflectance = 0.5", table) + SENSOR
+
+
 def scene_file(tmp_path, wl, values, rule="", name="scene.toml"):
     path = tmp_path / name
-    path.write_text(SCENE.format(wl=[float(w) for w in wl], values=[float(v) for v in values],
-                                 rule=rule))
+    path.write_text(scene_text(wl, values, rule))
     return path
 
 
@@ -113,9 +106,9 @@ def test_each_rule_is_colour_sciences_interpolator(tmp_path, rule, interpolator)
 
 
 @pytest.mark.parametrize("rule, message", [
-    ('"spline"', r"key 'materials.paint.interpolation': 'spline' is not allowed; allowed "
+    ('"spline"', r"key 'materials.white.interpolation': 'spline' is not allowed; allowed "
                  r"values: 'linear', 'sprague', 'cubic'$"),
-    ('"sprague"', r"key 'materials.paint.interpolation': 'sprague' needs equally spaced "
+    ('"sprague"', r"key 'materials.white.interpolation': 'sprague' needs equally spaced "
                   r"wavelengths, the table's steps are 20-40 nm; allowed for this table: "
                   r"'linear', 'cubic'$"),
 ])
@@ -128,8 +121,8 @@ def test_a_bad_rule_is_one_line_naming_file_key_and_allowed_values(tmp_path, rul
 
 def test_a_rule_beside_a_spectrum_that_is_no_table_is_refused(tmp_path):
     path = tmp_path / "scene.toml"
-    path.write_text(SCENE.format(wl=[400.0, 700.0], values=[0.5, 0.5], rule="")
-                    .replace('spectrum = "D65"', 'spectrum = "D65"\ninterpolation = "cubic"'))
+    path.write_text(scene_text([400.0, 700.0], [0.5, 0.5]).replace(
+        'spectrum = "D65"', 'spectrum = "D65"\ninterpolation = "cubic"'))
     with pytest.raises(InputError, match=r"key 'luminaires\[0\].interpolation': only allowed "
                                          r"with a tabulated spectrum"):
         load_scene(path)
@@ -139,7 +132,7 @@ def test_an_emitted_table_takes_the_rule_too(tmp_path):
     (tmp_path / "lamp.csv").write_text("wavelength_nm,lamp\n" + "".join(
         f"{w},{v}\n" for w, v in zip(range(380, 781, 50), [1, 3, 2, 5, 4, 6, 2, 3, 1],
                                      strict=True)))
-    text = SCENE.format(wl=[400.0, 700.0], values=[0.5, 0.5], rule="").replace(
+    text = scene_text([400.0, 700.0], [0.5, 0.5]).replace(
         'spectrum = "D65"', 'spectrum = "lamp.csv"\ninterpolation = "sprague"')
     (tmp_path / "scene.toml").write_text(text)
     emission = load_scene(tmp_path / "scene.toml").luminaires[0].emission
@@ -153,9 +146,9 @@ def test_the_rule_enters_the_transport_key(tmp_path):
     scene = load_scene(scene_file(tmp_path, CORNELL_WL, CORNELL["red"]))
     settings_ = TransportSettings()
     keep = np.ones(settings_.band_count, bool)
-    paint = scene.materials[0]
+    white = scene.materials[0]
     # the same reflectance, stated as joined by another rule: another key
-    restated = replace(scene, materials=(replace(paint, table=replace(paint.table,
+    restated = replace(scene, materials=(replace(white, table=replace(white.table,
                                                                       interpolation="cubic")),))
     cubic = load_scene(scene_file(tmp_path, CORNELL_WL, CORNELL["red"],
                                   'interpolation = "cubic"', "cubic.toml"))
@@ -174,7 +167,7 @@ def test_a_cubic_overshoot_is_clipped_and_said(tmp_path):
     assert clipped.samples == int(np.sum((raw > 1) | (raw < 0)))
     assert abs(clipped.worst_value - 0.5) == pytest.approx(np.max(np.abs(raw - 0.5)))
     (line,) = table_notes(scene, illuminant_on("D65"))
-    assert line.startswith("material 'paint': 7 points 400-700 nm, steps up to 50 nm, joined "
+    assert line.startswith("material 'white': 7 points 400-700 nm, steps up to 50 nm, joined "
                            "'cubic'; 'linear' would move its colour under the scene's light by "
                            "ΔE00 ")
     assert line.endswith(f"; its 'cubic' values overshoot to {clipped.worst_value:.4g} at "
