@@ -30,6 +30,7 @@ from rig.bench.render import (
     _image,
     channel_model,
     delta_E00,
+    grown,
     region_means,
     scene_at,
     whole_regions,
@@ -172,8 +173,9 @@ def table_agreement(spp: int = MITSUBA_AGREEMENT_SPP, rules=("linear", "cubic"),
     ``spp``) given the points joined linearly at 1 nm, as Mitsuba's own ``irregular``
     spectrum joins them: our image with the points joined by each of ``rules`` at each of
     ``qualities`` (``reference``: :data:`rig.bench.render.REFERENCE`). Mean ΔE00 per pixel
-    and worst ΔE00 of the 8 x 8-pixel region means, the luminaire's pixels (and regions
-    touching them) left out, Mitsuba's image as the white's reference."""
+    and worst ΔE00 of the 8 x 8-pixel region means, the luminaire's pixels (those our samples
+    saw, grown by one pixel for the edge's partly covered ones: :func:`grown`) and the
+    regions touching them left out, Mitsuba's image as the white's reference."""
     from dataclasses import replace
 
     model = channel_model()
@@ -193,7 +195,8 @@ def table_agreement(spp: int = MITSUBA_AGREEMENT_SPP, rules=("linear", "cubic"),
             started = time.perf_counter()
             solved = solve_transport(joined, settings)
             seconds = time.perf_counter() - started
-            synthesis, ours, mask = _image(solved, model)
+            synthesis, ours, _ = _image(solved, model)
+            mask = ~grown(solved.luminaire_pixels())
             if mitsuba is None:  # once: Mitsuba always gets the linear tables
                 progress(f"cornell-box: Mitsuba 3 at {spp} spp, tables joined 'linear'")
                 _, mitsuba_seconds, mitsuba = next(iter(mitsuba_images(
@@ -203,7 +206,10 @@ def table_agreement(spp: int = MITSUBA_AGREEMENT_SPP, rules=("linear", "cubic"),
                                    whole_regions(mask, 8))
             rows.append({"rule": rule, "quality": quality, "seconds": seconds,
                          "mean_dE00": float(dE.mean()),
-                         "worst_region_dE00": float(dE_regions.max())})
+                         "worst_region_dE00": float(dE_regions.max()),
+                         "p95_region_dE00": float(np.percentile(dE_regions, 95)),
+                         "regions": int(dE_regions.size),
+                         "regions_over_half": int(np.sum(dE_regions > 0.5))})
     return {"scene": "cornell-box", "pattern": "R=600,G=1000,B=1000,Y=1000",
             "peer": mitsuba_peer(), "spp": spp, "peer_seconds": mitsuba_seconds,
             "rows": rows}
@@ -215,8 +221,9 @@ def format_table_agreement(result: dict) -> str:
              "its tables joined 'linear' at 1 nm"]
     for r in result["rows"]:
         lines.append(f"ours, tables {r['rule']:<8} {r['quality']:<10} {r['seconds']:>7.1f} s  "
-                     f"mean ΔE00 {r['mean_dE00']:.2f}  worst 8x8 region ΔE00 "
-                     f"{r['worst_region_dE00']:.2f}")
+                     f"mean ΔE00 {r['mean_dE00']:.2f}  8x8 regions: worst ΔE00 "
+                     f"{r['worst_region_dE00']:.2f}, p95 {r['p95_region_dE00']:.2f}, "
+                     f"{r['regions_over_half']} of {r['regions']} over 0.5")
     return "\n".join(lines)
 
 

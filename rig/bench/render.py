@@ -78,6 +78,20 @@ def whole_regions(mask, size: int) -> np.ndarray:
     return _regions(mask, size).all(axis=(1, 3))
 
 
+def grown(pixels, by: int = 1) -> np.ndarray:
+    """(H, W) bool ``pixels`` grown by ``by`` pixels into their 8 neighbours: a luminaire's
+    pixels with every pixel its edge may cover in part (one our few samples per pixel can all
+    miss and a peer's thousands do not)."""
+    out = np.asarray(pixels, bool).copy()
+    for _ in range(by):
+        padded = np.pad(out, 1)
+        out = np.zeros_like(out)
+        for dy in (0, 1, 2):
+            for dx in (0, 1, 2):
+                out |= padded[dy:dy + out.shape[0], dx:dx + out.shape[1]]
+    return out
+
+
 def _image(solved, model):
     synthesis = ChannelSynthesis(solved, model)
     XYZ = synthesis.image_XYZ_exact(PATTERN)  # errors measured on the 1 nm synthesis

@@ -77,3 +77,13 @@ def test_regions_are_the_means_of_whole_blocks_and_the_mask_keeps_only_whole_one
     mask = np.ones((10, 12), bool)
     mask[5, 1] = False  # a luminaire pixel: its whole region is left out
     assert whole_regions(mask, 4).tolist() == [[True, True, True], [False, True, True]]
+
+
+def test_the_luminaires_pixels_grow_by_one_into_their_eight_neighbours():
+    from rig.bench.render import grown
+
+    pixels = np.zeros((5, 6), bool)
+    pixels[2, 3] = True
+    out = grown(pixels)
+    assert out.sum() == 9 and out[1:4, 2:5].all()
+    assert grown(pixels, 2).sum() == 25  # rows 0-4, columns 1-5
