@@ -239,7 +239,9 @@ def run_render_patterns(args) -> int:
         Progress,
         channels_from_store,
         scene_channel_model,
+        scene_light,
         solved_transport,
+        table_notes,
     )
     from rig.config.scenes import load_scene
     from rig.io.images import default_exposure
@@ -290,12 +292,14 @@ def run_render_patterns(args) -> int:
                          f": channel {'RGBY'[col]} level {levels[row, col]} is outside the "
                          f"characterised 0..{model.highest_level[col]} of run {char_run}")
     out = prepare_output_dir(args.out)
+    full = model.highest_level
+    for line in table_notes(scene, scene_light(scene, model, full), _pattern_text(full)):
+        print(f"rig render: {line}", file=sys.stderr)
     settings = transport_settings(args.quality, method=args.method)
     solved, cached = solved_transport(scene, settings, args.cache, not args.no_cache,
                                       Progress("rig render"))
     synthesis = ChannelSynthesis(solved, model)
     synthesis.image_basis()
-    full = model.highest_level
     exposure = args.exposure or default_exposure(synthesis.image(full),
                                                  solved.luminaire_pixels())
     virtual = channels.virtual or record.virtual
