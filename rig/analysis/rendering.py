@@ -13,7 +13,10 @@
   the other interpolation rules would move its colour under the scene's light;
 - :func:`solved_transport` solves a scene's transport once and keeps it in
   the cache folder (:func:`cache_folder`), keyed by the transport's hash, so a
-  second render of the same scene with another pattern traces no ray.
+  second render of the same scene with another pattern traces no ray. The hash
+  covers the renderer's own sources (:func:`sim.render.transport.code_digest`),
+  and each file holds its key, compared on load: an entry written by other code,
+  or copied under another name, is solved again, never served.
 """
 
 from __future__ import annotations
@@ -238,9 +241,10 @@ def table_notes(scene, light: np.ndarray | None, pattern_text: str = "") -> list
 def cache_folder(override=None) -> Path:
     """``override``, else ``$XDG_CACHE_HOME/spectral-rig/transport``, else
     ``~/.cache/spectral-rig/transport``."""
-    from sim.render.kernel import user_cache
-
-    return Path(override) if override else user_cache("transport")
+    if override:
+        return Path(override)
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "spectral-rig" / "transport"
 
 
 class Progress:
@@ -274,9 +278,9 @@ def solved_transport(scene, settings: TransportSettings, cache=None, use_cache=T
     path = cache_folder(cache) / f"{key}.npz"
     if use_cache and path.is_file():
         try:
-            return SolvedTransport.load(path), True
-        except (OSError, ValueError, KeyError):
-            path.unlink(missing_ok=True)  # a damaged entry: solve again
+            return SolvedTransport.load(path, key), True
+        except (OSError, ValueError, KeyError):  # (RenderError is a ValueError)
+            path.unlink(missing_ok=True)  # damaged, or another key's: solve again
     solved = solve_transport(scene, settings, progress=progress)
     if use_cache:
         path.parent.mkdir(parents=True, exist_ok=True)

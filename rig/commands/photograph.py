@@ -7,8 +7,11 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from rig.commands import add_command
+from rig.commands import MAX_ID, add_command, whole_number
 from rig.errors import InputError
+
+MAX_EXPOSURE_S = 3600.0
+"""The longest exposure the virtual camera takes, s (an hour; 1e300 s overflowed)."""
 
 
 def register(subparsers) -> None:
@@ -30,8 +33,9 @@ def register(subparsers) -> None:
                         help="spectral sensitivities: nikon-5100 (default) or sigma-sdmerill")
     parser.add_argument("--lab", metavar="LAB.toml",
                         help="virtual lab parameters (default: the built-in lab)")
-    parser.add_argument("--seed", type=int, default=1, help="noise seed (default 1); the same "
-                        "seed gives the same photograph")
+    parser.add_argument("--seed", type=whole_number(0, MAX_ID), default=1,
+                        help="noise seed (default 1); the same seed gives the same "
+                        "photograph")
     parser.add_argument("--exposure-time", type=float, metavar="S",
                         help="exposure time in s (default: metered, the 99th percentile at "
                         "80 %% of saturation)")
@@ -58,21 +62,19 @@ def _patterns(args, names) -> list[tuple[str, list[int]]]:
 
 
 def run(args) -> int:
-    import numpy as np
 
     from rig.analysis.rendering import Progress, solved_transport
-    from rig.analysis.virtual_camera import check_lab_levels, photograph_pattern
+    from rig.analysis.virtual_camera import check_lab_levels
     from rig.config.scenes import load_scene
     from rig.config.virtual_lab import load_virtual_lab
     from rig.io.output import check_output_path, prepare_output_dir
-    from rig.io.photos import write_virtual_photo
     from sim.camera import Camera, Vignetting
     from sim.errors import SimError
     from sim.render import transport_settings
 
-    if args.exposure_time is not None and not (np.isfinite(args.exposure_time)
-                                               and args.exposure_time > 0):
-        raise InputError(f"--exposure-time {args.exposure_time}: expected seconds > 0")
+    if args.exposure_time is not None and not (0 < args.exposure_time <= MAX_EXPOSURE_S):
+        raise InputError(f"--exposure-time {args.exposure_time}: expected seconds > 0 and "
+                         f"<= {MAX_EXPOSURE_S:g}")
     lab = load_virtual_lab(args.lab)
     names = lab.luminaire.names
     patterns = _patterns(args, names)
@@ -97,15 +99,27 @@ def run(args) -> int:
         raise InputError(f"--camera/--iso: {error}") from None
     solved, _ = solved_transport(scene, transport_settings(args.quality), args.cache,
                                  not args.no_cache, Progress("rig photograph"))
+    photograph_patterns(solved, lab, scene, patterns, targets, camera, seed=args.seed,
+                        exposure_time_s=args.exposure_time, quality=args.quality)
+    return 0
+
+
+def photograph_patterns(solved, lab, scene, patterns, targets, camera, *, seed: int = 1,
+                        exposure_time_s: float | None = None, quality: str = "high") -> None:
+    """Photograph each (stem, levels) of ``patterns`` with the virtual ``camera`` from one
+    solved transport of ``scene`` (solved at ``quality``) and write each to its target,
+    a 16-bit TIFF marked VIRTUAL; one line per photograph on stdout."""
+    from rig.analysis.virtual_camera import photograph_pattern
+    from rig.io.photos import write_virtual_photo
+
     print(f"rig photograph: VIRTUAL camera ({camera.settings()['sensitivities']}), "
           f"{scene.name}, lit by the virtual lab's luminaire", file=sys.stderr)
     for (_, levels), target in zip(patterns, targets, strict=True):
-        shot = photograph_pattern(solved, lab, levels, camera, seed=args.seed,
-                                  exposure_time_s=args.exposure_time)
-        extra = {**shot.metadata, "scene": scene.name, "transport_quality": args.quality,
+        shot = photograph_pattern(solved, lab, levels, camera, seed=seed,
+                                  exposure_time_s=exposure_time_s)
+        extra = {**shot.metadata, "scene": scene.name, "transport_quality": quality,
                  "transport_key": solved.key[:16]}
         write_virtual_photo(target, shot.photograph, extra)
         used = shot.photograph.camera
         print(f"{target}  VIRTUAL  {extra['pattern']}  exposure {used.exposure_time_s:.4g} s "
               f"ISO {used.iso:g}  saturated pixels {int(shot.photograph.saturated.sum())}")
-    return 0

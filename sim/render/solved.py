@@ -150,18 +150,20 @@ class SolvedTransport:
         out += comp.emission[:, None] * weights[unit, 0]
         return observer_constant(observer) * out
 
-    def sensor_XYZ(self, spectra, direct_only: bool = False) -> np.ndarray:
-        """(..., S, 3) sensor XYZ in lx from component spectra, each (W,) or (N, W)."""
+    def sensor_XYZ(self, spectra, direct_only: bool = False, observer=None) -> np.ndarray:
+        """(..., S, 3) sensor XYZ in lx from component spectra, each (W,) or (N, W); with
+        an ``observer`` (:class:`sim.camera.Observer`) its three signals instead (a colour
+        meter's filters: what it reads standing at the sensor)."""
         total = 0.0
         unit = len(self.material_names) + 1
         for comp, S in zip(self.components, spectra, strict=True):
-            W = self.weights(S, [unit])[..., 0, :, :]  # (..., 1 + kept, 3)
+            W = self.weights(S, [unit], observer)[..., 0, :, :]  # (..., 1 + kept, 3)
             coef = comp.sensor_coef
             if direct_only:
                 coef = coef.copy()
                 coef[:, 1:] = 0.0
             total = total + np.einsum("sk,...kc->...sc", coef, W)
-        return K_M_LM_PER_W * np.asarray(total)
+        return observer_constant(observer) * np.asarray(total)
 
     # -- storage ---------------------------------------------------------------------------
     def save(self, path) -> None:
@@ -187,12 +189,17 @@ class SolvedTransport:
             np.savez(handle, **arrays)
 
     @classmethod
-    def load(cls, path) -> SolvedTransport:
+    def load(cls, path, key: str | None = None) -> SolvedTransport:
+        """Read :meth:`save`'s file; with ``key``, refuse (:class:`RenderError`) a file that
+        holds the transport of another key (other code, another scene), whatever its name."""
         with np.load(path, allow_pickle=False) as data:
             meta = json.loads(bytes(data["meta"]).decode())
             if meta.get("format") != FORMAT_VERSION:
                 raise RenderError(f"{path}: transport format {meta.get('format')!r}, expected "
                                   f"{FORMAT_VERSION}; solve it again")
+            if key is not None and meta.get("key") != key:
+                raise RenderError(f"{path}: holds the transport of key "
+                                  f"{str(meta.get('key'))[:16]}, not {key[:16]}; solve it again")
             components = []
             for i, c in enumerate(meta["components"]):
                 spectrum = "channels" if c["channels"] else data[f"c{i}_spectrum"]

@@ -75,7 +75,8 @@ def test_an_unknown_run_is_bad_input(lab_db, rig, command):
 
 def test_a_characterisation_run_cannot_be_compared_without_simulation(lab_db, rig):
     status, _, err = rig("compare", "--db", lab_db, "--run", 1, "--characterization", 1)
-    assert status == 2
+    assert status == 2 and len(err.strip().splitlines()) == 1
+    assert "run 1: not simulated from run 1 yet; run rig simulate --run 1" in err
 
 
 def test_resume_of_a_completed_store_says_so(lab_db, rig):
@@ -108,7 +109,7 @@ def test_export_chooses_a_stream_of_a_two_stream_run(rig, tmp_path):
     shutil.copy(ROOT / "fixtures" / "stores" / "schema-v1.sqlite", db)
     upgrade_store(db)
     status, _, err = rig("export", "--db", db, "--run", 2, "--out", tmp_path / "x.csv")
-    assert status == 2 and "choose one with --stream (meter, spectrometer, simulated)" in err
+    assert status == 2 and "choose one with --stream (meter, spectrometer, tune, simulated)" in err
     for stream, columns in (("meter", "Ev_lx"), ("spectrometer", "780")):
         out = tmp_path / f"{stream}.parquet"
         status, _, err = rig("export", "--db", db, "--run", 2, "--stream", stream, "--out", out)

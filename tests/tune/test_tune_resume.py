@@ -1,0 +1,117 @@
+"""A tune killed (SIGKILL) mid-way resumes with ``rig resume`` and stores exactly what an
+uninterrupted tune stores: each step and each reading once, the same levels and values."""
+
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from rig.config.rigs import load_rig
+from rig.store.store import Store
+from rig.tune import session
+from rig.tune.loop import stored_steps
+from rig.tune.request import TuneRequest
+from tests.stores import count
+
+TARGET = "E=28,cct=3000"
+NEVER = ("--tolerance-de", "0.001", "--max-steps", "4", "--warmup-s", "1800", "--settle-s", "0")
+"""A tolerance no reading meets: four steps of 16 readings each, all of them run."""
+
+
+def steps_of(db, run_id=2):
+    with Store(db) as store:
+        tune, meter = stored_steps(store, run_id)
+        record = store.run(run_id)
+    return tune, {k: [tuple(r.values()) for r in v] for k, v in meter.items()}, record
+
+
+@pytest.fixture(scope="module")
+def whole(char_store, tmp_path_factory):
+    """The same tune, uninterrupted."""
+    db = tmp_path_factory.mktemp("whole") / "whole.sqlite"
+    shutil.copy(char_store, db)
+    request = TuneRequest(TARGET, 1, tolerance_de=0.001, max_steps=4, warmup_s=1800.0,
+                          settle_s=0.0)
+    outcome = session.start(db, request, load_rig("virtual"), progress=None)
+    assert outcome.status == "completed" and not outcome.converged and len(outcome.steps) == 4
+    return db
+
+
+@pytest.mark.parametrize("kill_at", [20, 48])
+def test_a_killed_tune_resumes_to_what_an_uninterrupted_one_stores(char_store, whole, tmp_path,
+                                                                   kill_at):
+    killed = tmp_path / "killed.sqlite"
+    shutil.copy(char_store, killed)
+    with open(tmp_path / "rig.log", "w") as log:
+        process = subprocess.Popen(
+            [sys.executable, "-m", "rig.cli", "tune", "--db", str(killed), "--characterization",
+             "1", "--target", TARGET, *NEVER], stdout=log, stderr=subprocess.STDOUT)
+        deadline = time.monotonic() + 60
+        while count(killed, "meter_readings") < kill_at:
+            assert process.poll() is None and time.monotonic() < deadline
+            time.sleep(0.002)
+        process.send_signal(signal.SIGKILL)
+        assert process.wait(timeout=10) == -signal.SIGKILL
+    tune, _, record = steps_of(killed)
+    assert record.status == "running" and len(tune) < 4  # died mid-way
+    done = subprocess.run([sys.executable, "-m", "rig.cli", "resume", "--db", str(killed)],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 1 and "not converged in 4 steps" in done.stdout, done.stderr
+    assert steps_of(killed)[:2] == steps_of(whole)[:2]
+    assert steps_of(killed)[2].status == "completed"
+
+
+def test_a_device_failure_stops_the_tune_and_resume_finishes_it(char_store, whole, tmp_path):
+    db = tmp_path / "failed.sqlite"
+    shutil.copy(char_store, db)
+    request = TuneRequest(TARGET, 1, tolerance_de=0.001, max_steps=4, warmup_s=1800.0,
+                          settle_s=0.0)
+    # the meter asks for a power cycle at its 20th reading (step 1, reading 4)
+    outcome = session.start(db, request, load_rig("virtual"), faults={"meter": "error=1@xyz#20"},
+                            progress=None)
+    assert outcome.status == "failed" and outcome.reason.startswith("step 1: meter: measure")
+    with Store(db) as store:
+        failures = store.rows("SELECT step_index, device FROM failures")[1]
+    assert failures == [(1, "meter")]
+    resumed = session.resume(db, outcome.run_id, progress=None)
+    assert resumed.status == "completed" and len(resumed.steps) == 4
+    assert steps_of(db)[:2] == steps_of(whole)[:2]
+
+
+def test_ctrl_c_stops_after_the_step_and_says_how_to_resume(char_store, whole, tmp_path):
+    db = tmp_path / "stopped.sqlite"
+    shutil.copy(char_store, db)
+    process = subprocess.Popen(
+        [sys.executable, "-m", "rig.cli", "tune", "--db", str(db), "--characterization", "1",
+         "--target", TARGET, *NEVER], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while count(db, "meter_readings") < 20:
+        assert process.poll() is None and time.monotonic() < deadline
+        time.sleep(0.002)
+    process.send_signal(signal.SIGINT)
+    out, err = process.communicate(timeout=60)
+    assert process.returncode == 130, err
+    assert f"continue with: rig resume --db {db} 2" in err
+    tune, meter, record = steps_of(db)
+    assert record.status == "interrupted" and len(tune) == 2  # step 1 finished, then stopped
+    assert all(len(readings) == 16 for readings in meter.values())
+    assert tune == steps_of(whole)[0][:2]  # what the uninterrupted tune's first two are
+
+
+def test_a_tune_syncs_to_and_runs_on_a_postgresql_store(char_store, whole, pg_url, rig):
+    # the uninterrupted tune of the SQLite store synced (run 2 there), then one on the server
+    assert rig("sync", "--from", whole, "--to", pg_url)[0] == 0
+    with Store(whole) as local:
+        expected = stored_steps(local, 2)
+    with Store(pg_url) as store:
+        assert store.run(2).run_kind == "tune" and stored_steps(store, 2) == expected
+    code, out, err = rig("tune", "--db", pg_url, "--characterization", 1, "--target",
+                         "E=25,cct=3200", "--json")
+    assert code == 0, err
+    with Store(pg_url) as store:
+        record = store.run(3)
+        tune, _ = stored_steps(store, 3)
+    assert record.run_kind == "tune" and record.status == "completed" and tune
