@@ -89,7 +89,9 @@ def _prepare(args, image: bool):
         channels_from_store,
         parse_pattern,
         scene_channel_model,
+        scene_light,
         solved_transport,
+        table_notes,
     )
     from rig.config.scenes import load_scene
     from sim.render import transport_settings
@@ -129,8 +131,12 @@ def _prepare(args, image: bool):
     pattern = parse_pattern(args.pattern) if args.pattern is not None else None
     if pattern is not None and channels is not None:
         pattern = channels.model.check_levels(pattern)[0]
+    command = f"rig {'render' if image else 'illuminance'}"
+    for line in table_notes(scene, scene_light(scene, model, pattern),
+                            _pattern_text(pattern) if pattern is not None else ""):
+        print(f"{command}: {line}", file=sys.stderr)
     settings = transport_settings(args.quality, method=args.method, image=image)
-    progress = Progress(f"rig {'render' if image else 'illuminance'}")
+    progress = Progress(command)
     solved, cached = solved_transport(scene, settings, args.cache, not args.no_cache, progress)
     if model is not None and pattern is not None:
         from sim.render.solved import ChannelSynthesis
@@ -247,7 +253,9 @@ def run_render_patterns(args) -> int:
         Progress,
         channels_from_store,
         scene_channel_model,
+        scene_light,
         solved_transport,
+        table_notes,
     )
     from rig.config.scenes import load_scene
     from rig.io.output import prepare_output_dir
@@ -296,6 +304,9 @@ def run_render_patterns(args) -> int:
                          f": channel {'RGBY'[col]} level {levels[row, col]} is outside the "
                          f"characterised 0..{model.highest_level[col]} of run {char_run}")
     out = prepare_output_dir(args.out)
+    full = model.highest_level
+    for line in table_notes(scene, scene_light(scene, model, full), _pattern_text(full)):
+        print(f"rig render: {line}", file=sys.stderr)
     settings = transport_settings(args.quality, method=args.method)
     solved, cached = solved_transport(scene, settings, args.cache, not args.no_cache,
                                       Progress("rig render"))
