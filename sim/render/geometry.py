@@ -1,11 +1,29 @@
-"""A scene compiled for transport: patch triangles, sides, materials, emitters, the tracer.
+"""A scene compiled for transport: traced triangles, patches, sides, materials, the tracer.
 
-Every surface triangle is split into patches no longer than ``patch_size_m``
-on a side (a regular barycentric grid); the patches are what Embree traces,
-so a hit names its patch directly. A side of a triangle that can reflect
-(a non-black material, and for one-sided surfaces the front only) owns a
-radiosity patch; the other side is black. Luminaire quads are black
-occluders that emit from their front.
+A radiosity patch follows the room's surface area, not its tessellation:
+
+- a surface triangle longer than ``patch_size_m`` on a side is split into
+  triangles no longer than that (a regular barycentric grid), each its own patch;
+- triangles shorter than half of it on every side (a CAD or scanned mesh) are
+  *clustered*: those of one material and sidedness whose centroids share a
+  voxel of the patch size and whose normals share a cell of an octahedral map
+  (:data:`NORMAL_CELLS` per side, so a cluster is nearly coplanar) form one
+  patch (Smits, Arvo and Greenberg 1994 cluster for the same reason);
+- any other triangle is one patch.
+
+Embree traces the true triangles; a hit is mapped to its side's patch
+(:attr:`Geometry.side_patches`), so a cluster costs nothing in the tracer. A
+side of a triangle that can reflect (a non-black material, and for one-sided
+surfaces the front only) belongs to a radiosity patch; the other side is black.
+Luminaire quads are black occluders that emit from their front. A patch's
+sample points are drawn area-weighted over its member triangles
+(:meth:`Geometry.sample_patches`), each on a real triangle with that
+triangle's normal.
+
+References
+----------
+Smits, B., Arvo, J., Greenberg, D. (1994). A clustering algorithm for
+radiosity in complex environments. SIGGRAPH '94, 435-442.
 
 Material indices: ``0..M-1`` the scene's, ``M`` black (luminaires, the
 backs of one-sided surfaces), ``M + 1`` a unit reflectance that turns a
@@ -24,6 +42,12 @@ from sim.render.raytrace import RayTracer
 from sim.render.scene import AreaLuminaire, Scene
 
 MAX_SPLIT = 64
+NORMAL_CELLS = 8
+"""Cells per side of the octahedral map of normals that clusters are keyed on: 64 cells of
+about 0.2 sr (some 25 degrees across) over the sphere, so a cluster is nearly coplanar."""
+CLUSTER_BELOW = 0.5
+"""Triangles whose longest side is below this share of the patch size are clustered (a
+split triangle's sides are above it, so a split is never merged back)."""
 
 
 def _split_template(k: int) -> np.ndarray:
@@ -37,29 +61,117 @@ def _split_template(k: int) -> np.ndarray:
     return np.asarray(out, dtype=np.float64) / k
 
 
-def subdivide(triangles: np.ndarray, patch_size_m: float):
-    """Split triangles (T, 3, 3) into patches; returns (patches (P, 3, 3), parent (P,))."""
-    edges = np.stack([triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 1],
-                      triangles[:, 0] - triangles[:, 2]], axis=1)
-    longest = np.linalg.norm(edges, axis=2).max(axis=1)
-    k = np.clip(np.ceil(longest / patch_size_m), 1, MAX_SPLIT).astype(int)
-    patches, parents = [], []
-    for split in np.unique(k):
+def longest_edges(triangles: np.ndarray) -> np.ndarray:
+    """(T,) the longest side of each triangle (T, 3, 3)."""
+    longest = np.zeros(triangles.shape[0])
+    for i, j in ((1, 0), (2, 1), (0, 2)):
+        e = triangles[:, i] - triangles[:, j]
+        np.maximum(longest, np.sqrt(np.einsum("ij,ij->i", e, e)), out=longest)
+    return longest
+
+
+def subdivide(triangles: np.ndarray, patch_size_m: float, longest: np.ndarray | None = None):
+    """Split triangles (T, 3, 3) into patches; returns (patches (P, 3, 3), parent (P,)),
+    each triangle's pieces together and in order. A triangle that needs no split keeps its
+    corners (as its one-piece template would give them), with no copy per piece."""
+    longest = longest_edges(triangles) if longest is None else longest
+    k = np.clip(np.ceil(longest / patch_size_m), 1, MAX_SPLIT).astype(np.int64)
+    pieces = k * k
+    offset = np.concatenate([[0], np.cumsum(pieces)])
+    out = np.empty((int(offset[-1]), 3, 3))
+    whole = np.flatnonzero(k == 1)
+    if whole.size:
+        t = triangles[whole]
+        v0 = t[:, 0]
+        t[:, 1] = v0 + (t[:, 1] - v0)  # v0 + 1 e1 + 0 e2, rounded as the template rounds
+        t[:, 2] = v0 + (t[:, 2] - v0)
+        out[offset[whole]] = t
+        del t
+    for split in np.unique(k[k > 1]):
         index = np.flatnonzero(k == split)
         template = _split_template(int(split))  # (s, 3, 2)
         v0 = triangles[index, 0][:, None, None]
         e1 = (triangles[index, 1] - triangles[index, 0])[:, None, None]
         e2 = (triangles[index, 2] - triangles[index, 0])[:, None, None]
         sub = v0 + template[None, ..., 0:1] * e1 + template[None, ..., 1:2] * e2
-        patches.append(sub.reshape(-1, 3, 3))
-        parents.append(np.repeat(index, template.shape[0]))
-    order = np.argsort(np.concatenate(parents), kind="stable")
-    return np.concatenate(patches)[order], np.concatenate(parents)[order]
+        out[(offset[index][:, None] + np.arange(template.shape[0])).reshape(-1)] = \
+            sub.reshape(-1, 3, 3)
+    return out, np.repeat(np.arange(triangles.shape[0]), pieces)
+
+
+def _on_triangles(t: np.ndarray, uv: np.ndarray) -> np.ndarray:
+    """Uniform points (..., 3) on triangles ``t`` (..., 3, 3) (broadcast) from unit-square
+    points ``uv`` (..., 2)."""
+    su = np.sqrt(uv[..., 0])
+    b1, b2 = su * (1.0 - uv[..., 1]), su * uv[..., 1]
+    return (t[..., 0, :] + b1[..., None] * (t[..., 1, :] - t[..., 0, :])
+            + b2[..., None] * (t[..., 2, :] - t[..., 0, :]))
+
+
+def octahedral_cells(normals: np.ndarray, cells: int = NORMAL_CELLS) -> np.ndarray:
+    """(n,) int cell of unit ``normals`` (n, 3) on a ``cells x cells`` octahedral map.
+
+    References
+    ----------
+    Cigolle, Z. H. et al. (2014). A survey of efficient representations for
+    independent unit vectors. Journal of Computer Graphics Techniques, 3(2), 1-30.
+    """
+    n = normals / np.abs(normals).sum(axis=1, keepdims=True)
+    x, y = n[:, 0], n[:, 1]
+    lower = n[:, 2] < 0
+    fx = np.where(lower, (1.0 - np.abs(y)) * np.where(x >= 0, 1.0, -1.0), x)
+    fy = np.where(lower, (1.0 - np.abs(x)) * np.where(y >= 0, 1.0, -1.0), y)
+    i = np.clip(((fx + 1.0) * 0.5 * cells).astype(np.int64), 0, cells - 1)
+    j = np.clip(((fy + 1.0) * 0.5 * cells).astype(np.int64), 0, cells - 1)
+    return i * cells + j
+
+
+def _pack_keys(columns: list) -> np.ndarray:
+    """One int64 per row of non-negative int columns, or (n, k) rows where they do not fit
+    in 63 bits (then np.unique sorts rows)."""
+    bits = [max(1, int(c.max()).bit_length()) if c.size else 1 for c in columns]
+    if sum(bits) > 63:
+        return np.stack(columns, axis=1)
+    key = np.zeros(columns[0].shape, np.int64)
+    for c, b in zip(columns, bits, strict=True):
+        key = (key << b) | c
+    return key
+
+
+def cluster_triangles(triangles, normals, material, one_sided, candidate, size: float):
+    """(T,) int32 group of each triangle, groups numbered in the order of their first
+    triangle: a candidate (T,) bool joins the others of its material, sidedness, voxel of
+    side ``size`` (its centroid's) and normal cell (:func:`octahedral_cells`); any other
+    triangle is a group of its own. With no two candidates together the groups are the
+    triangles, in order."""
+    T = triangles.shape[0]
+    index = np.flatnonzero(candidate)
+    group = np.arange(T, dtype=np.int64)
+    if index.size > 1:
+        centroid = triangles[index].mean(axis=1)
+        voxel = np.floor((centroid - centroid.min(axis=0)) / size).astype(np.int64)
+        key = _pack_keys([material[index].astype(np.int64), one_sided[index].astype(np.int64),
+                          octahedral_cells(normals[index]), voxel[:, 0], voxel[:, 1],
+                          voxel[:, 2]])
+        _, first, inverse = np.unique(key, axis=0 if key.ndim == 2 else None,
+                                      return_index=True, return_inverse=True)
+        group[index] = index[first][inverse.reshape(-1)]  # each candidate's first member
+    # renumber the groups 0..G-1 by their first triangle
+    is_first = group == np.arange(T)
+    rank = np.cumsum(is_first) - 1
+    return rank[group].astype(np.int32)
 
 
 @dataclass
 class Geometry:
-    """Triangles as traced, with what each side of each one is (see the module docstring)."""
+    """Triangles as traced, with what each side of each one is (see the module docstring).
+
+    Patches: ``patch_group`` (P,) names each patch's group of triangles (a front and a
+    back patch of a two-sided group share it); a group's members are
+    ``member_triangle[group_start[g]:group_start[g + 1]]``, with ``member_cdf`` their
+    cumulative share of the group's area (the last is 1). ``patch_triangle`` is each
+    patch's first member.
+    """
 
     triangles: np.ndarray
     normals: np.ndarray
@@ -71,6 +183,11 @@ class Geometry:
     back_patch: np.ndarray
     patch_triangle: np.ndarray
     patch_sign: np.ndarray
+    patch_group: np.ndarray
+    patch_area: np.ndarray
+    group_start: np.ndarray
+    member_triangle: np.ndarray
+    member_cdf: np.ndarray
     reflectances: np.ndarray
     material_names: tuple
     eps: float
@@ -89,8 +206,76 @@ class Geometry:
     def patch_count(self) -> int:
         return self.patch_triangle.size
 
+    @property
+    def patch_members(self) -> np.ndarray:
+        """(P,) the number of triangles in each patch."""
+        return np.diff(self.group_start)[self.patch_group]
+
     def patch_normals(self) -> np.ndarray:
-        return self.normals[self.patch_triangle] * self.patch_sign[:, None]
+        """(P, 3) unit normals of the patches' sides: a cluster's area-weighted mean."""
+        normals = self.normals[self.patch_triangle] * self.patch_sign[:, None]
+        many = np.flatnonzero(self.patch_members > 1)
+        if many.size:
+            groups = self.patch_group[many]
+            members = self.member_triangle
+            owner = np.repeat(np.arange(self.group_start.size - 1),
+                              np.diff(self.group_start))
+            summed = np.zeros((self.group_start.size - 1, 3))
+            for axis in range(3):
+                summed[:, axis] = np.bincount(owner, weights=self.normals[members, axis]
+                                              * self.areas[members],
+                                              minlength=summed.shape[0])
+            mean = summed[groups] * self.patch_sign[many, None]
+            normals[many] = mean / np.linalg.norm(mean, axis=1, keepdims=True)
+        return normals
+
+    def sample_patches(self, patches: np.ndarray, uv: np.ndarray):
+        """Points on ``patches`` (m,) from unit-square points ``uv`` (m, k, 2), uniform in
+        area over each patch's triangles: ``(points (m, k, 3), normals (m, k, 3), single
+        (m,) bool)``, each point on one member triangle, with that triangle's normal (of
+        the patch's side); ``single`` marks patches of one triangle, whose normals are all
+        the same.
+
+        The member is chosen by ``u`` against the members' cumulative area and ``u``
+        rescaled within it, so stratified points stay stratified (and a patch of one
+        triangle takes ``uv`` as it is).
+        """
+        groups = self.patch_group[patches]
+        start = self.group_start[groups]
+        count = self.group_start[groups + 1] - start
+        single = count == 1
+        sign = self.patch_sign[patches]
+        m, k = uv.shape[:2]
+        points = np.empty((m, k, 3))
+        normals = np.empty((m, k, 3))
+        one = np.flatnonzero(single)
+        if one.size:  # one triangle: the patch's corners, broadcast over its points
+            tri = self.member_triangle[start[one]]
+            points[one] = _on_triangles(self.triangles[tri][:, None], uv[one])
+            normals[one] = (self.normals[tri] * sign[one, None])[:, None]
+        many = np.flatnonzero(~single)
+        if many.size:
+            u = uv[many, :, 0]
+            lo = start[many, None]
+            hi = lo + count[many, None] - 1
+            member = np.clip(np.searchsorted(self.member_keys, groups[many, None] + u,
+                                             side="right"), lo, hi)
+            below = np.where(member > lo, self.member_cdf[np.maximum(member - 1, 0)], 0.0)
+            width = self.member_cdf[member] - below
+            u = np.clip((u - below) / np.where(width > 0, width, 1.0), 0.0,
+                        np.nextafter(1.0, 0.0))
+            tri = self.member_triangle[member]  # (many, k)
+            points[many] = _on_triangles(self.triangles[tri],
+                                         np.stack([u, uv[many, :, 1]], axis=-1))
+            normals[many] = self.normals[tri] * sign[many, None, None]
+        return points, normals, single
+
+    @cached_property
+    def member_keys(self) -> np.ndarray:
+        """(members,) float64 ``group + member_cdf``, sorted: a group's member is found by
+        searching ``group + u``."""
+        owner = np.repeat(np.arange(self.group_start.size - 1), np.diff(self.group_start))
+        return owner + self.member_cdf
 
     def resolve(self, prim: np.ndarray, directions: np.ndarray):
         """What rays (prim from :meth:`RayTracer.intersect`, directions) hit.
@@ -172,42 +357,73 @@ def compile_scene(scene: Scene, patch_size_m: float | None = None, threads=None,
     tris = np.concatenate(tris)
     mats, sided, emit = np.concatenate(mats), np.concatenate(sided), np.concatenate(emit)
 
-    cross = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
-    double_area = np.linalg.norm(cross, axis=1)
+    double_area = np.linalg.norm(_cross(tris), axis=1)
     usable = double_area > (1e-7 * extent) ** 2  # zero-area and degenerate triangles carry nothing
     if not usable.any():
         raise SceneError(f"scene {scene.name!r}: every triangle has zero area")
-    tris, mats, sided, emit = tris[usable], mats[usable], sided[usable], emit[usable]
+    if not usable.all():
+        tris, mats, sided, emit = tris[usable], mats[usable], sided[usable], emit[usable]
 
     is_emitter = emit >= 0
-    split, parent = subdivide(tris[~is_emitter], size)
-    keep_index = np.flatnonzero(~is_emitter)[parent]
+    surface = np.flatnonzero(~is_emitter)
+    longest = longest_edges(tris[surface])
+    split, parent = subdivide(tris[surface], size, longest)
+    small = longest[parent] < CLUSTER_BELOW * size  # unsplit, and short: cluster candidates
     triangles = np.concatenate([split, tris[is_emitter]])
-    source = np.concatenate([keep_index, np.flatnonzero(is_emitter)])
+    del split, tris
+    source = np.concatenate([surface[parent], np.flatnonzero(is_emitter)])
+    small = np.concatenate([small, np.zeros(int(is_emitter.sum()), bool)])
     material, one_sided, emitter = mats[source], sided[source], emit[source]
-    cross = np.cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0])
+    cross = _cross(triangles)
     double_area = np.linalg.norm(cross, axis=1)
     usable = double_area > 0
-    triangles, material = triangles[usable], material[usable]
-    one_sided, emitter, cross = one_sided[usable], emitter[usable], cross[usable]
-    double_area = double_area[usable]
-    normals = cross / double_area[:, None]
+    if not usable.all():
+        triangles, material = triangles[usable], material[usable]
+        one_sided, emitter, cross = one_sided[usable], emitter[usable], cross[usable]
+        double_area, small = double_area[usable], small[usable]
+    cross /= double_area[:, None]
+    normals = cross
+    areas = 0.5 * double_area
 
-    reflects = reflectances[material].max(axis=1) > 0
-    n = triangles.shape[0]
-    front_patch = np.full(n, -1)
-    back_patch = np.full(n, -1)
-    has_front = reflects
-    has_back = reflects & ~one_sided
-    count_front = int(has_front.sum())
-    front_patch[has_front] = np.arange(count_front)
-    back_patch[has_back] = count_front + np.arange(int(has_back.sum()))
-    patch_triangle = np.concatenate([np.flatnonzero(has_front), np.flatnonzero(has_back)])
-    patch_sign = np.concatenate([np.ones(count_front), -np.ones(int(has_back.sum()))])
-
+    reflects = (reflectances.max(axis=1) > 0)[material]
+    group = cluster_triangles(triangles, normals, material, one_sided, small & reflects, size)
+    patches = _patches(group, areas, reflects, one_sided)
     return Geometry(
-        triangles=triangles, normals=normals, areas=0.5 * double_area, material=material,
-        one_sided=one_sided, emitter=emitter, front_patch=front_patch, back_patch=back_patch,
-        patch_triangle=patch_triangle, patch_sign=patch_sign, reflectances=reflectances,
+        triangles=triangles, normals=normals, areas=areas, material=material,
+        one_sided=one_sided, emitter=emitter, **patches, reflectances=reflectances,
         material_names=tuple(m.name for m in scene.materials), eps=eps, extent=extent,
         tracer=RayTracer(triangles, threads))
+
+
+def _cross(triangles: np.ndarray) -> np.ndarray:
+    """(T, 3) ``(v1 - v0) x (v2 - v0)``."""
+    return np.cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0])
+
+
+def _patches(group, areas, reflects, one_sided) -> dict:
+    """The patch fields of :class:`Geometry` from each triangle's group (T,): a group's
+    front is a patch where it reflects, its back too where it is two-sided; fronts first,
+    each in group order (so with one triangle a group, patches follow triangles)."""
+    G = int(group.max()) + 1 if group.size else 0
+    member = np.argsort(group, kind="stable").astype(np.int32)
+    count = np.bincount(group, minlength=G)
+    start = np.concatenate([[0], np.cumsum(count)])
+    first = member[start[:-1]]
+    group_area = np.bincount(group, weights=areas, minlength=G)
+    running = np.cumsum(areas[member])
+    before = np.concatenate([[0.0], running[start[1:-1] - 1]])
+    owner = np.repeat(np.arange(G), count)
+    cdf = (running - before[owner]) / group_area[owner]
+    cdf[start[1:] - 1] = 1.0
+    has_front = reflects[first]
+    has_back = has_front & ~one_sided[first]
+    count_front = int(has_front.sum())
+    front_of = np.where(has_front, np.cumsum(has_front) - 1, -1).astype(np.int32)
+    back_of = np.where(has_back, count_front + np.cumsum(has_back) - 1, -1).astype(np.int32)
+    patch_group = np.concatenate([np.flatnonzero(has_front), np.flatnonzero(has_back)])
+    return {"front_patch": front_of[group], "back_patch": back_of[group],
+            "patch_triangle": first[patch_group].astype(np.int64),
+            "patch_sign": np.concatenate([np.ones(count_front), -np.ones(int(has_back.sum()))]),
+            "patch_group": patch_group.astype(np.int32), "patch_area": group_area[patch_group],
+            "group_start": start.astype(np.int64), "member_triangle": member,
+            "member_cdf": cdf}

@@ -73,43 +73,55 @@ def _parts(n: int, size: int) -> list[slice]:
 
 def form_factors(geometry: Geometry, rays: int, rng: np.random.Generator,
                  keep_points: int = DIRECT_POINTS):
-    """(F (P, P) CSR, points (P, keep_points, 3)) by cosine-weighted rays from stratified
-    points of each patch; ``points`` are the first (spread-out) origins of each patch.
+    """(F (P, P) CSR, points (P, keep_points, 3), normals (P, keep_points, 3)) by
+    cosine-weighted rays from stratified points of each patch; ``points`` are the first
+    (spread-out) origins of each patch and ``normals`` the normals of the triangles they
+    lie on.
 
     Points and directions come from shared stratified sets
-    (:class:`~sim.render.sampling.SampleSets`), one drawn at random per patch; the
-    patches are traced in jobs on the tracer's threads, each job building its CSR rows
-    straight from its rays (a patch's rays are consecutive).
+    (:class:`~sim.render.sampling.SampleSets`), one drawn at random per patch; a point of
+    a cluster lies on one of its triangles (:meth:`Geometry.sample_patches
+    <sim.render.geometry.Geometry.sample_patches>`) and its ray leaves in that triangle's
+    frame. The patches are traced in jobs on the tracer's threads, each job building its
+    CSR rows straight from its rays (a patch's rays are consecutive).
     """
     P = geometry.patch_count
-    tri = geometry.triangles[geometry.patch_triangle]
-    normals = geometry.patch_normals()
-    frames = frames_f32(normals)
+    frames = frames_f32(geometry.patch_normals())
     sets = SampleSets(1, rays, rng, count=min(1024, max(P, 1)))
     uv = sets.uv[:, 0]  # (K, rays, 2)
-    su = np.sqrt(uv[..., 0])
-    b1, b2 = su * (1.0 - uv[..., 1]), su * uv[..., 1]  # barycentrics (K, rays)
     local = sets.cosine_directions()[:, 0]  # (K, rays, 3)
     pick = rng.integers(0, sets.count, P)
     keep = min(rays, keep_points)
     parts = _parts(P, max(1, (1 << 17) // rays))
     eps = geometry.eps
+    identity = np.eye(3, dtype=np.float32)
 
     def job(part):
-        t, k = tri[part], pick[part]
-        e1, e2 = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
-        points = (t[:, None, 0] + b1[k][..., None] * e1[:, None] + b2[k][..., None] * e2[:, None])
-        origins = (points + eps * normals[part, None, :]).astype(np.float32)
-        hit = geometry.tracer.gather(origins, frames[part], local, k, geometry.side_patches,
-                                     P)
-        return _csr_rows(hit, P), points[:, :keep]
+        k = pick[part]
+        points, normals, single = geometry.sample_patches(np.arange(part.start, part.stop),
+                                                          uv[k])
+        origins = (points + eps * normals).astype(np.float32)
+        hit = np.empty(k.shape + (rays,), np.int32)
+        one = np.flatnonzero(single)
+        if one.size:  # the frame of the patch's triangle, turned in the kernel
+            hit[one] = geometry.tracer.gather(origins[one], frames[part][one], local, k[one],
+                                              geometry.side_patches, P)
+        many = np.flatnonzero(~single)
+        if many.size:  # each ray in its own triangle's frame, turned here
+            turned = np.einsum("ni,nij->nj", local[k[many]].reshape(-1, 3),
+                               frames_f32(normals[many].reshape(-1, 3)))
+            hit[many] = geometry.tracer.gather(
+                origins[many], np.broadcast_to(identity, (many.size, 3, 3)),
+                turned.reshape(many.size, rays, 3), None, geometry.side_patches, P)
+        return _csr_rows(hit, P), points[:, :keep], normals[:, :keep]
 
     results = geometry.tracer.map_parallel(job, parts)
     counts, columns, values = (np.concatenate([r[0][i] for r in results]) for i in range(3))
     F = sparse.csr_matrix((values, columns, np.concatenate([[0], np.cumsum(counts)])),
                           shape=(P, P))
     F.has_sorted_indices = True  # and no duplicates: _csr_rows made them so
-    return F, np.concatenate([r[1] for r in results])
+    return (F, np.concatenate([r[1] for r in results]),
+            np.concatenate([r[2] for r in results]))
 
 
 def _csr_rows(hit: np.ndarray, P: int):
@@ -186,12 +198,12 @@ class RadiosityIndirect:
             return
         rays = settings.form_factor_rays
         seed = int(rng.integers(1 << 62))
-        F, points = form_factors(geometry, rays, rng, DIRECT_POINTS)
+        F, points, point_normals = form_factors(geometry, rays, rng, DIRECT_POINTS)
         self.stats["form_factor_rays"] = int(P * rays)
-        normals = geometry.patch_normals()
+        self.stats["clusters"] = int((geometry.patch_members > 1).sum())
         rho = bands.average(geometry.reflectances[geometry.material[geometry.patch_triangle]])
         rho = rho[:, keep]
-        areas = geometry.areas[geometry.patch_triangle]
+        areas = geometry.patch_area
         self.B_ext = []
         bounds = np.linspace(0, P, max(1, geometry.tracer.threads) + 1).astype(int)
         blocks = [F[a:b] for a, b in zip(bounds[:-1], bounds[1:], strict=True) if b > a]
@@ -206,7 +218,7 @@ class RadiosityIndirect:
         # patch's stratified set, a few stratified shadow rays each
         spots = points.shape[1]
         flat = np.ascontiguousarray(points).reshape(-1, 3)
-        flat_normals = np.repeat(normals, spots, axis=0)
+        flat_normals = np.ascontiguousarray(point_normals).reshape(-1, 3)
         shadow = max(1, rays // spots)
         sets = SampleSets(1, shadow, rng)
         on_lights = {i: quad_samples(lum.corners, sets.uv[:, 0])

@@ -164,7 +164,7 @@ def test_closed_room_conserves_energy():
     indirect = RadiosityIndirect(geometry, scene, components_of(scene), settings, bands, keep,
                                  np.random.default_rng(3))
     field = indirect.fields[0]
-    areas = geometry.areas[geometry.patch_triangle]
+    areas = geometry.patch_area
     A = areas.sum()
     mean_E = (field.E_total[:, 0] * areas).sum() / A
     Phi = 4 * np.pi  # the field is per unit spectrum: I = 1 W/(sr nm)
