@@ -72,21 +72,15 @@ def longest_edges(triangles: np.ndarray) -> np.ndarray:
 
 def subdivide(triangles: np.ndarray, patch_size_m: float, longest: np.ndarray | None = None):
     """Split triangles (T, 3, 3) into patches; returns (patches (P, 3, 3), parent (P,)),
-    each triangle's pieces together and in order. A triangle that needs no split keeps its
-    corners (as its one-piece template would give them), with no copy per piece."""
+    each triangle's pieces together and in order (a triangle that needs no split as it
+    is)."""
     longest = longest_edges(triangles) if longest is None else longest
     k = np.clip(np.ceil(longest / patch_size_m), 1, MAX_SPLIT).astype(np.int64)
     pieces = k * k
     offset = np.concatenate([[0], np.cumsum(pieces)])
     out = np.empty((int(offset[-1]), 3, 3))
     whole = np.flatnonzero(k == 1)
-    if whole.size:
-        t = triangles[whole]
-        v0 = t[:, 0]
-        t[:, 1] = v0 + (t[:, 1] - v0)  # v0 + 1 e1 + 0 e2, rounded as the template rounds
-        t[:, 2] = v0 + (t[:, 2] - v0)
-        out[offset[whole]] = t
-        del t
+    out[offset[whole]] = triangles[whole]
     for split in np.unique(k[k > 1]):
         index = np.flatnonzero(k == split)
         template = _split_template(int(split))  # (s, 3, 2)
@@ -148,7 +142,10 @@ def cluster_triangles(triangles, normals, material, one_sided, candidate, size: 
     index = np.flatnonzero(candidate)
     group = np.arange(T, dtype=np.int64)
     if index.size > 1:
-        centroid = triangles[index].mean(axis=1)
+        chosen = triangles if index.size == T else triangles[index]
+        centroid = chosen.sum(axis=1)
+        centroid /= 3.0
+        del chosen
         voxel = np.floor((centroid - centroid.min(axis=0)) / size).astype(np.int64)
         key = _pack_keys([material[index].astype(np.int64), one_sided[index].astype(np.int64),
                           octahedral_cells(normals[index]), voxel[:, 0], voxel[:, 1],
@@ -217,15 +214,15 @@ class Geometry:
         many = np.flatnonzero(self.patch_members > 1)
         if many.size:
             groups = self.patch_group[many]
-            members = self.member_triangle
-            owner = np.repeat(np.arange(self.group_start.size - 1),
-                              np.diff(self.group_start))
-            summed = np.zeros((self.group_start.size - 1, 3))
+            starts, ends = self.group_start[groups], self.group_start[groups + 1]
+            owner = np.repeat(np.arange(many.size), ends - starts)
+            members = self.member_triangle[np.concatenate(
+                [np.arange(a, b) for a, b in zip(starts, ends, strict=True)])]
+            mean = np.zeros((many.size, 3))
             for axis in range(3):
-                summed[:, axis] = np.bincount(owner, weights=self.normals[members, axis]
-                                              * self.areas[members],
-                                              minlength=summed.shape[0])
-            mean = summed[groups] * self.patch_sign[many, None]
+                mean[:, axis] = np.bincount(owner, weights=self.normals[members, axis]
+                                            * self.areas[members], minlength=many.size)
+            mean *= self.patch_sign[many, None]
             normals[many] = mean / np.linalg.norm(mean, axis=1, keepdims=True)
         return normals
 
@@ -323,14 +320,16 @@ def compile_scene(scene: Scene, patch_size_m: float | None = None, threads=None,
 
     ``patch_size_m`` defaults to the bounding box diagonal / ``patches_per_extent``.
     """
-    surface_tris = [s.triangles for s in scene.surfaces]
-    lum_tris = [lum.triangles() for lum in scene.luminaires if isinstance(lum, AreaLuminaire)]
-    everything = np.concatenate(surface_tris + lum_tris) if surface_tris + lum_tris else None
-    if everything is None or everything.shape[0] == 0:
+    parts = [s.triangles.reshape(-1, 3) for s in scene.surfaces] + \
+        [lum.triangles().reshape(-1, 3) for lum in scene.luminaires
+         if isinstance(lum, AreaLuminaire)]
+    parts = [p for p in parts if p.size]
+    if not parts:
         raise SceneError(f"scene {scene.name!r}: no surface and no area luminaire to trace")
-    points = everything.reshape(-1, 3)
-    extent = float(np.linalg.norm(points.max(axis=0) - points.min(axis=0)))
-    reach = max(extent, float(np.abs(points).max()))
+    low = np.min([p.min(axis=0) for p in parts], axis=0)
+    high = np.max([p.max(axis=0) for p in parts], axis=0)
+    extent = float(np.linalg.norm(high - low))
+    reach = max(extent, float(np.abs(np.concatenate([low, high])).max()))
     if not extent > 0:
         raise SceneError(f"scene {scene.name!r}: all vertices coincide")
     # float32 rays: offset origins well above the coordinates' rounding
@@ -357,30 +356,44 @@ def compile_scene(scene: Scene, patch_size_m: float | None = None, threads=None,
     tris = np.concatenate(tris)
     mats, sided, emit = np.concatenate(mats), np.concatenate(sided), np.concatenate(emit)
 
-    double_area = np.linalg.norm(_cross(tris), axis=1)
+    cross = _cross(tris)
+    double_area = np.linalg.norm(cross, axis=1)
     usable = double_area > (1e-7 * extent) ** 2  # zero-area and degenerate triangles carry nothing
     if not usable.any():
         raise SceneError(f"scene {scene.name!r}: every triangle has zero area")
     if not usable.all():
         tris, mats, sided, emit = tris[usable], mats[usable], sided[usable], emit[usable]
+        cross, double_area = cross[usable], double_area[usable]
 
+    # surfaces come first, luminaires last: a split replaces a surface triangle by its
+    # pieces in place, and a triangle left whole keeps its corners and its normal
     is_emitter = emit >= 0
-    surface = np.flatnonzero(~is_emitter)
-    longest = longest_edges(tris[surface])
-    split, parent = subdivide(tris[surface], size, longest)
-    small = longest[parent] < CLUSTER_BELOW * size  # unsplit, and short: cluster candidates
-    triangles = np.concatenate([split, tris[is_emitter]])
-    del split, tris
-    source = np.concatenate([surface[parent], np.flatnonzero(is_emitter)])
-    small = np.concatenate([small, np.zeros(int(is_emitter.sum()), bool)])
-    material, one_sided, emitter = mats[source], sided[source], emit[source]
-    cross = _cross(triangles)
-    double_area = np.linalg.norm(cross, axis=1)
-    usable = double_area > 0
-    if not usable.all():
-        triangles, material = triangles[usable], material[usable]
-        one_sided, emitter, cross = one_sided[usable], emitter[usable], cross[usable]
-        double_area, small = double_area[usable], small[usable]
+    longest = longest_edges(tris)
+    split = (longest > size) & ~is_emitter
+    small = (longest < CLUSTER_BELOW * size) & ~is_emitter  # unsplit and short: clustered
+    if split.any():
+        index = np.flatnonzero(split)
+        pieces, parent = subdivide(tris[index], size, longest[index])
+        piece_cross = _cross(pieces)
+        piece_area = np.linalg.norm(piece_cross, axis=1)
+        count = np.ones(tris.shape[0], np.int64)
+        count[index] = np.bincount(parent, minlength=index.size)
+        source = np.repeat(np.arange(tris.shape[0]), count)
+        triangles, cross_all, area_all = (
+            _interleave(split, whole, piece, count[index])
+            for whole, piece in ((tris, pieces), (cross, piece_cross),
+                                 (double_area, piece_area)))
+        del pieces, piece_cross, tris
+        cross, double_area = cross_all, area_all
+        material, one_sided, emitter, small = mats[source], sided[source], emit[source], \
+            small[source]
+        usable = double_area > 0
+        if not usable.all():
+            triangles, material = triangles[usable], material[usable]
+            one_sided, emitter, cross = one_sided[usable], emitter[usable], cross[usable]
+            double_area, small = double_area[usable], small[usable]
+    else:
+        triangles, material, one_sided, emitter = tris, mats, sided, emit
     cross /= double_area[:, None]
     normals = cross
     areas = 0.5 * double_area
@@ -395,9 +408,33 @@ def compile_scene(scene: Scene, patch_size_m: float | None = None, threads=None,
         tracer=RayTracer(triangles, threads))
 
 
+def _interleave(split: np.ndarray, whole: np.ndarray, pieces: np.ndarray,
+                counts: np.ndarray) -> np.ndarray:
+    """Rows of ``whole`` (T, ...) with each row where ``split`` (T,) is set replaced by its
+    ``counts`` rows of ``pieces`` (in order): one copy, by runs of consecutive rows."""
+    change = np.flatnonzero(split[1:] != split[:-1]) + 1
+    starts = np.concatenate([[0], change])
+    ends = np.concatenate([change, [split.size]])
+    index = np.flatnonzero(split)
+    offset = np.concatenate([[0], np.cumsum(counts)])
+    parts = []
+    for a, b in zip(starts.tolist(), ends.tolist(), strict=True):
+        if split[a]:
+            parts.append(pieces[offset[np.searchsorted(index, a)]:
+                                offset[np.searchsorted(index, b)]])
+        else:
+            parts.append(whole[a:b])
+    return np.concatenate(parts)
+
+
 def _cross(triangles: np.ndarray) -> np.ndarray:
-    """(T, 3) ``(v1 - v0) x (v2 - v0)``."""
-    return np.cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0])
+    """(T, 3) ``(v1 - v0) x (v2 - v0)`` (as ``np.cross`` gives it, with fewer temporaries)."""
+    a = triangles[:, 1] - triangles[:, 0]
+    b = triangles[:, 2] - triangles[:, 0]
+    out = np.empty_like(a)
+    for i, j, k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
+        np.subtract(a[:, j] * b[:, k], a[:, k] * b[:, j], out=out[:, i])
+    return out
 
 
 def _patches(group, areas, reflects, one_sided) -> dict:

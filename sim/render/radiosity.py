@@ -208,6 +208,8 @@ class RadiosityIndirect:
         bounds = np.linspace(0, P, max(1, geometry.tracer.threads) + 1).astype(int)
         blocks = [F[a:b] for a, b in zip(bounds[:-1], bounds[1:], strict=True) if b > a]
         F32 = [block.astype(np.float32) for block in blocks]
+        self.stats["form_factor_bytes"] = int(sum(
+            b.data.nbytes + b.indices.nbytes + b.indptr.nbytes for b in blocks + F32))
 
         def matmul(X):  # F @ X by row blocks on the tracer's threads (float32 for bounces)
             parts = F32 if X.dtype == np.float32 else blocks

@@ -211,7 +211,7 @@ def digest(*parts) -> str:
     for part in parts:
         if isinstance(part, np.ndarray):
             h.update(str(part.dtype).encode() + str(part.shape).encode())
-            h.update(np.ascontiguousarray(part).tobytes())
+            h.update(np.ascontiguousarray(part).reshape(-1).view(np.uint8))  # no copy
         else:
             h.update(repr(part).encode())
         h.update(b"|")
