@@ -9,6 +9,9 @@ in the same run as our renderer, so that the ratio in docs/benchmarks.md is meas
   ours is ``K_m integral L cmf dl``, so its image is scaled by ``K_m integral ybar dl``.
 - **Radiance** (pyradiance's ``rtrace -I``): sensor illuminance of both scenes, timed
   against ``rig illuminance``'s solve, as in the cross-check test.
+- **the scaled room** (:func:`rig.bench.scale.scaled_room`): the lab room with one furniture
+  mesh of 1,310,720 triangles, ours and Mitsuba only (a Radiance scene of a million polygons
+  is a text file of some hundred MB), so the ratio is measured at CAD scale in the same run.
 
 Neither package is a dependency: ``make bench-peers`` installs them. Without them the
 rows say why they are missing.
@@ -180,13 +183,27 @@ def radiance_rows(name, scene, spectra, ours_seconds, ours_lx) -> list[dict]:
              "largest_difference": float(np.max(np.abs(ours_lx / lx - 1)))}]
 
 
-def run_peers(quality: str = "fast", spp_ladder=MITSUBA_SPP, progress=print) -> dict:
-    """Our renderer, Mitsuba and Radiance on the same scenes, in one run."""
+SCALED_ROOM = "lab-room-1.3M"
+"""The scaled room's row name: the lab room with one furniture mesh of 1,310,720 triangles."""
+
+
+def _peer_scenes(scale: bool):
+    from rig.bench.scale import scaled_room
+
+    yield "cornell-box", scene_at("cornell-box", 256, 256)
+    yield "lab-room", scene_at("lab-room", 256, 256)
+    if scale:
+        yield SCALED_ROOM, scaled_room(8, 256, 256)
+
+
+def run_peers(quality: str = "fast", spp_ladder=MITSUBA_SPP, progress=print,
+              scale: bool = True) -> dict:
+    """Our renderer, Mitsuba and Radiance on the same scenes, in one run (with ``scale``
+    the scaled room too, ours and Mitsuba)."""
     model = channel_model()
     result = {"pattern": "R=600,G=1000,B=1000,Y=1000", "size": 256, "ours": [],
               "mitsuba": [], "radiance": [], "missing": []}
-    for name in ("cornell-box", "lab-room"):
-        scene = scene_at(name, 256, 256)
+    for name, scene in _peer_scenes(scale):
         progress(f"{name}: our reference")
         ref = solve_transport(scene, REFERENCE)
         synthesis, reference, mask = _image(ref, model)
@@ -206,8 +223,10 @@ def run_peers(quality: str = "fast", spp_ladder=MITSUBA_SPP, progress=print) -> 
         sensor_seconds = time.perf_counter() - started
         ours_lx = ChannelSynthesis(sensors, model).sensor_XYZ(PATTERN)[0, :, 1]
         try:
-            progress(f"{name}: Radiance")
-            result["radiance"] += radiance_rows(name, scene, spectra, sensor_seconds, ours_lx)
+            if name != SCALED_ROOM:
+                progress(f"{name}: Radiance")
+                result["radiance"] += radiance_rows(name, scene, spectra, sensor_seconds,
+                                                    ours_lx)
         except ImportError as error:
             result["missing"].append(f"Radiance (pyradiance): {error}")
         try:
@@ -221,7 +240,8 @@ def run_peers(quality: str = "fast", spp_ladder=MITSUBA_SPP, progress=print) -> 
                                      "make bench-peers installs it and libllvm19")
             break
     result["ratio"] = _ratio(result)
-    result["ratios"] = {name: _ratio(result, name) for name in ("cornell-box", "lab-room")}
+    result["ratios"] = {name: _ratio(result, name)
+                        for name in ("cornell-box", "lab-room", SCALED_ROOM)}
     return result
 
 

@@ -98,8 +98,10 @@ def measure_one(subdivisions: int, quality: str, repeats: int, out_path: str) ->
                           g.group_start, g.member_triangle, g.member_cdf, g.member_keys)
     fragment_bytes = sum(_nbytes(c.fragment_pixel, c.fragment_material, c.fragment_coef,
                                  c.emission, c.sensor_coef) for c in solved.components)
-    embree_kb = max(0, rss_geometry - rss_scene) - (geometry_bytes - _nbytes(g.side_patches)) \
-        // 1024
+    # what the compile left resident beyond the arrays it made (side_patches and
+    # member_keys come later, in the solve): Embree's copy of the triangles and its BVH
+    made = geometry_bytes - _nbytes(g.side_patches) + patch_bytes - _nbytes(g.member_keys)
+    embree_kb = max(0, rss_geometry - rss_scene) - made // 1024
     return {"subdivisions": subdivisions, "triangles": int(scene.surfaces[-1].triangles.shape[0]),
             "traced_triangles": int(g.triangles.shape[0]), "patches": int(g.patch_count),
             "clusters": int((g.patch_members > 1).sum()), "quality": quality,

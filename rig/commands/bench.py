@@ -43,6 +43,10 @@ def register(subparsers) -> None:
     render_parser.add_argument("--json", action="store_true")
     render_parser.add_argument("--quick", action="store_true",
                                help="64 x 64 images and no path-tracer check (a smoke test)")
+    render_parser.add_argument("--scale", action="store_true",
+                               help="instead: the lab room with one furniture mesh of 5,120 to "
+                                    "1,310,720 triangles at normal (with --quick up to 81,920)"
+                                    ": time, peak memory and agreement with the coarse twin")
     render_parser.set_defaults(func=run_render)
     patterns_parser = which.add_parser(
         "patterns", help="images of the 10^4 grid's patterns at 256 x 256, written as PNG "
@@ -143,6 +147,13 @@ def run_campaign(args) -> int:
 def run_render(args) -> int:
     from rig.bench.render import format_result, run_benchmark
 
+    if args.scale:
+        from rig.bench.scale import SUBDIVISIONS, format_scale, run_scale
+
+        result = run_scale("normal", SUBDIVISIONS[:3] if args.quick else SUBDIVISIONS,
+                           progress=lambda text: print(f"rig bench render: {text}",
+                                                       file=sys.stderr, flush=True))
+        return show(args, result, "synthetic RGBY channels", format_scale)
     result = run_benchmark(quick=args.quick,
                            progress=lambda text: print(f"rig bench render: {text}",
                                                        file=sys.stderr, flush=True))

@@ -6,8 +6,8 @@ A radiosity patch follows the room's surface area, not its tessellation:
   triangles no longer than that (a regular barycentric grid), each its own patch;
 - triangles shorter than half of it on every side (a CAD or scanned mesh) are
   *clustered*: those of one material and sidedness whose centroids share a
-  voxel of the patch size and whose normals share a cell of an octahedral map
-  (:data:`NORMAL_CELLS` per side, so a cluster is nearly coplanar) form one
+  voxel of the patch size and whose normals share a cell of a cube map
+  (:data:`NORMAL_CELLS` per face, so a cluster is nearly coplanar) form one
   patch (Smits, Arvo and Greenberg 1994 cluster for the same reason);
 - any other triangle is one patch.
 
@@ -42,9 +42,9 @@ from sim.render.raytrace import RayTracer
 from sim.render.scene import AreaLuminaire, Scene
 
 MAX_SPLIT = 64
-NORMAL_CELLS = 8
-"""Cells per side of the octahedral map of normals that clusters are keyed on: 64 cells of
-about 0.2 sr (some 25 degrees across) over the sphere, so a cluster is nearly coplanar."""
+NORMAL_CELLS = 3
+"""Cells per face of the cube map of normals that clusters are keyed on (:func:`normal_cells`):
+54 cells, some 30 degrees across, so a cluster is nearly coplanar."""
 CLUSTER_BELOW = 0.5
 """Triangles whose longest side is below this share of the patch size are clustered (a
 split triangle's sides are above it, so a split is never merged back)."""
@@ -102,22 +102,22 @@ def _on_triangles(t: np.ndarray, uv: np.ndarray) -> np.ndarray:
             + b2[..., None] * (t[..., 2, :] - t[..., 0, :]))
 
 
-def octahedral_cells(normals: np.ndarray, cells: int = NORMAL_CELLS) -> np.ndarray:
-    """(n,) int cell of unit ``normals`` (n, 3) on a ``cells x cells`` octahedral map.
+def normal_cells(normals: np.ndarray, cells: int = NORMAL_CELLS) -> np.ndarray:
+    """(n,) int cell of unit ``normals`` (n, 3) on a cube map of ``cells x cells`` per face.
 
-    References
-    ----------
-    Cigolle, Z. H. et al. (2014). A survey of efficient representations for
-    independent unit vectors. Journal of Computer Graphics Techniques, 3(2), 1-30.
+    The face is the normal's largest component (and its sign), the cell the other two
+    divided by it; ``cells`` odd puts the axes at cell centres, so the normals of a
+    wall, a floor or a desk top, however noisy, stay in one cell.
     """
-    n = normals / np.abs(normals).sum(axis=1, keepdims=True)
-    x, y = n[:, 0], n[:, 1]
-    lower = n[:, 2] < 0
-    fx = np.where(lower, (1.0 - np.abs(y)) * np.where(x >= 0, 1.0, -1.0), x)
-    fy = np.where(lower, (1.0 - np.abs(x)) * np.where(y >= 0, 1.0, -1.0), y)
-    i = np.clip(((fx + 1.0) * 0.5 * cells).astype(np.int64), 0, cells - 1)
-    j = np.clip(((fy + 1.0) * 0.5 * cells).astype(np.int64), 0, cells - 1)
-    return i * cells + j
+    axis = np.argmax(np.abs(normals), axis=1)
+    rows = np.arange(normals.shape[0])
+    major = normals[rows, axis]
+    u = normals[rows, (axis + 1) % 3] / np.abs(major)
+    v = normals[rows, (axis + 2) % 3] / np.abs(major)
+    i = np.clip(((u + 1.0) * 0.5 * cells).astype(np.int64), 0, cells - 1)
+    j = np.clip(((v + 1.0) * 0.5 * cells).astype(np.int64), 0, cells - 1)
+    face = 2 * axis + (major > 0)
+    return (face * cells + i) * cells + j
 
 
 def _pack_keys(columns: list) -> np.ndarray:
@@ -135,7 +135,7 @@ def _pack_keys(columns: list) -> np.ndarray:
 def cluster_triangles(triangles, normals, material, one_sided, candidate, size: float):
     """(T,) int32 group of each triangle, groups numbered in the order of their first
     triangle: a candidate (T,) bool joins the others of its material, sidedness, voxel of
-    side ``size`` (its centroid's) and normal cell (:func:`octahedral_cells`); any other
+    side ``size`` (its centroid's) and normal cell (:func:`normal_cells`); any other
     triangle is a group of its own. With no two candidates together the groups are the
     triangles, in order."""
     T = triangles.shape[0]
@@ -148,7 +148,7 @@ def cluster_triangles(triangles, normals, material, one_sided, candidate, size: 
         del chosen
         voxel = np.floor((centroid - centroid.min(axis=0)) / size).astype(np.int64)
         key = _pack_keys([material[index].astype(np.int64), one_sided[index].astype(np.int64),
-                          octahedral_cells(normals[index]), voxel[:, 0], voxel[:, 1],
+                          normal_cells(normals[index]), voxel[:, 0], voxel[:, 1],
                           voxel[:, 2]])
         _, first, inverse = np.unique(key, axis=0 if key.ndim == 2 else None,
                                       return_index=True, return_inverse=True)
