@@ -78,16 +78,17 @@ def measure_one(subdivisions: int, quality: str, repeats: int, out_path: str) ->
     scene = scaled_room(subdivisions)
     settings = transport_settings(quality)
     rss_scene = _status_kb("VmRSS")
-    started = time.perf_counter()
+    started, cpu = time.perf_counter(), time.process_time()
     geometry = compile_scene(scene, settings.patch_size_m, settings.threads,
                              settings.patches_per_extent)
-    compile_s = time.perf_counter() - started
+    compile_s, compile_cpu_s = time.perf_counter() - started, time.process_time() - cpu
     rss_geometry = _status_kb("VmRSS")
-    solve_s = np.inf
+    solve_s = solve_cpu_s = np.inf
     for _ in range(max(1, repeats)):
-        started = time.perf_counter()
+        started, cpu = time.perf_counter(), time.process_time()
         solved = solve_transport(scene, settings, geometry=geometry)
         solve_s = min(solve_s, time.perf_counter() - started)
+        solve_cpu_s = min(solve_cpu_s, time.process_time() - cpu)
     synthesis, XYZ, mask = _image(solved, model)
     sensors = synthesis.sensor_XYZ(PATTERN)[0, :, 1]
     np.savez(out_path, XYZ=XYZ, mask=mask, sensors=sensors)
@@ -106,6 +107,8 @@ def measure_one(subdivisions: int, quality: str, repeats: int, out_path: str) ->
             "traced_triangles": int(g.triangles.shape[0]), "patches": int(g.patch_count),
             "clusters": int((g.patch_members > 1).sum()), "quality": quality,
             "compile_s": compile_s, "solve_s": solve_s, "total_s": compile_s + solve_s,
+            "compile_cpu_s": compile_cpu_s, "solve_cpu_s": solve_cpu_s,
+            "total_cpu_s": compile_cpu_s + solve_cpu_s,
             "peak_mb": _status_kb("VmHWM") / 1024, "scene_mb": rss_scene / 1024,
             "geometry_mb": geometry_bytes / 2**20, "embree_mb": max(0, embree_kb) / 1024,
             "patches_mb": patch_bytes / 2**20,
@@ -156,6 +159,7 @@ def run_scale(quality: str = "normal", subdivisions=SUBDIVISIONS, repeats: int =
     for r in rows:
         r.update(agreement(images[r["subdivisions"]], images[TWIN]))
         r["time_vs_twin"] = r["total_s"] / twin["total_s"]
+        r["cpu_vs_twin"] = r["total_cpu_s"] / twin["total_cpu_s"]
     return {"quality": quality, "size": "256 x 192", "furniture": {
         "center_m": FURNITURE_CENTER_M, "radius_m": FURNITURE_RADIUS_M,
         "material": FURNITURE_MATERIAL}, "rows": rows}
@@ -165,17 +169,21 @@ def format_scale(result: dict) -> str:
     lines = [f"lab room with one furniture icosphere, {result['size']}, {result['quality']}; "
              "each size in its own process", "",
              f"{'triangles':>10}{'patches':>8}{'compile':>8}{'solve':>7}{'x twin':>7}"
+             f"{'cpu s':>7}{'x twin':>7}"
              f"{'peak MB':>8}{'scene':>7}{'geom':>6}{'embree':>7}{'patch':>6}{'F':>6}"
              f"{'frags':>6}{'region ΔE00':>12}{'mean':>6}{'sensors':>8}"]
     for r in result["rows"]:
         lines.append(
             f"{r['triangles']:>10,}{r['patches']:>8}{r['compile_s']:>8.2f}{r['solve_s']:>7.2f}"
-            f"{r['time_vs_twin']:>7.2f}{r['peak_mb']:>8.0f}{r['scene_mb']:>7.0f}"
+            f"{r['time_vs_twin']:>7.2f}{r['total_cpu_s']:>7.2f}{r['cpu_vs_twin']:>7.2f}"
+            f"{r['peak_mb']:>8.0f}{r['scene_mb']:>7.0f}"
             f"{r['geometry_mb']:>6.0f}{r['embree_mb']:>7.0f}{r['patches_mb']:>6.1f}"
             f"{r['form_factors_mb']:>6.1f}{r['fragments_mb']:>6.1f}"
             f"{r['region_dE00_max']:>12.3f}{r['region_dE00_mean']:>6.3f}"
             f"{r['sensor_difference']:>8.2%}")
-    lines += ["", "x twin: (compile + solve) over the 5,120-triangle twin's; peak MB: the "
+    lines += ["", "x twin: (compile + solve) over the 5,120-triangle twin's, in wall seconds "
+              "and in CPU seconds (all threads; what a busy machine does not inflate); "
+              "peak MB: the "
               "process's VmHWM; scene: resident after the scene was built (interpreter, "
               "libraries, the scene's own triangles); geom: the per-triangle arrays kept; "
               "embree: resident memory the compile added beyond them; patch: per-patch and "

@@ -143,7 +143,8 @@ def cluster_triangles(triangles, normals, material, one_sided, candidate, size: 
     group = np.arange(T, dtype=np.int64)
     if index.size > 1:
         chosen = triangles if index.size == T else triangles[index]
-        centroid = chosen.sum(axis=1)
+        centroid = chosen[:, 0] + chosen[:, 1]
+        centroid += chosen[:, 2]
         centroid /= 3.0
         del chosen
         voxel = np.floor((centroid - centroid.min(axis=0)) / size).astype(np.int64)
@@ -320,14 +321,17 @@ def compile_scene(scene: Scene, patch_size_m: float | None = None, threads=None,
 
     ``patch_size_m`` defaults to the bounding box diagonal / ``patches_per_extent``.
     """
-    parts = [s.triangles.reshape(-1, 3) for s in scene.surfaces] + \
-        [lum.triangles().reshape(-1, 3) for lum in scene.luminaires
-         if isinstance(lum, AreaLuminaire)]
-    parts = [p for p in parts if p.size]
-    if not parts:
+    M = len(scene.materials)
+    # (triangles, material, one-sided, emitter) of each surface, then each area luminaire
+    items = [(s.triangles, s.material, s.one_sided, -1) for s in scene.surfaces] + \
+        [(lum.triangles(), np.full(2, M), True, index)
+         for index, lum in enumerate(scene.luminaires) if isinstance(lum, AreaLuminaire)]
+    items = [item for item in items if item[0].shape[0]]
+    if not items:
         raise SceneError(f"scene {scene.name!r}: no surface and no area luminaire to trace")
-    low = np.min([p.min(axis=0) for p in parts], axis=0)
-    high = np.max([p.max(axis=0) for p in parts], axis=0)
+    points = [item[0].reshape(-1, 3) for item in items]
+    low = np.array([min(float(p[:, k].min()) for p in points) for k in range(3)])
+    high = np.array([max(float(p[:, k].max()) for p in points) for k in range(3)])
     extent = float(np.linalg.norm(high - low))
     reach = max(extent, float(np.abs(np.concatenate([low, high])).max()))
     if not extent > 0:
@@ -337,63 +341,47 @@ def compile_scene(scene: Scene, patch_size_m: float | None = None, threads=None,
     size = extent / patches_per_extent if patch_size_m is None else float(patch_size_m)
     if not size > 0:
         raise SceneError(f"patch size {patch_size_m!r}: expected a length > 0")
-
-    M = len(scene.materials)
     reflectances = np.vstack([np.stack([m.reflectance for m in scene.materials]) if M else
                               np.zeros((0, 401)), np.zeros(401), np.ones(401)])
-    tris, mats, sided, emit = [], [], [], []
-    for surface in scene.surfaces:
-        tris.append(surface.triangles)
-        mats.append(surface.material)
-        sided.append(np.full(len(surface.material), surface.one_sided))
-        emit.append(np.full(len(surface.material), -1))
-    for index, lum in enumerate(scene.luminaires):
-        if isinstance(lum, AreaLuminaire):
-            tris.append(lum.triangles())
-            mats.append(np.full(2, M))
-            sided.append(np.ones(2, bool))
-            emit.append(np.full(2, index))
-    tris = np.concatenate(tris)
-    mats, sided, emit = np.concatenate(mats), np.concatenate(sided), np.concatenate(emit)
 
-    cross = _cross(tris)
-    double_area = np.linalg.norm(cross, axis=1)
-    usable = double_area > (1e-7 * extent) ** 2  # zero-area and degenerate triangles carry nothing
-    if not usable.any():
-        raise SceneError(f"scene {scene.name!r}: every triangle has zero area")
-    if not usable.all():
-        tris, mats, sided, emit = tris[usable], mats[usable], sided[usable], emit[usable]
-        cross, double_area = cross[usable], double_area[usable]
-
-    # surfaces come first, luminaires last: a split replaces a surface triangle by its
-    # pieces in place, and a triangle left whole keeps its corners and its normal
-    is_emitter = emit >= 0
-    longest = longest_edges(tris)
-    split = (longest > size) & ~is_emitter
-    small = (longest < CLUSTER_BELOW * size) & ~is_emitter  # unsplit and short: clustered
-    if split.any():
-        index = np.flatnonzero(split)
-        pieces, parent = subdivide(tris[index], size, longest[index])
-        piece_cross = _cross(pieces)
-        piece_area = np.linalg.norm(piece_cross, axis=1)
-        count = np.ones(tris.shape[0], np.int64)
-        count[index] = np.bincount(parent, minlength=index.size)
-        source = np.repeat(np.arange(tris.shape[0]), count)
-        triangles, cross_all, area_all = (
-            _interleave(split, whole, piece, count[index])
-            for whole, piece in ((tris, pieces), (cross, piece_cross),
-                                 (double_area, piece_area)))
-        del pieces, piece_cross, tris
-        cross, double_area = cross_all, area_all
-        material, one_sided, emitter, small = mats[source], sided[source], emit[source], \
-            small[source]
-        usable = double_area > 0
+    # whole surface triangles first, then the pieces of split ones (each triangle's
+    # together, in order), then the luminaires: one copy of each array, at the end
+    whole, pieces, lights = [], [], []
+    for tris, material, one_sided, emitter in items:
+        cross = _cross(tris)
+        double_area = np.linalg.norm(cross, axis=1)
+        usable = double_area > (1e-7 * extent) ** 2  # zero-area triangles carry nothing
         if not usable.all():
-            triangles, material = triangles[usable], material[usable]
-            one_sided, emitter, cross = one_sided[usable], emitter[usable], cross[usable]
-            double_area, small = double_area[usable], small[usable]
-    else:
-        triangles, material, one_sided, emitter = tris, mats, sided, emit
+            tris, cross, double_area = tris[usable], cross[usable], double_area[usable]
+            material = material[usable]
+        n = tris.shape[0]
+        if emitter >= 0:
+            lights.append((tris, cross, double_area, material, np.ones(n, bool),
+                           np.full(n, emitter), np.zeros(n, bool)))
+            continue
+        longest = longest_edges(tris)
+        split = longest > size
+        small = longest < CLUSTER_BELOW * size  # unsplit and short: clustered
+        sided = np.full(n, one_sided)
+        if not split.any():
+            whole.append((tris, cross, double_area, material, sided, np.full(n, -1), small))
+            continue
+        keep = ~split
+        whole.append((tris[keep], cross[keep], double_area[keep], material[keep],
+                      sided[keep], np.full(int(keep.sum()), -1), small[keep]))
+        cut, parent = subdivide(tris[split], size, longest[split])
+        cut_cross = _cross(cut)
+        cut_area = np.linalg.norm(cut_cross, axis=1)
+        ok = cut_area > 0
+        m = int(ok.sum())
+        pieces.append((cut[ok], cut_cross[ok], cut_area[ok], material[split][parent][ok],
+                       np.full(m, one_sided), np.full(m, -1), np.zeros(m, bool)))
+    columns = [np.concatenate(column) for column in zip(*(whole + pieces + lights),
+                                                        strict=True)]
+    triangles, cross, double_area, material, one_sided, emitter, small = columns
+    del columns, whole, pieces, lights, items, points
+    if triangles.shape[0] == 0:
+        raise SceneError(f"scene {scene.name!r}: every triangle has zero area")
     cross /= double_area[:, None]
     normals = cross
     areas = 0.5 * double_area
@@ -406,25 +394,6 @@ def compile_scene(scene: Scene, patch_size_m: float | None = None, threads=None,
         one_sided=one_sided, emitter=emitter, **patches, reflectances=reflectances,
         material_names=tuple(m.name for m in scene.materials), eps=eps, extent=extent,
         tracer=RayTracer(triangles, threads))
-
-
-def _interleave(split: np.ndarray, whole: np.ndarray, pieces: np.ndarray,
-                counts: np.ndarray) -> np.ndarray:
-    """Rows of ``whole`` (T, ...) with each row where ``split`` (T,) is set replaced by its
-    ``counts`` rows of ``pieces`` (in order): one copy, by runs of consecutive rows."""
-    change = np.flatnonzero(split[1:] != split[:-1]) + 1
-    starts = np.concatenate([[0], change])
-    ends = np.concatenate([change, [split.size]])
-    index = np.flatnonzero(split)
-    offset = np.concatenate([[0], np.cumsum(counts)])
-    parts = []
-    for a, b in zip(starts.tolist(), ends.tolist(), strict=True):
-        if split[a]:
-            parts.append(pieces[offset[np.searchsorted(index, a)]:
-                                offset[np.searchsorted(index, b)]])
-        else:
-            parts.append(whole[a:b])
-    return np.concatenate(parts)
 
 
 def _cross(triangles: np.ndarray) -> np.ndarray:
