@@ -32,6 +32,7 @@ sensor's irradiance weights into the same form as a surface's.
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -244,6 +245,11 @@ class Geometry:
         single = count == 1
         sign = self.patch_sign[patches]
         m, k = uv.shape[:2]
+        if single.all():  # one triangle a patch (a room of large triangles): no copy per point
+            tri = self.member_triangle[start]
+            normals = (self.normals[tri] * sign[:, None])[:, None]
+            return (_on_triangles(self.triangles[tri][:, None], uv),
+                    np.broadcast_to(normals, (m, k, 3)), single)
         points = np.empty((m, k, 3))
         normals = np.empty((m, k, 3))
         one = np.flatnonzero(single)
@@ -382,18 +388,22 @@ def compile_scene(scene: Scene, patch_size_m: float | None = None, threads=None,
     del columns, whole, pieces, lights, items, points
     if triangles.shape[0] == 0:
         raise SceneError(f"scene {scene.name!r}: every triangle has zero area")
-    cross /= double_area[:, None]
-    normals = cross
-    areas = 0.5 * double_area
-
-    reflects = (reflectances.max(axis=1) > 0)[material]
-    group = cluster_triangles(triangles, normals, material, one_sided, small & reflects, size)
-    patches = _patches(group, areas, reflects, one_sided)
+    # Embree builds its BVH (in C, the GIL released) while numpy forms the patches
+    with ThreadPoolExecutor(1) as builder:
+        tracer = builder.submit(RayTracer, triangles, threads)
+        cross /= double_area[:, None]
+        normals = cross
+        areas = 0.5 * double_area
+        reflects = (reflectances.max(axis=1) > 0)[material]
+        group = cluster_triangles(triangles, normals, material, one_sided, small & reflects,
+                                  size)
+        patches = _patches(group, areas, reflects, one_sided)
+        tracer = tracer.result()
     return Geometry(
         triangles=triangles, normals=normals, areas=areas, material=material,
         one_sided=one_sided, emitter=emitter, **patches, reflectances=reflectances,
         material_names=tuple(m.name for m in scene.materials), eps=eps, extent=extent,
-        tracer=RayTracer(triangles, threads))
+        tracer=tracer)
 
 
 def _cross(triangles: np.ndarray) -> np.ndarray:

@@ -101,6 +101,10 @@ def form_factors(geometry: Geometry, rays: int, rng: np.random.Generator,
         points, normals, single = geometry.sample_patches(np.arange(part.start, part.stop),
                                                           uv[k])
         origins = (points + eps * normals).astype(np.float32)
+        if single.all():  # each patch one triangle: its frame, turned in the kernel
+            hit = geometry.tracer.gather(origins, frames[part], local, k,
+                                         geometry.side_patches, P)
+            return _csr_rows(hit, P), points[:, :keep], normals[:, :keep]
         hit = np.empty(k.shape + (rays,), np.int32)
         one = np.flatnonzero(single)
         if one.size:  # the frame of the patch's triangle, turned in the kernel
