@@ -350,9 +350,10 @@ def compile_scene(scene: Scene, patch_size_m: float | None = None, threads=None,
     reflectances = np.vstack([np.stack([m.reflectance for m in scene.materials]) if M else
                               np.zeros((0, 401)), np.zeros(401), np.ones(401)])
 
-    # whole surface triangles first, then the pieces of split ones (each triangle's
-    # together, in order), then the luminaires: one copy of each array, at the end
-    whole, pieces, lights = [], [], []
+    # the surfaces' triangles in the scene's order, a split one's pieces in its place (so
+    # patches keep their order when a surface is added), then the luminaires: the columns
+    # are gathered as views and copied once, at the end
+    ordered, lights = [], []
     for tris, material, one_sided, emitter in items:
         cross = _cross(tris)
         double_area = np.linalg.norm(cross, axis=1)
@@ -368,24 +369,32 @@ def compile_scene(scene: Scene, patch_size_m: float | None = None, threads=None,
         longest = longest_edges(tris)
         split = longest > size
         small = longest < CLUSTER_BELOW * size  # unsplit and short: clustered
-        sided = np.full(n, one_sided)
+        whole = (tris, cross, double_area, material, np.full(n, one_sided), np.full(n, -1),
+                 small)
         if not split.any():
-            whole.append((tris, cross, double_area, material, sided, np.full(n, -1), small))
+            ordered.append(whole)
             continue
-        keep = ~split
-        whole.append((tris[keep], cross[keep], double_area[keep], material[keep],
-                      sided[keep], np.full(int(keep.sum()), -1), small[keep]))
-        cut, parent = subdivide(tris[split], size, longest[split])
+        index = np.flatnonzero(split)
+        cut, parent = subdivide(tris[index], size, longest[index])
         cut_cross = _cross(cut)
         cut_area = np.linalg.norm(cut_cross, axis=1)
         ok = cut_area > 0
-        m = int(ok.sum())
-        pieces.append((cut[ok], cut_cross[ok], cut_area[ok], material[split][parent][ok],
-                       np.full(m, one_sided), np.full(m, -1), np.zeros(m, bool)))
-    columns = [np.concatenate(column) for column in zip(*(whole + pieces + lights),
-                                                        strict=True)]
+        parent = parent[ok]
+        m = parent.size
+        pieces = (cut[ok], cut_cross[ok], cut_area[ok], material[index][parent],
+                  np.full(m, one_sided), np.full(m, -1), np.zeros(m, bool))
+        first_piece = np.searchsorted(parent, np.arange(index.size + 1))
+        change = np.flatnonzero(split[1:] != split[:-1]) + 1
+        bounds = np.concatenate([[0], change, [n]]).tolist()
+        for lo, hi in zip(bounds[:-1], bounds[1:], strict=True):
+            if split[lo]:  # a run of split triangles: their pieces, in order
+                a, b = first_piece[np.searchsorted(index, [lo, hi])]
+                ordered.append(tuple(column[a:b] for column in pieces))
+            else:
+                ordered.append(tuple(column[lo:hi] for column in whole))
+    columns = [np.concatenate(column) for column in zip(*(ordered + lights), strict=True)]
     triangles, cross, double_area, material, one_sided, emitter, small = columns
-    del columns, whole, pieces, lights, items, points
+    del columns, ordered, lights, items, points
     if triangles.shape[0] == 0:
         raise SceneError(f"scene {scene.name!r}: every triangle has zero area")
     # Embree builds its BVH (in C, the GIL released) while numpy forms the patches
