@@ -136,7 +136,7 @@ def table_to_grid(wavelength_nm, values, interpolation: str = DEFAULT_TABLE_INTE
     Examples
     --------
     >>> on = table_to_grid([400, 500, 600], [0.2, 0.6, 0.4], "linear", upper=1.0)
-    >>> float(on.values[50 + 20]), on.clipped
+    >>> float(on.values[420 - 380]), on.clipped  # 420 nm, a fifth of the way to 500
     (0.28, None)
     """
     check_rule(np.asarray(wavelength_nm, dtype=np.float64), interpolation)
