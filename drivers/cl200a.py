@@ -21,7 +21,7 @@ from drivers.errors import (
     MeterOverRange,
     ProtocolError,
 )
-from drivers.transport import (
+from drivers.serial_link import (
     check_link,
     declare_identity,
     open_port,

@@ -28,7 +28,7 @@ from drivers.errors import (
     DriverError,
     ProtocolError,
 )
-from drivers.transport import check_link, declare_identity, open_serial, with_retries
+from drivers.serial_link import check_link, declare_identity, open_serial, with_retries
 
 log = logging.getLogger("drivers.dimmer")
 CHANNELS = ("R", "G", "B", "Y")
@@ -122,7 +122,7 @@ class RtuClient(ModbusSerialClient):
     ``tcsetattr`` that a pseudo-terminal (an emulator's port) refuses when the
     line has parity (Linux keeps a pty 8N1, and refuses a request that changes
     nothing it keeps). Passing every setting to ``serial_for_url`` at once, as
-    :func:`drivers.transport.open_port` does (with its retry of a refused open),
+    :func:`drivers.serial_link.open_port` does (with its retry of a refused open),
     works on ptys and real ports alike.
     """
 

@@ -26,7 +26,7 @@ from drivers.errors import (
     ProtocolError,
     SpectrometerError,
 )
-from drivers.transport import (
+from drivers.serial_link import (
     check_link,
     declare_identity,
     guarded,

@@ -47,7 +47,7 @@ class Serial(SerialBase):
         self.header = cassette.header
         device = self.header.get("device")
         self.recorded_device = device if device != UNDECLARED else None
-        """The identity the recording named (drivers.transport.recorded_identity)."""
+        """The identity the recording named (drivers.serial_link.recorded_identity)."""
         self._check_settings()
         self._events = cassette.events
         self._next = 0

@@ -9,7 +9,7 @@ import pandas as pd
 from rig.errors import InputError
 from rig.store.readers import meter_frame, simulated_frame
 from rig.store.store import Store
-from sim.comparison import Comparison, compare_XYZ
+from sim.colour.comparison import Comparison, compare_XYZ
 
 
 @dataclass(frozen=True)

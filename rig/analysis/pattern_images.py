@@ -32,7 +32,7 @@ from rig.errors import InputError
 from rig.io.images import Srgb8Encoder, png_bytes, write_exr
 from rig.io.json_output import plain
 from rig.io.output import write_output
-from sim.channel_model import CHANNELS
+from sim.instruments.channel_model import CHANNELS
 
 STUDY_PATTERNS = ((100, 1000, 100, 1000), (600, 1000, 1000, 1000))
 """The study's two patterns (R, G, B, Y): its renders got the hue right and the

@@ -3,7 +3,7 @@ comparison images): :func:`compare_photo` reads the photograph
 (:func:`rig.io.photos.read_photo`: raw, 16-bit TIFF, OpenEXR, or an 8-bit JPEG with a
 warning), brings it into XYZ (camera RGB through the 3x3 matrix fitted on a colour chart
 for the camera, whose own error is reported; XYZ as it is; sRGB through its matrix), and
-:func:`sim.image_comparison.compare_images` aligns the sizes, chooses the region, takes the
+:func:`sim.camera.image_comparison.compare_images` aligns the sizes, chooses the region, takes the
 brightness ratio and the ΔE00 map. Rules and the summary's schema: docs/photographs.md.
 """
 
@@ -25,7 +25,7 @@ VIRTUAL_TEXT = ("VIRTUAL: the render or the photograph comes from the virtual la
 
 def chart_illuminant(text: str):
     """A CIE illuminant name as it is, or the one spectrum of a CSV on the canonical grid."""
-    from sim.datasets import illuminant_on
+    from sim.colour.datasets import illuminant_on
     from sim.errors import SpectrumError
 
     try:
@@ -39,7 +39,7 @@ def chart_illuminant(text: str):
                              f"({', '.join(sorted(colour.SDS_ILLUMINANTS)[:6])}, ...) or a "
                              "spectra CSV with one spectrum") from None
     from rig.io.tables import read_spectra_csv
-    from sim.spectral_grid import resample_spectra
+    from sim.colour.grid import resample_spectra
 
     names, wavelength_nm, values = read_spectra_csv(text)
     if len(names) != 1:
@@ -57,13 +57,19 @@ def compare_photo(render, photo, camera: str, *, region: str | None = None,
     ``summary.json`` holds it (docs/photographs.md), the images the display RGB of both
     and the ΔE00 map for :func:`rig.report.photo_figures.write_figures`."""
     from rig.io.photos import read_photo, read_xyz_exr
-    from sim.camera import CHARTS, camera_observer, dataset_name, fit_camera_to_XYZ, short_name
-    from sim.image_comparison import (
+    from sim.camera.image_comparison import (
         XYZ_to_display,
         compare_images,
         describe_size,
         parse_region,
         photo_to_XYZ,
+    )
+    from sim.camera.sensor import (
+        CHARTS,
+        camera_observer,
+        dataset_name,
+        fit_camera_to_XYZ,
+        short_name,
     )
 
     chart = chart or CHARTS[0]
@@ -148,9 +154,9 @@ def summary_text(summary: dict) -> str:
 
 def display_white_point(choice: str, photo, fit):
     """The white shown neutral on the display (None: no adaptation)."""
-    from sim.datasets import white_xy
+    from sim.colour.datasets import white_xy
+    from sim.colour.tristimulus import XYZ_to_xy
     from sim.errors import SimError
-    from sim.tristimulus import XYZ_to_xy
 
     if choice == "none":
         return None

@@ -1,7 +1,7 @@
 """Rendering a scene for patterns: channels from a store or a CSV, the transport cache.
 
 - :func:`channels_from_csv` and :func:`channels_from_store` give a
-  :class:`sim.channel_model.ChannelModel` and the label of where it came
+  :class:`sim.instruments.channel_model.ChannelModel` and the label of where it came
   from (a virtual-lab characterisation is labelled VIRTUAL wherever it shows);
 - a characterisation measures spectral irradiance on the luminaire's axis at a
   distance d (:func:`characterisation_distance`: the campaign's
@@ -14,7 +14,7 @@
 - :func:`solved_transport` solves a scene's transport once and keeps it in
   the cache folder (:func:`cache_folder`), keyed by the transport's hash, so a
   second render of the same scene with another pattern traces no ray. The hash
-  covers the renderer's own sources (:func:`sim.render.transport.code_digest`),
+  covers the renderer's own sources (:func:`sim.render.light_transport.code_digest`),
   and each file holds its key, compared on load: an entry written by other code,
   or copied under another name, is solved again, never served.
 """
@@ -31,10 +31,10 @@ from pathlib import Path
 import numpy as np
 
 from rig.errors import InputError
-from sim.channel_model import CHANNELS, ChannelModel
+from sim.colour.grid import resample_spectra
+from sim.instruments.channel_model import CHANNELS, ChannelModel
 from sim.render import SolvedTransport, solve_transport
-from sim.render.transport import TransportSettings, transport_key
-from sim.spectral_grid import resample_spectra
+from sim.render.light_transport import TransportSettings, transport_key
 
 LEVEL_COLUMN = re.compile(r"^([A-Za-z]+)@(\d+)$")
 
@@ -175,7 +175,7 @@ def scene_light(scene, model: ChannelModel | None = None, pattern=None) -> np.nd
     """The (W,) light of the scene for colour notes: each luminaire's spectrum (a
     ``"channels"`` one at ``pattern``) scaled to the same luminous value, summed; None when a
     ``"channels"`` luminaire has no pattern to take."""
-    from sim.datasets import cmfs_on
+    from sim.colour.datasets import cmfs_on
 
     ybar = cmfs_on()[:, 1]
     light = np.zeros(ybar.size)
@@ -193,11 +193,11 @@ def scene_light(scene, model: ChannelModel | None = None, pattern=None) -> np.nd
 
 def table_notes(scene, light: np.ndarray | None, pattern_text: str = "") -> list[str]:
     """One line per material (and luminaire) whose tabulated spectrum has a step over 10 nm
-    (:data:`sim.spectral_tables.COARSE_STEP_NM`): the ΔE00 by which each other
+    (:data:`sim.colour.tables.COARSE_STEP_NM`): the ΔE00 by which each other
     interpolation rule would move its colour (a material's under ``light``, see
     :func:`scene_light`; a luminaire's own), and any overshoot its own rule clipped. A finer
     table gets a line only when its rule clipped."""
-    from sim.spectral_tables import (
+    from sim.colour.tables import (
         TABLE_INTERPOLATIONS,
         emission_shift_delta_E00,
         reflectance_shift_delta_E00,

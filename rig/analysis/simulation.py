@@ -1,7 +1,7 @@
 """Simulate a grid run's patterns from a characterisation run.
 
 The characterisation's spectra (each channel alone at its levels, plus the
-dark) become a :class:`sim.channel_model.ChannelModel`: repeats of a pattern are
+dark) become a :class:`sim.instruments.channel_model.ChannelModel`: repeats of a pattern are
 averaged, spectra are resampled onto the canonical grid, levels that were not
 measured are interpolated. Every pattern of the grid run then gets its
 simulated absolute XYZ (lx, for irradiance spectra), stored in
@@ -16,8 +16,8 @@ from rig.errors import InputError, StoreError
 from rig.store.readers import meter_frame
 from rig.store.schema import LEVEL_COLUMNS
 from rig.store.store import Store
-from sim.channel_model import CHANNELS, ChannelModel
-from sim.spectral_grid import resample_spectra
+from sim.colour.grid import resample_spectra
+from sim.instruments.channel_model import CHANNELS, ChannelModel
 
 
 def channel_model_from_run(store: Store, char_run_id: int) -> ChannelModel:

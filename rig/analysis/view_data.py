@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rig.io.images import default_exposure
-from sim.colour_difference import XYZ_to_Lab, delta_E
+from sim.colour.difference import XYZ_to_Lab, delta_E
 from sim.render.solved import ChannelSynthesis
 
 PAGE_DELTA_E00 = 0.2

@@ -7,7 +7,7 @@ luminaire the virtual lab simulates: every channel on together (so their shared 
 sink warms each junction more than in the characterisation, as in a real luminaire),
 free of instrument noise. :func:`photograph_pattern` takes that light, the camera's
 spectral sensitivities in the transport's place of the CMFs (no fit: the signal per
-channel exactly), and :func:`sim.camera.photograph` (exposure, vignetting, shot and read
+channel exactly), and :func:`sim.camera.sensor.photograph` (exposure, vignetting, shot and read
 noise, 16 bits); the result is a raw-like photograph that says VIRTUAL wherever it
 goes (:func:`rig.io.photos.write_virtual_photo`).
 
@@ -55,7 +55,7 @@ class VirtualShot:
     """A virtual photograph and what made it."""
 
     photograph: object
-    """:class:`sim.camera.Photograph`."""
+    """:class:`sim.camera.sensor.Photograph`."""
     signal: np.ndarray
     """(H, W, 3) camera signal in W/(m^2 sr), before exposure and noise."""
     metadata: dict
@@ -64,11 +64,12 @@ class VirtualShot:
 def photograph_pattern(solved, lab, levels, camera, *, seed: int,
                        exposure_time_s: float | None = None) -> VirtualShot:
     """Photograph the scene of ``solved`` lit by the virtual ``lab``'s luminaire at the
-    pattern ``levels`` through ``camera`` (:class:`sim.camera.Camera`); ``exposure_time_s``
-    None: the camera's metering (:func:`sim.camera.auto_exposure_time_s`). The noise is
-    drawn from ``(seed, *levels)``: one seed gives each pattern its own noise."""
+    pattern ``levels`` through ``camera`` (:class:`sim.camera.sensor.CameraModel`);
+    ``exposure_time_s`` None: the camera's metering
+    (:func:`sim.camera.sensor.auto_exposure_time_s`). The noise is drawn from
+    ``(seed, *levels)``: one seed gives each pattern its own noise."""
     from rig.analysis.pattern_images import pattern_text
-    from sim.camera import auto_exposure_time_s, photograph
+    from sim.camera.sensor import auto_exposure_time_s, photograph
 
     names = lab.luminaire.names
     levels = check_lab_levels(lab, levels)

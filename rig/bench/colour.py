@@ -3,16 +3,16 @@
 The work timed is the study's: from a 4 x 1000 characterisation table to ΔE
 per tolerance class for the 10^4-pattern RGBY grid (each channel at 100 ...
 1000). The data are synthetic and say so: channel spectra from
-:mod:`sim.luminaire`'s physical LED model, and "measured" colour as a simulated
-tristimulus meter (:mod:`sim.meter_model`) reads the same spectra.
+:mod:`sim.instruments.luminaire`'s physical LED model, and "measured" colour as a simulated
+tristimulus meter (:mod:`sim.instruments.meter_model`) reads the same spectra.
 
 Rows:
 
 - ``colour-science loop``: the reference. Per pattern, form the spectrum,
   ``sd_to_XYZ(..., method="Integration")``, ``XYZ_to_Lab`` and ``delta_E``
   (CIE 1976 and CIE 2000), then classify. 1 nm, float64.
-- ``vectorised``: :class:`sim.channel_model.ChannelModel` (per-level XYZ tables,
-  no pattern spectrum formed) and :func:`sim.comparison.compare_XYZ`, at 1, 5
+- ``vectorised``: :class:`sim.instruments.channel_model.ChannelModel` (per-level XYZ tables,
+  no pattern spectrum formed) and :func:`sim.colour.comparison.compare_XYZ`, at 1, 5
   and 10 nm sampling of the table, in float64 and float32.
 - ``vectorised, spectra formed``: the same at 1 nm but forming all 10^4
   pattern spectra first, to show what the linearity of XYZ saves.
@@ -29,15 +29,15 @@ from dataclasses import asdict, dataclass
 import colour
 import numpy as np
 
-from sim.channel_model import ChannelModel
-from sim.colour_difference import delta_E, normalise_to_Y100
-from sim.comparison import compare_XYZ
-from sim.datasets import OBSERVER
-from sim.luminaire import DEFAULT_LUMINAIRE
-from sim.meter_model import TristimulusMeter
-from sim.spectral_grid import CANONICAL_GRID
-from sim.tolerance import class_counts, classify
-from sim.tristimulus import spectra_to_XYZ_absolute
+from sim.colour.comparison import compare_XYZ
+from sim.colour.datasets import OBSERVER
+from sim.colour.difference import delta_E, normalise_to_Y100
+from sim.colour.grid import CANONICAL_GRID
+from sim.colour.tolerance import class_counts, classify
+from sim.colour.tristimulus import spectra_to_XYZ_absolute
+from sim.instruments.channel_model import ChannelModel
+from sim.instruments.luminaire import DEFAULT_LUMINAIRE
+from sim.instruments.meter_model import TristimulusMeter
 
 GRID_LEVELS = np.arange(100, 1001, 100)
 

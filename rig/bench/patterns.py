@@ -1,7 +1,7 @@
 """``rig bench patterns``: images of every pattern of the 10^4 grid (docs/benchmarks.md).
 
 The lab room at 256 x 256 (``normal`` quality) lit by the synthetic RGBY luminaire
-(:data:`sim.luminaire.DEFAULT_LUMINAIRE`), its patterns the study's grid (each channel
+(:data:`sim.instruments.luminaire.DEFAULT_LUMINAIRE`), its patterns the study's grid (each channel
 at 100, 200, ..., 1000). Timed as ``rig render --run --all`` does the work, through the
 same functions: the transport solve, the per-channel basis images, then every
 pattern's image made in batches and written as a PNG into a temporary folder (index

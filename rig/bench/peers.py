@@ -38,12 +38,12 @@ from rig.bench.render import (
     scene_at,
     whole_regions,
 )
-from sim.datasets import K_M_LM_PER_W
+from sim.colour.datasets import K_M_LM_PER_W
+from sim.colour.grid import CANONICAL_GRID
 from sim.render import solve_transport, transport_settings
 from sim.render.lights import components_of
 from sim.render.scene import AreaLuminaire
 from sim.render.solved import ChannelSynthesis
-from sim.spectral_grid import CANONICAL_GRID
 
 MITSUBA_SPP = (64, 256, 1024, 4096)
 MITSUBA_VARIANT = "llvm_ad_spectral"

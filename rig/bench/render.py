@@ -1,7 +1,7 @@
 """``rig bench render``: the renderer's run time against error (docs/benchmarks.md).
 
 On the Cornell box and the lab room (``fixtures/scenes``) at 256 x 256, lit by
-one pattern of the synthetic RGBY luminaire (:data:`sim.luminaire.DEFAULT_LUMINAIRE`):
+one pattern of the synthetic RGBY luminaire (:data:`sim.instruments.luminaire.DEFAULT_LUMINAIRE`):
 
 - the **reference**: radiosity at settings far above ``high``; shown
   converged by the path tracer (1 nm, unbiased), compared on 2 x 2 block
@@ -27,9 +27,9 @@ from pathlib import Path
 
 import numpy as np
 
-from sim.channel_model import ChannelModel
-from sim.colour_difference import XYZ_to_Lab, delta_E
-from sim.luminaire import DEFAULT_LUMINAIRE
+from sim.colour.difference import XYZ_to_Lab, delta_E
+from sim.instruments.channel_model import ChannelModel
+from sim.instruments.luminaire import DEFAULT_LUMINAIRE
 from sim.render import solve_transport, transport_settings
 from sim.render.solved import ChannelSynthesis
 

@@ -25,7 +25,7 @@ from rig.run.session import start
 from rig.tune import session
 from rig.tune.model import tune_model
 from rig.tune.request import TuneRequest
-from sim.tuning import OBJECTIVES, LevelTables, model_step, xy_text
+from sim.instruments.tuning import OBJECTIVES, LevelTables, model_step, xy_text
 
 WARM_S = 1800.0
 REPEATS = 3

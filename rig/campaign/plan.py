@@ -20,7 +20,7 @@ from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from typing import Literal
 
-from sim.channels import CHANNELS
+from sim.instruments.channels import CHANNELS
 
 INSTRUMENTS = ("meter", "spectrometer")
 ORDERS = ("as-listed", "serpentine", "random")

@@ -11,10 +11,10 @@ from rig.commands import add_command
 from rig.errors import InputError
 from rig.io.output import check_output_path
 from rig.io.tables import read_spectra_csv, write_csv
-from sim.colour_difference import XYZ_to_Lab
+from sim.colour.difference import XYZ_to_Lab
+from sim.colour.grid import CANONICAL_GRID, resample_spectra
+from sim.colour.tristimulus import XYZ_to_xy, spectra_to_XYZ_absolute, spectra_to_XYZ_relative
 from sim.errors import SimError
-from sim.spectral_grid import CANONICAL_GRID, resample_spectra
-from sim.tristimulus import XYZ_to_xy, spectra_to_XYZ_absolute, spectra_to_XYZ_relative
 
 
 def register(subparsers) -> None:

@@ -13,8 +13,8 @@ from rig.io.output import check_output_path
 from rig.io.tables import match_patterns, read_xyz_csv, refuse_non_positive_Y, write_csv
 from rig.store.schema import LEVEL_COLUMNS
 from rig.store.store import Store
-from sim.comparison import compare_XYZ, summarise
-from sim.tolerance import CLASS_NAMES, format_table
+from sim.colour.comparison import compare_XYZ, summarise
+from sim.colour.tolerance import CLASS_NAMES, format_table
 
 
 def register(subparsers) -> None:

@@ -22,7 +22,7 @@ from rig.io.output import check_output_path, prepare_output_dir, write_output
 
 
 def register(subparsers) -> None:
-    from sim.camera import CHARTS
+    from sim.camera.sensor import CHARTS
 
     parser = add_command(
         subparsers, "compare-image",

@@ -52,8 +52,8 @@ from rig.report.comparisons import ImageSources
 from rig.report.data import WHITE as REPORT_WHITE
 from rig.run import session
 from rig.store.store import Store
-from sim.comparison import summarise
-from sim.tolerance import format_table
+from sim.colour.comparison import summarise
+from sim.colour.tolerance import format_table
 
 DEMO_SCENE = "virtual-lab-room.toml"
 """The virtual lab's room, built in (``rig/builtin/scenes``), so a wheel renders it too."""
@@ -204,7 +204,7 @@ def _photograph(room: _Room, lab_path: str | None, renders: Path, photos: Path) 
     from rig.analysis.rendering import Progress, solved_transport
     from rig.commands.photograph import photograph_patterns
     from rig.config.virtual_lab import load_virtual_lab
-    from sim.camera import Camera
+    from sim.camera.sensor import CameraModel
     from sim.render import transport_settings
 
     lab = load_virtual_lab(lab_path)
@@ -218,7 +218,7 @@ def _photograph(room: _Room, lab_path: str | None, renders: Path, photos: Path) 
                                  Progress("rig demo"))
     folder = prepare_output_dir(photos)
     photograph_patterns(solved, lab, room.scene, patterns,
-                        [folder / f"{stem}.tif" for stem, _ in patterns], Camera(),
+                        [folder / f"{stem}.tif" for stem, _ in patterns], CameraModel(),
                         quality=PHOTO_QUALITY)
     return photos
 

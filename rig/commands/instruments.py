@@ -25,17 +25,17 @@ from drivers.dimmer import DEFAULT_BAUDRATE as DIMMER_BAUDRATE
 from drivers.dimmer import DEFAULT_PARITY as DIMMER_PARITY
 from drivers.dimmer_emulator import DimmerEmulator
 from drivers.errors import ConfigError
+from drivers.serial_link import MAX_RETRIES, MAX_TIMEOUT_S
 from drivers.specbos import BAUDRATES as SPECBOS_BAUDRATES
 from drivers.specbos import Specbos
 from drivers.specbos_emulator import SpecbosEmulator
-from drivers.transport import MAX_RETRIES, MAX_TIMEOUT_S
 from rig.commands import add_command, whole_number
 from rig.config.toml import MAX_DURATION_S
 from rig.errors import InputError, OutputError
 from rig.io.json_output import print_json
 from rig.io.output import check_output_path
 from rig.run.devices import record_url
-from sim.sources import illuminant_A_XYZ, planck_spectrum
+from sim.colour.sources import illuminant_A_XYZ, planck_spectrum
 
 WAVELENGTH_RANGE_NM = (200, 1100)
 """The specbos 1211's range, nm (the driver checks start < end and the step as well)."""

@@ -68,7 +68,7 @@ def run(args) -> int:
     from rig.config.scenes import load_scene
     from rig.config.virtual_lab import load_virtual_lab
     from rig.io.output import check_output_path, prepare_output_dir
-    from sim.camera import Camera, Vignetting
+    from sim.camera.sensor import CameraModel, Vignetting
     from sim.errors import SimError
     from sim.render import transport_settings
 
@@ -92,7 +92,7 @@ def run(args) -> int:
         raise InputError(f"{args.scene}: no luminaire with spectrum = \"channels\"; the "
                          "virtual camera photographs the virtual lab's luminaire")
     try:
-        camera = Camera(sensitivities=args.camera, iso=args.iso,
+        camera = CameraModel(sensitivities=args.camera, iso=args.iso,
                         vignetting=Vignetting("cos4", fov_deg=scene.camera.fov_deg)
                         if args.vignetting == "cos4" else Vignetting())
     except SimError as error:

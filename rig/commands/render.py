@@ -170,7 +170,7 @@ def run_render(args) -> int:
     scene, channels, pattern, solved, cached, spectra = _prepare(args, image=True)
     white = None
     if args.white == "pattern":
-        from sim.datasets import cmfs_on
+        from sim.colour.datasets import cmfs_on
 
         white = sum(np.asarray(S) for S in spectra) @ cmfs_on()
     write_render(args.out, args.xyz, scene, solved, cached, spectra, pattern, channels,
@@ -210,7 +210,7 @@ def write_render(out, xyz_out, scene, solved, cached: bool, spectra, pattern, ch
 
 
 def run_illuminance(args) -> int:
-    from sim.tristimulus import XYZ_to_xy
+    from sim.colour.tristimulus import XYZ_to_xy
 
     scene, channels, pattern, solved, cached, spectra = _prepare(args, image=False)
     total = solved.sensor_XYZ(spectra)

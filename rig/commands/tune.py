@@ -9,7 +9,7 @@ from pathlib import Path
 from rig.commands import DB_HELP, RUN_ID, add_command
 from rig.errors import InputError
 from rig.io.json_output import print_json
-from sim.tuning import OBJECTIVES
+from sim.instruments.tuning import OBJECTIVES
 
 
 def register(subparsers) -> None:

@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from drivers.dimmer import MAX_LEVEL
-from drivers.transport import MAX_RETRIES
+from drivers.serial_link import MAX_RETRIES
 from rig.builtin import builtin_file
 from rig.campaign.plan import (
     AFTER_RETRIES,
@@ -32,7 +32,7 @@ from rig.campaign.plan import (
 from rig.config.rigs import RigConfig
 from rig.config.toml import TomlSection, parse_toml, read_toml
 from rig.errors import InputError
-from sim.channels import CHANNELS
+from sim.instruments.channels import CHANNELS
 
 MAX_STEPS = 10_000_000
 """The largest plan accepted: about four months at one step a second."""

@@ -18,12 +18,12 @@ from pathlib import Path
 from drivers.cl200a import SETTINGS as CL200A_SETTINGS
 from drivers.dimmer import MAX_BAUDRATE, MAX_LEVEL, PARITIES, STOPBITS, parse_tcp
 from drivers.errors import ConfigError
+from drivers.serial_link import MAX_RETRIES, MAX_TIMEOUT_S
 from drivers.specbos import BAUDRATES as SPECBOS_BAUDRATES
-from drivers.transport import MAX_RETRIES, MAX_TIMEOUT_S
 from rig.builtin import builtin_file
 from rig.config.toml import TomlSection, parse_toml, read_toml
 from rig.errors import InputError
-from sim.channels import CHANNELS
+from sim.instruments.channels import CHANNELS
 
 VIRTUAL_PORT = "virtual"
 """The port value meaning "made by the virtual lab at run time"."""

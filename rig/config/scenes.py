@@ -17,6 +17,14 @@ import numpy as np
 from rig.config.meshes import MESH_KEYS, mesh_surface
 from rig.config.toml import TomlSection, read_toml
 from rig.errors import InputError
+from sim.colour.grid import CANONICAL_GRID, check_wavelengths
+from sim.colour.tables import (
+    DEFAULT_TABLE_INTERPOLATION,
+    TABLE_INTERPOLATIONS,
+    SpectralTable,
+    applicable_rules,
+    rule_problem,
+)
 from sim.errors import SimError
 from sim.photometry import read_photometry
 from sim.render import meshing
@@ -25,20 +33,12 @@ from sim.render.scene import (
     CHANNELS_SPECTRUM,
     SCALE_KINDS,
     AreaLuminaire,
-    Camera,
     Emission,
     Material,
+    PinholeCamera,
     PointLuminaire,
     Scene,
     Sensor,
-)
-from sim.spectral_grid import CANONICAL_GRID, check_wavelengths
-from sim.spectral_tables import (
-    DEFAULT_TABLE_INTERPOLATION,
-    TABLE_INTERPOLATIONS,
-    SpectralTable,
-    applicable_rules,
-    rule_problem,
 )
 
 INTERPOLATION_KEY = "interpolation"
@@ -141,7 +141,7 @@ class _Reader:
                 return self._csv_spectrum(section, key, value, reflectance)
             if reflectance:
                 raise section.error(key, f"{value!r} is not allowed; expected {what}")
-            from sim.datasets import illuminant_on
+            from sim.colour.datasets import illuminant_on
 
             try:
                 return np.asarray(illuminant_on(value), dtype=np.float64), None
@@ -296,7 +296,7 @@ def load_scene(path: str | Path) -> Scene:
         c = root.table("camera")
         c.only(("position", "look_at", "up", "fov_deg", "width", "height"))
         try:
-            camera = Camera(reader.vector(c, "position"), reader.vector(c, "look_at"),
+            camera = PinholeCamera(reader.vector(c, "position"), reader.vector(c, "look_at"),
                             reader.vector(c, "up", default=[0.0, 1.0, 0.0]),
                             c.number("fov_deg", 0.0, low_open=True),
                             c.integer("width", 1, 16384), c.integer("height", 1, 16384))

@@ -1,10 +1,10 @@
 """The virtual lab's physics parameters: one TOML (``rig/builtin/virtual_lab.toml``), validated.
 
-Every key maps onto a parameter of :mod:`sim.luminaire`, :mod:`sim.spectroradiometer_model`
-or :mod:`sim.meter_model`, or says where the lab's luminaire and instruments are: the
-luminaire's light distribution (``luminaire.photometry``, a photometric file) and the
-instruments' distance on its axis (``instruments.distance_m``); ``docs/virtual-lab.md``
-says what each does.
+Every key maps onto a parameter of :mod:`sim.instruments.luminaire`,
+:mod:`sim.instruments.spectroradiometer_model` or :mod:`sim.instruments.meter_model`, or
+says where the lab's luminaire and instruments are: the luminaire's light distribution
+(``luminaire.photometry``, a photometric file) and the instruments' distance on its axis
+(``instruments.distance_m``); ``docs/virtual-lab.md`` says what each does.
 """
 
 from __future__ import annotations
@@ -15,10 +15,10 @@ from pathlib import Path
 from rig.builtin import builtin_file
 from rig.config.toml import TomlSection, parse_toml, read_toml
 from rig.errors import InputError
-from sim.channels import CHANNELS
-from sim.luminaire import LedChannel, Luminaire
-from sim.meter_model import FilterMismatch, TristimulusMeter
-from sim.spectroradiometer_model import SpectroradiometerModel
+from sim.instruments.channels import CHANNELS
+from sim.instruments.luminaire import LedChannel, Luminaire
+from sim.instruments.meter_model import FilterMismatch, TristimulusMeter
+from sim.instruments.spectroradiometer_model import SpectroradiometerModel
 
 CHANNEL_KEYS = ("name", "peak_nm", "half_width_nm", "peak_irradiance", "gamma",
                 "electrical_power_W", "droop_per_K", "shift_nm_per_K", "broadening_nm_per_K")

@@ -5,7 +5,7 @@
 - :func:`XYZ_to_display`: the PNG's mapping, stated in ``docs/rendering.md``:
   optional von Kries (Bradford) adaptation from the pattern's white to D65,
   division by the exposure ``Y_ref`` (cd/m^2 that display as sRGB 1.0), the
-  IEC 61966-2-1 matrix and transfer function (:func:`sim.display.XYZ_to_linear_sRGB`:
+  IEC 61966-2-1 matrix and transfer function (:func:`sim.colour.display.XYZ_to_linear_sRGB`:
   no chromatic adaptation), clipping to 0..1.
 - :func:`write_png`: 8-bit sRGB with the exposure, the white and the source
   in PNG text chunks;
@@ -25,7 +25,7 @@ import numpy as np
 
 from rig.errors import OutputError
 from rig.io.output import check_output_path, write_output
-from sim.display import XYZ_to_linear_sRGB
+from sim.colour.display import XYZ_to_linear_sRGB
 
 WHITES = ("D65", "pattern")
 """``D65``: colours as they are (sRGB's white is D65); ``pattern``: adapted so that the

@@ -2,7 +2,7 @@
 that ``rig compare-image`` takes, with OpenEXR renders.
 
 Writing (:func:`write_virtual_photo`): the raw-like 16-bit RGB of
-:func:`sim.camera.photograph` as a zlib-compressed TIFF. Its ImageDescription is one JSON
+:func:`sim.camera.sensor.photograph` as a zlib-compressed TIFF. Its ImageDescription is one JSON
 object ``{"VIRTUAL": true, "label": ..., "format": "spectral-rig virtual photograph 1",
 "camera": {settings}, ...}``; Make is ``VIRTUAL`` and Software says "virtual camera
 (VIRTUAL)", so any TIFF reader shows it is not a real photograph.
@@ -45,7 +45,7 @@ import numpy as np
 
 from rig.errors import InputError
 from rig.io.output import write_output
-from sim.camera import VIRTUAL_LABEL, Photograph
+from sim.camera.sensor import VIRTUAL_LABEL, Photograph
 
 VIRTUAL_FORMAT = "spectral-rig virtual photograph 1"
 CLIP_FRACTION = 0.98

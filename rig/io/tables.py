@@ -28,8 +28,8 @@ import pandas as pd
 
 from rig.errors import InputError
 from rig.io.output import write_output
+from sim.colour.grid import check_wavelengths
 from sim.errors import WavelengthError
-from sim.spectral_grid import check_wavelengths
 
 WAVELENGTH_COLUMN = "wavelength_nm"
 XYZ_COLUMNS = ("pattern", "X", "Y", "Z")

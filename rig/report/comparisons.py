@@ -63,7 +63,7 @@ def build_comparisons(sources: ImageSources, out_dir: Path, grid_run: int,
     The renders must come from ``grid_run`` and ``char_run``, the report's runs."""
     from rig.analysis.photo_comparison import FILES, compare_photo, summary_text
     from rig.report.photo_figures import write_figures
-    from sim.camera import dataset_name
+    from sim.camera.sensor import dataset_name
     from sim.errors import SimError
 
     try:

@@ -18,11 +18,11 @@ import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from rig.report.data import ReportData  # noqa: E402
-from sim.channels import CHANNELS  # noqa: E402
-from sim.tolerance import (
+from sim.colour.tolerance import (
     CLASS_B_LIMIT,
     TOLERANCE_CLASSES,  # noqa: E402
 )
+from sim.instruments.channels import CHANNELS  # noqa: E402
 
 OKABE_ITO = {"R": "#D55E00", "G": "#009E73", "B": "#0072B2", "Y": "#E69F00"}
 """Okabe & Ito (2008) colours for the channels: vermillion, bluish green, blue, orange."""

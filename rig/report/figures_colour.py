@@ -1,6 +1,6 @@
 """The report's colour figures: CIE 1931 xy diagram, reference drift, swatches.
 
-The spectral locus and the sRGB gamut triangle come from :mod:`sim.display`.
+The spectral locus and the sRGB gamut triangle come from :mod:`sim.colour.display`.
 """
 
 from __future__ import annotations
@@ -17,8 +17,8 @@ from matplotlib.patches import Rectangle  # noqa: E402
 from rig.report.data import ReportData  # noqa: E402
 from rig.report.figures import DPI, virtual_tag  # noqa: E402
 from rig.report.swatches import RENDERING_NOTE, Swatch  # noqa: E402
-from sim.display import SRGB_PRIMARIES_xy, spectral_locus_xy  # noqa: E402
-from sim.tristimulus import XYZ_to_xy  # noqa: E402
+from sim.colour.display import SRGB_PRIMARIES_xy, spectral_locus_xy  # noqa: E402
+from sim.colour.tristimulus import XYZ_to_xy  # noqa: E402
 
 MEASURED_COLOUR, SIMULATED_COLOUR = "#0072B2", "#D55E00"
 

@@ -20,8 +20,8 @@ from itertools import combinations
 
 import numpy as np
 
-from sim.channels import CHANNELS
-from sim.tolerance import CLASS_B_LIMIT
+from sim.colour.tolerance import CLASS_B_LIMIT
+from sim.instruments.channels import CHANNELS
 
 REQUIRED_PERCENT = 99
 

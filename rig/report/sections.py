@@ -6,7 +6,7 @@ from html import escape
 from pathlib import Path
 
 from rig.report.html import Image, image_html, table_html
-from sim.tolerance import CLASS_B_LIMIT, TOLERANCE_CLASSES
+from sim.colour.tolerance import CLASS_B_LIMIT, TOLERANCE_CLASSES
 
 
 def _pct(fraction: float) -> str:

@@ -17,9 +17,9 @@ from rig import __version__
 from rig.report.data import LEVEL_COLUMNS, WHITE, ReportData
 from rig.report.region import REQUIRED_PERCENT, Region, region_within_class_B
 from rig.store.store import RunRecord
-from sim.channels import CHANNELS
-from sim.comparison import summarise
-from sim.tolerance import CLASS_B_LIMIT, summary_statistics, tolerance_table
+from sim.colour.comparison import summarise
+from sim.colour.tolerance import CLASS_B_LIMIT, summary_statistics, tolerance_table
+from sim.instruments.channels import CHANNELS
 
 SCHEMA = "spectral-rig/report-summary/1"
 SIGNIFICANT_DIGITS = 6

@@ -18,8 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from rig.report.data import ReportData
-from sim.display import outside_sRGB, pair_to_display
-from sim.tolerance import CLASS_NAMES
+from sim.colour.display import outside_sRGB, pair_to_display
+from sim.colour.tolerance import CLASS_NAMES
 
 RENDERING_NOTE = ("sRGB, no chromatic adaptation (the light's own colour); "
                   "each pair at one common luminance")

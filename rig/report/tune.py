@@ -26,7 +26,7 @@ from rig.report.write import VIRTUAL_BANNER  # noqa: E402
 from rig.tune.model import tune_model  # noqa: E402
 from rig.tune.request import TuneRequest  # noqa: E402
 from rig.tune.summary import tune_summary  # noqa: E402
-from sim.spectral_grid import CANONICAL_GRID  # noqa: E402
+from sim.colour.grid import CANONICAL_GRID  # noqa: E402
 
 
 def _png(figure) -> bytes:

@@ -18,7 +18,7 @@ VIRTUAL_TEXT = ("VIRTUAL LAB: the characterisation (and any grid run or photogra
 def _white(synthesis, levels) -> np.ndarray:
     """(N, 3) the white ``rig render --white pattern`` adapts from: the XYZ of the sum of
     every component's spectrum, for patterns (N, C)."""
-    from sim.datasets import cmfs_on
+    from sim.colour.datasets import cmfs_on
 
     cmfs = cmfs_on()
     return np.array([sum(np.asarray(S) for S in synthesis.spectra(row)) @ cmfs
@@ -35,7 +35,7 @@ def grid_content(db, grid_run: int, char_run: int, compared=None) -> tuple[dict,
     from rig.store.readers import meter_frame
     from rig.store.schema import LEVEL_COLUMNS
     from rig.store.store import Store
-    from sim.tolerance import CLASS_NAMES, classify
+    from sim.colour.tolerance import CLASS_NAMES, classify
 
     with Store.existing(db, read_only=True) as store:
         record = store.run(grid_run)
@@ -74,8 +74,8 @@ def photo_content(folder, channels, highest) -> dict:
     from rig.io.images import XYZ_to_display, default_exposure, png_bytes
     from rig.io.photos import read_photo
     from rig.report.comparisons import PHOTO_SUFFIXES, ImageSources
-    from sim.camera import CHARTS, camera_observer, fit_camera_to_XYZ, short_name
-    from sim.image_comparison import photo_to_XYZ
+    from sim.camera.image_comparison import photo_to_XYZ
+    from sim.camera.sensor import CHARTS, camera_observer, fit_camera_to_XYZ, short_name
 
     folder = Path(folder)
     if not folder.is_dir():
@@ -126,8 +126,8 @@ def view_content(scene, scene_path, solved, channels, model, *, quality: str, gr
         page_basis,
         planckian_uv_table,
     )
-    from sim.datasets import white_xy
-    from sim.display import SRGB_PRIMARIES_xy, XYZ_to_linear_sRGB, spectral_locus_xy
+    from sim.colour.datasets import white_xy
+    from sim.colour.display import SRGB_PRIMARIES_xy, XYZ_to_linear_sRGB, spectral_locus_xy
 
     synthesis = CandidateSynthesis(solved, model)
     basis = page_basis(synthesis)

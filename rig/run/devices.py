@@ -23,7 +23,7 @@ from drivers.specbos import Specbos
 from rig.config.rigs import VIRTUAL_PORT, RigConfig
 from rig.errors import InputError
 from rig.io.output import prepare_output_dir
-from sim.channels import CHANNELS
+from sim.instruments.channels import CHANNELS
 
 SPECTRAL_RANGE_NM = (380, 780, 1)
 MAX_INTEGRATION_MS = 5000.0

@@ -40,9 +40,9 @@ from drivers.dimmer_emulator import DimmerEmulator
 from drivers.specbos_emulator import EmulatedMeasurement, Exposure, SpecbosEmulator
 from rig.config.rigs import RigConfig
 from rig.config.virtual_lab import VirtualLabConfig
-from sim.meter_model import round_significant
-from sim.spectral_grid import CANONICAL_GRID, SpectralGrid
-from sim.tristimulus import spectra_to_XYZ_absolute
+from sim.colour.grid import CANONICAL_GRID, SpectralGrid
+from sim.colour.tristimulus import spectra_to_XYZ_absolute
+from sim.instruments.meter_model import round_significant
 
 log = logging.getLogger(__name__)
 INSTRUMENT_CODES = {"meter": 1, "spectrometer": 2}

@@ -15,7 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from sim.channels import CHANNELS
+from sim.instruments.channels import CHANNELS
 
 SCHEMA_VERSION = 3
 """Version 2 added ``battery_low`` to meter readings and ``averages`` and ``saturated``

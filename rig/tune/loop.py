@@ -1,7 +1,7 @@
 """The closed loop of ``rig tune``: set the levels, settle, measure, correct; each step stored.
 
-Step 0 shows the model step's levels (:func:`sim.tuning.model_step`); each later step
-the correction (:class:`sim.tuning.Broyden`) from all the steps before. A step's events
+Step 0 shows the model step's levels (:func:`sim.instruments.tuning.model_step`); each later step
+the correction (:class:`sim.instruments.tuning.Broyden`) from all the steps before. A step's events
 are committed one by one: its meter readings (stream ``meter``, repeats 0..readings-1,
 as a campaign stores repeats) and then its ``tune`` event (predicted XYZ, the readings'
 mean, ΔE*ab and illuminance error). The loop's state is a function of the stored steps
@@ -26,7 +26,14 @@ from rig.store.schema import LEVEL_COLUMNS
 from rig.store.store import Store
 from rig.tune.model import TuneModel
 from rig.tune.request import TuneRequest
-from sim.tuning import Broyden, Tolerances, delta_E_Y100, illuminance_error, model_step, target_XYZ
+from sim.instruments.tuning import (
+    Broyden,
+    Tolerances,
+    delta_E_Y100,
+    illuminance_error,
+    model_step,
+    target_XYZ,
+)
 
 
 class _StepFailed(Exception):

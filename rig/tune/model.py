@@ -21,7 +21,7 @@ import numpy as np
 
 from rig.errors import InputError
 from rig.tune.request import TuneRequest
-from sim.tuning import LevelTables
+from sim.instruments.tuning import LevelTables
 
 
 @dataclass

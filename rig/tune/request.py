@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 from rig.config.toml import MAX_DURATION_S, TomlSection, parse_toml
 from rig.errors import InputError
-from sim.tuning import OBJECTIVES
+from sim.instruments.tuning import OBJECTIVES
 
 TARGET_FORMS = "E=LX,x=X,y=Y or E=LX,cct=K,duv=D (duv default 0)"
 QUALITIES = ("draft", "normal", "high")
@@ -41,7 +41,7 @@ def parse_target(text: str) -> tuple[float, float, float]:
         raise InputError(f"--target {text!r}: E={parts['E']:g}: expected an illuminance > 0 "
                          "(lx)")
     if "cct" in parts:
-        from sim.colour_quality import CCT_Duv_to_xy
+        from sim.colour.quality import CCT_Duv_to_xy
 
         if not 1000 <= parts["cct"] <= 25000 or not abs(parts.get("duv", 0.0)) <= 0.05:
             raise InputError(f"--target {text!r}: expected cct 1000..25000 K and duv "

@@ -1,7 +1,7 @@
 """One ``rig tune`` end to end: model, reachability, virtual lab (if any), devices, store.
 
 The model and the model step come first: a target the luminaire cannot reach is refused
-(:class:`sim.tuning.UnreachableTarget`, exit 2) before any device opens or any run is
+(:class:`sim.instruments.tuning.UnreachableTarget`, exit 2) before any device opens or any run is
 stored. A resumed tune (:func:`resume`, from ``rig resume``) takes its request, rig and
 lab from the run's record and holds the run's lock, as a campaign's resume does.
 """
@@ -21,7 +21,7 @@ from rig.store.store import Store
 from rig.tune.loop import TuneLoop, TuneOutcome
 from rig.tune.model import TuneModel, scene_meter_optics, tune_model
 from rig.tune.request import TuneRequest, request_from_toml
-from sim.tuning import Tolerances, model_step
+from sim.instruments.tuning import Tolerances, model_step
 
 
 def _check_rig(rig: RigConfig) -> None:

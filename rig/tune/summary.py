@@ -10,7 +10,7 @@ from rig.store.store import Store
 from rig.tune.loop import stored_steps
 from rig.tune.model import tune_model
 from rig.tune.request import TuneRequest, request_from_toml
-from sim.colour_quality import spectrum_quality, xy_to_CCT_Duv
+from sim.colour.quality import spectrum_quality, xy_to_CCT_Duv
 
 
 def _step_json(row: dict) -> dict:

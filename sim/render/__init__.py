@@ -4,7 +4,7 @@
 - :mod:`sim.render.meshing`: shapes as triangles;
 - :mod:`sim.render.distribution`: luminaires' angular distributions;
 - :mod:`sim.render.bands`: spectral bands with exact colour weights;
-- :mod:`sim.render.transport`: the methods' registry and dispatcher
+- :mod:`sim.render.light_transport`: the methods' registry and dispatcher
   (:func:`solve_transport`), their settings and named qualities;
 - :mod:`sim.render.solved`: the solved transport, patterns as weighted sums;
 - :mod:`sim.render.radiance`: the scene as Radiance input, for cross-checks.
@@ -19,11 +19,11 @@ from __future__ import annotations
 
 import importlib
 
-_EXPORTS = {"SolvedTransport": "sim.render.solved", "QUALITY": "sim.render.transport",
-            "TRANSPORT_METHODS": "sim.render.transport",
-            "TransportSettings": "sim.render.transport",
-            "solve_transport": "sim.render.transport",
-            "transport_settings": "sim.render.transport"}
+_EXPORTS = {"SolvedTransport": "sim.render.solved", "QUALITY": "sim.render.light_transport",
+            "TRANSPORT_METHODS": "sim.render.light_transport",
+            "TransportSettings": "sim.render.light_transport",
+            "solve_transport": "sim.render.light_transport",
+            "transport_settings": "sim.render.light_transport"}
 """Each public name and the module it lives in."""
 
 __all__ = sorted(_EXPORTS)

@@ -8,7 +8,7 @@ last reflectance and the colour-matching functions over the band:
     W_{m,b} = sum_{l in b} rho_m(l) S(l) cmf(l) dl
 
 never the product of band averages of S, rho and cmf taken apart (that costs
-several ΔE00 at 16-40 bands; see ``shared/rendering-facts.md``). The direct
+several ΔE00 at 16-40 bands; docs/benchmarks.md has the bands measured against 1 nm). The direct
 term uses the whole 1 nm sum ``A_m = sum_l rho_m(l) S(l) cmf(l) dl``.
 
 References
@@ -23,9 +23,9 @@ from functools import cached_property
 
 import numpy as np
 
-from sim.datasets import cmfs_on
+from sim.colour.datasets import cmfs_on
+from sim.colour.grid import CANONICAL_GRID, SpectralGrid
 from sim.errors import RenderError
-from sim.spectral_grid import CANONICAL_GRID, SpectralGrid
 
 
 @dataclass(frozen=True)
@@ -72,7 +72,7 @@ class SpectralBands:
 
 def observer_functions(grid, observer=None) -> np.ndarray:
     """(W, 3) the weighting functions of an observer on ``grid``: the CIE 1931 CMFs when
-    ``observer`` is None, else ``observer.functions`` (a :class:`sim.camera.Observer`:
+    ``observer`` is None, else ``observer.functions`` (a :class:`sim.camera.sensor.Observer`:
     a camera's sensitivities render the camera signal instead of XYZ)."""
     if observer is None:
         return cmfs_on(grid)
@@ -84,7 +84,7 @@ def observer_functions(grid, observer=None) -> np.ndarray:
 
 def observer_constant(observer=None) -> float:
     """The constant of an observer's sums: K_m = 683 lm/W for the CIE observer (None)."""
-    from sim.datasets import K_M_LM_PER_W
+    from sim.colour.datasets import K_M_LM_PER_W
 
     return K_M_LM_PER_W if observer is None else float(observer.constant)
 
@@ -99,7 +99,7 @@ def spectrum_to_weights(spectrum, reflectances, bands: SpectralBands,
     reflectances : (M, W) last-bounce reflectance of each material (a row of
         ones for an irradiance sensor).
     bands : the transport's bands.
-    observer : None for the CIE 1931 CMFs, or a :class:`sim.camera.Observer` whose
+    observer : None for the CIE 1931 CMFs, or a :class:`sim.camera.sensor.Observer` whose
         ``functions`` take their place (a camera's sensitivities).
 
     Returns

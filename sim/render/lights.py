@@ -20,13 +20,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.datasets import K_M_LM_PER_W, cmfs_on
+from sim.colour.datasets import K_M_LM_PER_W, cmfs_on
+from sim.colour.grid import CANONICAL_GRID
 from sim.errors import SceneError
 from sim.render.distribution import Isotropic
 from sim.render.geometry import Geometry
 from sim.render.sampling import stratified
 from sim.render.scene import AreaLuminaire, PointLuminaire, Scene
-from sim.spectral_grid import CANONICAL_GRID
 
 
 @dataclass(frozen=True)

@@ -39,13 +39,13 @@ import re
 
 import numpy as np
 
-from sim.datasets import cmfs_on
+from sim.colour.datasets import cmfs_on
+from sim.colour.grid import CANONICAL_GRID
 from sim.errors import RenderError
 from sim.render.bands import SpectralBands
 from sim.render.distribution import PHOTOMETRIC_TO_RENDER, PhotometricDistribution
 from sim.render.lights import components_of
 from sim.render.scene import AreaLuminaire, PointLuminaire, Scene
-from sim.spectral_grid import CANONICAL_GRID
 
 POINT_RADIUS_FRACTION = 1e-3
 """A point source's sphere radius as a fraction of the scene's extent."""

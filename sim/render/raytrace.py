@@ -11,7 +11,7 @@ Two executors give the same rays the same hits:
 
 Both loop one ``rtcIntersect1``/``rtcOccluded1`` per ray with the GIL released,
 so a pool of threads over pre-split contiguous batches uses every core.
-embreex's pitfalls (``shared/rendering-facts.md``) are handled here:
+embreex's pitfalls are handled here:
 
 - inputs are made contiguous float32;
 - ``tnear`` is fixed at 0: callers offset origins off the surface

@@ -2,13 +2,13 @@
 
 Everything here is a frozen dataclass of numpy arrays and numbers; a scene
 file reader (in ``rig``) or a test builds them, and the transport methods
-read them. Units: metres, spectra on :data:`sim.spectral_grid.CANONICAL_GRID`.
+read them. Units: metres, spectra on :data:`sim.colour.grid.CANONICAL_GRID`.
 
 Conventions:
 
 - materials are Lambertian and two-sided; ``reflectance`` is (W,) in 0..1;
   a material (or an emission) read from a scene's table also keeps that
-  :class:`~sim.spectral_tables.SpectralTable` (its points and the rule that
+  :class:`~sim.colour.tables.SpectralTable` (its points and the rule that
   joined them), so the rule can be reported and enters the transport key;
 - a :class:`Surface` holds triangles (n, 3, 3) with one material index per
   triangle; ``one_sided`` surfaces (a box seen from inside, a closed cube,
@@ -39,10 +39,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from sim.colour.grid import CANONICAL_GRID
+from sim.colour.tables import SpectralTable
 from sim.errors import SceneError
 from sim.render.distribution import ISOTROPIC, Distribution
-from sim.spectral_grid import CANONICAL_GRID
-from sim.spectral_tables import SpectralTable
 
 CHANNELS_SPECTRUM = "channels"
 """The spectrum name of the characterised multi-channel luminaire."""
@@ -250,7 +250,7 @@ def _frame(z, x_hint) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class Camera:
+class PinholeCamera:
     """A pinhole camera; ``fov_deg`` is the full angle across the image's smaller side."""
 
     position: np.ndarray
@@ -306,7 +306,7 @@ class Scene:
     materials: tuple[Material, ...]
     surfaces: tuple[Surface, ...]
     luminaires: tuple
-    camera: Camera | None = None
+    camera: PinholeCamera | None = None
     sensors: tuple[Sensor, ...] = ()
 
     def __post_init__(self):

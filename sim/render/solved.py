@@ -15,10 +15,10 @@ gives, with the band weights of :func:`sim.render.bands.spectrum_to_weights`
 
 No ray is traced for a new pattern: an image is a few small matrix products.
 
-Images take an ``observer`` (:class:`sim.camera.Observer`): None is the CIE 1931
+Images take an ``observer`` (:class:`sim.camera.sensor.Observer`): None is the CIE 1931
 observer (XYZ, Y in cd/m^2); a camera's observer puts its sensitivities where the
 CMFs are and its constant where K_m is, giving the camera signal in W/(m^2 sr) per
-channel, exactly (no fit), ready for :func:`sim.camera.photograph`.
+channel, exactly (no fit), ready for :func:`sim.camera.sensor.photograph`.
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from sim.datasets import K_M_LM_PER_W
+from sim.colour.datasets import K_M_LM_PER_W
 from sim.errors import RenderError
 from sim.render.bands import (
     SpectralBands,
@@ -152,7 +152,7 @@ class SolvedTransport:
 
     def sensor_XYZ(self, spectra, direct_only: bool = False, observer=None) -> np.ndarray:
         """(..., S, 3) sensor XYZ in lx from component spectra, each (W,) or (N, W); with
-        an ``observer`` (:class:`sim.camera.Observer`) its three signals instead (a colour
+        an ``observer`` (:class:`sim.camera.sensor.Observer`) its three signals instead (a colour
         meter's filters: what it reads standing at the sensor)."""
         total = 0.0
         unit = len(self.material_names) + 1
@@ -232,7 +232,7 @@ class ChannelSynthesis:
     ----------
     solved : a transport of a scene whose luminaires use ``"channels"`` (or not:
         then patterns change nothing).
-    model : a :class:`sim.channel_model.ChannelModel`; "full" is every channel
+    model : a :class:`sim.instruments.channel_model.ChannelModel`; "full" is every channel
         at its highest characterised level (the level photometric scales name).
     observer : the observer of the images (:meth:`image`): None for the CIE 1931
         observer (XYZ, cd/m^2), or a camera's (its signal, W/(m^2 sr)); sensor

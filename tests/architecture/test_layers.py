@@ -73,6 +73,7 @@ def test_every_rig_module_sits_in_a_known_layer():
 
 def test_the_layer_check_sees_a_wrong_import(tmp_path):
     wrong = tmp_path / "wrong.py"
-    wrong.write_text("from rig.report import write_report\nimport sim.datasets\n")
-    assert {"rig.report", "rig.report.write_report", "sim.datasets"} <= imported_modules(wrong)
+    wrong.write_text("from rig.report import write_report\nimport sim.colour.datasets\n")
+    assert {"rig.report", "rig.report.write_report",
+            "sim.colour.datasets"} <= imported_modules(wrong)
     assert rig_layer("rig.report.write") > rig_layer("rig.run.runner")

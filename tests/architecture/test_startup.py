@@ -16,7 +16,7 @@ from drivers.cl200a_emulator import CL200AEmulator
 from drivers.dimmer_emulator import DimmerEmulator
 from drivers.specbos_emulator import SpecbosEmulator
 from rig.bench.startup import HEAVY, LAB_COMMANDS, loaded_modules
-from sim.sources import planck_spectrum
+from sim.colour.sources import planck_spectrum
 
 ROOT = Path(__file__).resolve().parents[2]
 AVOIDED_ON_A_REAL_RIG = ("rig.report", "rig.store.readers", "rig.run.virtual_lab")
@@ -98,9 +98,10 @@ def test_each_emulator_serves_loading_nothing_heavy(device):
 
 def test_the_render_package_imports_its_parts_at_first_use():
     probe = ("import sys\nfrom sim.render import meshing\n"
-             "print(sorted(m for m in ('sim.render.transport', 'sim.render.solved', 'embreex')"
-             " if m in sys.modules))\nimport sim.render\nsim.render.solve_transport\n"
-             "print('sim.render.transport' in sys.modules, 'solve_transport' in dir(sim.render))\n")
+             "print(sorted(m for m in ('sim.render.light_transport', 'sim.render.solved', "
+             "'embreex') if m in sys.modules))\nimport sim.render\nsim.render.solve_transport\n"
+             "print('sim.render.light_transport' in sys.modules, "
+             "'solve_transport' in dir(sim.render))\n")
     done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
                           cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)}, timeout=60)
     assert done.stdout.splitlines() == ["[]", "True True"], done.stderr[-2000:]

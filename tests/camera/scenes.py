@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from sim.camera import chart_reflectances, cie_1931_observer
-from sim.datasets import illuminant_on
+from sim.camera.sensor import chart_reflectances, cie_1931_observer
+from sim.colour.datasets import illuminant_on
 
 ROWS, COLS = 4, 6
 """The chart's layout: 24 patches, row by row in colour-science's order."""

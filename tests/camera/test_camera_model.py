@@ -1,4 +1,4 @@
-"""The camera model (sim.camera) against outside truth: colour-science for the integrals and
+"""The camera model (sim.camera.sensor) against outside truth: colour-science for the integrals and
 the sensitivities' resampling, numpy's least squares for the chart fit, the EMVA 1288 noise
 model for the noise statistics, and a white that must come out neutral."""
 
@@ -6,10 +6,10 @@ import colour
 import numpy as np
 import pytest
 
-from sim.camera import (
+from sim.camera.sensor import (
     CAMERAS,
-    Camera,
     CameraError,
+    CameraModel,
     Vignetting,
     XYZ_to_camera_signal,
     auto_exposure_time_s,
@@ -25,10 +25,10 @@ from sim.camera import (
     tone_curve,
     white_balance_gains,
 )
-from sim.colour_difference import XYZ_to_Lab, delta_E
-from sim.datasets import illuminant_on
-from sim.spectral_grid import CANONICAL_GRID
-from sim.tristimulus import spectra_to_XYZ_absolute
+from sim.colour.datasets import illuminant_on
+from sim.colour.difference import XYZ_to_Lab, delta_E
+from sim.colour.grid import CANONICAL_GRID
+from sim.colour.tristimulus import spectra_to_XYZ_absolute
 
 WAVELENGTHS = CANONICAL_GRID.wavelengths_nm
 
@@ -92,7 +92,7 @@ def test_unknown_camera_names_the_allowed_ones():
 
 @pytest.mark.parametrize("illuminant", ["A", "D65", "FL2"])
 def test_a_white_patch_under_the_white_balance_illuminant_develops_neutral(illuminant):
-    camera = Camera(white_balance=illuminant, tone_curve="linear", read_noise_e=0.0)
+    camera = CameraModel(white_balance=illuminant, tone_curve="linear", read_noise_e=0.0)
     radiance = np.broadcast_to(np.asarray(illuminant_on(illuminant)), (4, 4, 401))
     signal = radiance_to_camera_signal(radiance, camera.observer())
     camera = camera.with_exposure(auto_exposure_time_s(camera, signal, target=0.5))
@@ -104,30 +104,30 @@ def test_a_white_patch_under_the_white_balance_illuminant_develops_neutral(illum
 
 
 def test_white_balance_for_another_light_is_not_neutral_and_gains_are_recorded():
-    camera = Camera(white_balance="A", tone_curve="linear")
+    camera = CameraModel(white_balance="A", tone_curve="linear")
     gains = camera.gains()
     assert gains[1] == 1.0 and gains[2] > 1.5 > gains[0]  # tungsten: blue is short
     D65 = np.asarray(illuminant_on("D65"))
     balanced = radiance_to_camera_signal(D65, camera.observer()) * gains
     assert balanced[2] > balanced[1] > balanced[0]  # daylight balanced for tungsten: blue
-    assert Camera(white_balance=(2.0, 1.0, 1.5)).settings()["white_balance"] == "as shot"
-    np.testing.assert_allclose(Camera(white_balance="none").gains(), 1.0)
+    assert CameraModel(white_balance=(2.0, 1.0, 1.5)).settings()["white_balance"] == "as shot"
+    np.testing.assert_allclose(CameraModel(white_balance="none").gains(), 1.0)
     with pytest.raises(CameraError, match="white balance"):
         white_balance_gains(camera.observer(), np.zeros(401))
     with pytest.raises(CameraError, match="illuminant"):
-        Camera(white_balance="Z99")
+        CameraModel(white_balance="Z99")
 
 
 # -- exposure, noise, saturation ---------------------------------------------------------
 
-def flat(camera: Camera, electrons: float, size: int = 200) -> np.ndarray:
+def flat(camera: CameraModel, electrons: float, size: int = 200) -> np.ndarray:
     """A flat field of camera signal that collects ``electrons`` per channel."""
     per_e = camera.electrons_per_signal_s * camera.exposure_time_s
     return np.full((size, size, 3), electrons / per_e)
 
 
 def test_shot_and_read_noise_follow_the_emva_1288_model():
-    camera = Camera(iso=200, read_noise_e=5.0)  # 3 DN per electron
+    camera = CameraModel(iso=200, read_noise_e=5.0)  # 3 DN per electron
     g, mu = camera.dn_per_e, 10_000.0
     dn = photograph(camera, signal=flat(camera, mu), seed=7).dn.astype(np.float64)
     n = dn.size
@@ -137,12 +137,12 @@ def test_shot_and_read_noise_follow_the_emva_1288_model():
 
 
 def test_a_dark_frame_is_the_black_level_with_read_noise_and_low_light_is_poisson():
-    camera = Camera(read_noise_e=4.0, dn_per_e_at_iso100=1.0)
+    camera = CameraModel(read_noise_e=4.0, dn_per_e_at_iso100=1.0)
     dark = photograph(camera, signal=np.zeros((200, 200, 3)), seed=1).dn.astype(np.float64)
     n = dark.size
     assert abs(dark.mean() - camera.black_level_dn) < 5 * 4.0 / np.sqrt(n)
     assert dark.std() == pytest.approx(np.sqrt(16 + 1 / 12), rel=5 / np.sqrt(2 * n))
-    photons = Camera(read_noise_e=0.0, dn_per_e_at_iso100=1.0)
+    photons = CameraModel(read_noise_e=0.0, dn_per_e_at_iso100=1.0)
     counts = photograph(photons, signal=flat(photons, 2.0), seed=2).dn.astype(int) - 1024
     assert abs(counts.mean() - 2.0) < 5 * np.sqrt(2.0 / counts.size)
     # the sample variance of Poisson(l) has variance (mu4 - sigma^4) / n = (l + 2 l^2) / n
@@ -152,7 +152,7 @@ def test_a_dark_frame_is_the_black_level_with_read_noise_and_low_light_is_poisso
 
 
 def test_noise_is_drawn_from_the_seed():
-    camera = Camera()
+    camera = CameraModel()
     signal = flat(camera, 5000.0, size=16)
     a, b = photograph(camera, signal=signal, seed=3), photograph(camera, signal=signal, seed=3)
     c = photograph(camera, signal=signal, seed=4)
@@ -162,10 +162,10 @@ def test_noise_is_drawn_from_the_seed():
 
 
 def test_saturation_at_the_full_well_and_at_the_white_level():
-    camera = Camera(read_noise_e=0.0)  # ISO 100: the well (40000 e-) fills first
+    camera = CameraModel(read_noise_e=0.0)  # ISO 100: the well (40000 e-) fills first
     shot = photograph(camera, signal=flat(camera, 80_000.0, size=4), seed=0)
     assert np.all(shot.dn == camera.black_level_dn + 60_000) and shot.saturated.all()
-    loud = Camera(iso=400, read_noise_e=0.0)  # 6 DN/e-: 16 bits end first
+    loud = CameraModel(iso=400, read_noise_e=0.0)  # 6 DN/e-: 16 bits end first
     shot = photograph(loud, signal=flat(loud, 20_000.0, size=4), seed=0)
     assert np.all(shot.dn == 65535) and shot.saturated.all()
     below = photograph(camera, signal=flat(camera, 1000.0, size=4), noise=False)
@@ -174,7 +174,7 @@ def test_saturation_at_the_full_well_and_at_the_white_level():
 
 
 def test_auto_exposure_puts_the_99th_percentile_at_the_target():
-    camera = Camera()
+    camera = CameraModel()
     signal = np.random.default_rng(0).uniform(0.01, 0.2, size=(50, 50, 3))
     exposed = camera.with_exposure(auto_exposure_time_s(camera, signal, target=0.7))
     mean_dn = signal * exposed.dn_per_signal
@@ -183,7 +183,7 @@ def test_auto_exposure_puts_the_99th_percentile_at_the_target():
 
 
 def test_raw_to_camera_signal_undoes_an_expected_photograph_to_its_quantisation():
-    camera = Camera()
+    camera = CameraModel()
     signal = np.random.default_rng(1).uniform(0.0, 0.9, size=(8, 8, 3)) * camera.saturation_signal
     back = raw_to_camera_signal(photograph(camera, signal=signal, noise=False).dn, camera)
     assert np.max(np.abs(back - signal)) <= 0.5 / camera.dn_per_signal + 1e-12
@@ -195,11 +195,11 @@ def test_raw_to_camera_signal_undoes_an_expected_photograph_to_its_quantisation(
                                  dict(white_balance=(1.0, 0.0, 1.0)), dict(sensitivities="x")])
 def test_settings_that_cannot_be_used_are_refused(bad):
     with pytest.raises(CameraError):
-        Camera(**bad)
+        CameraModel(**bad)
 
 
 def test_photograph_refuses_both_or_neither_input_and_bad_shapes():
-    camera = Camera()
+    camera = CameraModel()
     with pytest.raises(CameraError, match="either"):
         photograph(camera)
     with pytest.raises(CameraError, match=r"\(height, width, 3\)"):
@@ -233,7 +233,7 @@ def test_polynomial_vignetting_is_one_at_the_centre_and_follows_the_radius():
 
 
 def test_vignetting_darkens_the_photograph_corners():
-    camera = Camera(vignetting=Vignetting("cos4", fov_deg=80.0), read_noise_e=0.0)
+    camera = CameraModel(vignetting=Vignetting("cos4", fov_deg=80.0), read_noise_e=0.0)
     shot = photograph(camera, signal=flat(camera, 20_000.0, size=21), noise=False)
     signal = raw_to_camera_signal(shot.dn, camera)[..., 1]
     ratio = signal[0, 0] / signal[10, 10]
@@ -283,7 +283,7 @@ def test_chart_fit_is_least_squares_and_reports_its_own_error(camera, illuminant
 
 def test_the_fit_under_a_spectrum_and_its_inverse():
     spectrum = np.asarray(illuminant_on("FL2"))
-    fit = fit_camera_to_XYZ(Camera(), spectrum)
+    fit = fit_camera_to_XYZ(CameraModel(), spectrum)
     assert fit.illuminant == "given spectrum" and fit.mean_delta_E00 < 1.5
     XYZ = np.array([[20.0, 21.0, 19.0], [50.0, 40.0, 10.0]])
     np.testing.assert_allclose(camera_signal_to_XYZ(XYZ_to_camera_signal(XYZ, fit), fit), XYZ,
@@ -295,7 +295,7 @@ def test_the_fit_under_a_spectrum_and_its_inverse():
 def test_a_photographed_chart_goes_back_to_xyz_within_the_fit_error():
     """Photograph the chart itself (no noise): through the fit it lands on the fitted XYZ,
     so its ΔE00 against the truth is the fit's own, patch by patch."""
-    camera = Camera(sensitivities="nikon-5100")
+    camera = CameraModel(sensitivities="nikon-5100")
     _, reflectances = chart_reflectances()
     E = np.asarray(illuminant_on("D65")) * 0.1
     radiance = (reflectances * E)[np.newaxis]  # (1, 24, W): one row of patches

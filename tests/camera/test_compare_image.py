@@ -14,8 +14,8 @@ import colour
 import numpy as np
 import pytest
 
-from sim.camera import (
-    Camera,
+from sim.camera.sensor import (
+    CameraModel,
     auto_exposure_time_s,
     fit_camera_to_XYZ,
     photograph,
@@ -39,7 +39,7 @@ def one_line(err: str) -> str:
 def scene(tmp_path_factory):
     """The chart's radiance, render and photographs, written once for the module."""
     from rig.io.photos import write_virtual_photo
-    from sim.camera import cie_1931_observer
+    from sim.camera.sensor import cie_1931_observer
 
     folder = tmp_path_factory.mktemp("scene")
     radiance = chart_radiance("D65", WHITE_Y)  # (24, W)
@@ -48,7 +48,7 @@ def scene(tmp_path_factory):
     write_exr(folder / "render-virtual.exr", tile(patch_XYZ),
               header={"simulated": "VIRTUAL lab characterisation (simulated instruments)"})
     write_exr(folder / "render-16px.exr", tile(patch_XYZ, 16))
-    camera = Camera(sensitivities="nikon-5100", white_balance="D65")
+    camera = CameraModel(sensitivities="nikon-5100", white_balance="D65")
     signal = radiance_to_camera_signal(tile(radiance, 1), camera.observer())
     camera = camera.with_exposure(auto_exposure_time_s(camera, signal, target=0.7))
     shot = photograph(camera, radiance=tile(radiance), noise=False)
@@ -127,7 +127,7 @@ def test_a_region_of_one_patch_gives_that_patchs_ratio(rig, scene, tmp_path):
     fit = fit_camera_to_XYZ("nikon-5100", "D65")
     patch = 13  # row 2, column 1: pixels x 8..16, y 16..24
     radiance = chart_radiance("D65", WHITE_Y)[patch]
-    camera = Camera()
+    camera = CameraModel()
     fitted_Y = (radiance_to_camera_signal(radiance, camera.observer()) @ fit.matrix.T)[1]
     out = tmp_path / "out"
     code, _, err = run_compare(rig, scene["render"], scene["photo"], out,
@@ -241,7 +241,7 @@ def test_real_inputs_say_nothing_virtual(rig, scene, tmp_path):
 def test_an_8_bit_jpeg_is_compared_with_a_one_line_warning(rig, scene, tmp_path):
     from PIL import Image
 
-    from sim.image_comparison import XYZ_to_display
+    from sim.camera.image_comparison import XYZ_to_display
 
     shown = XYZ_to_display(tile(scene["XYZ"]), WHITE_Y)
     Image.fromarray(np.round(shown * 255).astype(np.uint8)).save(tmp_path / "shot.jpg",

@@ -1,9 +1,9 @@
-"""The alignment and region rules of sim.image_comparison, on small arrays."""
+"""The alignment and region rules of sim.camera.image_comparison, on small arrays."""
 
 import numpy as np
 import pytest
 
-from sim.image_comparison import (
+from sim.camera.image_comparison import (
     ImageComparisonError,
     alignment_rule,
     area_average,

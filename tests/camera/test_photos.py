@@ -14,13 +14,13 @@ from rig.io.photos import (
     read_xyz_exr,
     write_virtual_photo,
 )
-from sim.camera import Camera, photograph, raw_to_camera_signal
+from sim.camera.sensor import CameraModel, photograph, raw_to_camera_signal
 from tests.camera.dng import write_dng
 from tests.camera.scenes import write_exr
 
 
 def virtual_shot(size=(6, 8), seed=0):
-    camera = Camera(sensitivities="sigma-sdmerill", white_balance="A", exposure_time_s=0.01)
+    camera = CameraModel(sensitivities="sigma-sdmerill", white_balance="A", exposure_time_s=0.01)
     signal = np.random.default_rng(seed).uniform(0.0, 1.0, size=(*size, 3))
     return photograph(camera, signal=signal * camera.saturation_signal, seed=seed)
 

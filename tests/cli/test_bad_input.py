@@ -64,7 +64,7 @@ def test_output_paths(rig, tmp_path, out, status, message):
 
 def test_a_measurement_is_not_lost_when_its_output_fails(rig, tmp_path):
     from drivers.specbos_emulator import SpecbosEmulator
-    from sim.sources import planck_spectrum
+    from sim.colour.sources import planck_spectrum
 
     with SpecbosEmulator(planck_spectrum).serve() as server:
         code, out, err = rig("spectro", "read", "--port", server.port, "--out", "/dev/full")
@@ -76,7 +76,7 @@ def test_a_measurement_is_not_lost_when_its_output_fails(rig, tmp_path):
 
 def test_a_bad_output_path_costs_no_measurement(rig, tmp_path):
     from drivers.specbos_emulator import SpecbosEmulator
-    from sim.sources import planck_spectrum
+    from sim.colour.sources import planck_spectrum
 
     emulator = SpecbosEmulator(planck_spectrum)
     with emulator.serve() as server:

@@ -5,7 +5,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from sim.spectral_grid import CANONICAL_GRID
+from sim.colour.grid import CANONICAL_GRID
 
 SHAPE = CANONICAL_GRID.to_colour_shape()
 

@@ -5,7 +5,7 @@ import pandas as pd
 import pytest
 
 from rig.io.tables import read_xyz_csv, write_csv
-from sim.colour_difference import XYZ_to_Lab, delta_E
+from sim.colour.difference import XYZ_to_Lab, delta_E
 
 
 def write_xyz(path, ids, XYZ):

@@ -6,17 +6,17 @@ from pathlib import Path
 
 import numpy as np
 
+from sim.colour.grid import CANONICAL_GRID
+from sim.colour.tables import table_to_grid
 from sim.render import meshing
 from sim.render.scene import (
     AreaLuminaire,
-    Camera,
     Emission,
     Material,
+    PinholeCamera,
     Scene,
     Sensor,
 )
-from sim.spectral_grid import CANONICAL_GRID
-from sim.spectral_tables import table_to_grid
 
 CORNELL_WL = [400, 440, 480, 520, 560, 600, 640, 680, 700]
 CORNELL = {
@@ -41,7 +41,7 @@ def cornell_box(width=256, height=256, emission=None, sensors=None) -> Scene:
         "ceiling", np.array([[-0.25, 0.99, -0.25], [0.25, 0.99, -0.25], [0.25, 0.99, 0.25],
                              [-0.25, 0.99, 0.25]]), [0, -1, 0],
         emission or Emission("channels", ("luminance_cd_m2", 5000.0)))
-    camera = Camera([0, 0, 3.9], [0, 0, 0], [0, 1, 0], 39.3, width, height)
+    camera = PinholeCamera([0, 0, 3.9], [0, 0, 0], [0, 1, 0], 39.3, width, height)
     if sensors is None:
         sensors = (Sensor("floor-centre", [0, -0.999, 0], [0, 1, 0]),
                    Sensor("back-wall", [0, 0, -0.999], [0, 0, 1]),

@@ -9,7 +9,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sim.datasets import K_M_LM_PER_W, cmfs_on, illuminant_on
+from sim.colour.datasets import K_M_LM_PER_W, cmfs_on, illuminant_on
+from sim.colour.grid import CANONICAL_GRID
+from sim.colour.tristimulus import XYZ_to_xy
 from sim.render import meshing, solve_transport, transport_settings
 from sim.render.bands import SpectralBands
 from sim.render.distribution import TabulatedDistribution
@@ -18,15 +20,13 @@ from sim.render.lights import components_of, photometric_sum
 from sim.render.radiosity import RadiosityIndirect
 from sim.render.scene import (
     AreaLuminaire,
-    Camera,
     Emission,
     Material,
+    PinholeCamera,
     PointLuminaire,
     Scene,
     Sensor,
 )
-from sim.spectral_grid import CANONICAL_GRID
-from sim.tristimulus import XYZ_to_xy
 
 from .scenes import flat_spectrum
 
@@ -183,7 +183,7 @@ def test_white_furnace_is_uniform():
                              axis=1).sum()
     I = flat_spectrum(0.01)
     lum = PointLuminaire("lamp", [0, 0, 0], Emission(I))
-    camera = Camera([0, 0, 0.3], [0, -0.2, -1], [0, 1, 0], 90.0, 48, 32)
+    camera = PinholeCamera([0, 0, 0.3], [0, -0.2, -1], [0, 1, 0], 90.0, 48, 32)
     scene = Scene("furnace", (Material("white", flat_spectrum(rho)),), (surface,), (lum,),
                   camera)
     solved = solve_transport(scene, transport_settings("normal", bands=4, spp=2,

@@ -7,13 +7,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sim.camera import camera_observer, cie_1931_observer
-from sim.channel_model import ChannelModel
-from sim.datasets import K_M_LM_PER_W, cmfs_on, illuminant_on
+from sim.camera.sensor import camera_observer, cie_1931_observer
+from sim.colour.datasets import K_M_LM_PER_W, cmfs_on, illuminant_on
+from sim.colour.grid import CANONICAL_GRID
+from sim.instruments.channel_model import ChannelModel
 from sim.render import meshing, solve_transport, transport_settings
-from sim.render.scene import Camera, Emission, Material, PointLuminaire, Scene
+from sim.render.scene import Emission, Material, PinholeCamera, PointLuminaire, Scene
 from sim.render.solved import ChannelSynthesis
-from sim.spectral_grid import CANONICAL_GRID
 
 from .scenes import cornell_box, flat_spectrum
 
@@ -21,7 +21,7 @@ from .scenes import cornell_box, flat_spectrum
 def floor_scene(emission) -> Scene:
     floor = meshing.quad("floor", [[-20, 0, -20], [-20, 0, 20], [20, 0, 20], [20, 0, -20]], 0)
     lamp = PointLuminaire("lamp", [0, 2, 0], emission)
-    camera = Camera([0.5, 1.0, 1.5], [0, 0, 0], [0, 1, 0], 50, 12, 10)
+    camera = PinholeCamera([0.5, 1.0, 1.5], [0, 0, 0], [0, 1, 0], 50, 12, 10)
     return Scene("floor", (Material("grey", flat_spectrum(0.4)),), (floor,), (lamp,), camera)
 
 
@@ -59,8 +59,8 @@ def test_pattern_images_of_the_camera_signal_from_basis_images():
 
 
 def test_an_observer_on_another_grid_is_refused():
+    from sim.colour.grid import SpectralGrid
     from sim.errors import RenderError
-    from sim.spectral_grid import SpectralGrid
 
     solved = solve_transport(floor_scene(Emission(illuminant_on("D65"))),
                              transport_settings("draft"))

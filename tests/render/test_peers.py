@@ -11,7 +11,7 @@ import pytest
 import trimesh
 
 from rig.bench.peers import _ratio, _write_ply, radiance_spectra
-from sim.datasets import illuminant_on
+from sim.colour.datasets import illuminant_on
 from sim.render import solve_transport, transport_settings
 from sim.render.scene import Emission
 

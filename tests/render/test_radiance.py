@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sim.datasets import illuminant_on
+from sim.colour.datasets import illuminant_on
 from sim.photometry import read_photometry
 from sim.render import solve_transport, transport_settings
 from sim.render.distribution import PhotometricDistribution, photometric_frame

@@ -18,10 +18,10 @@ from rig.analysis.rendering import scene_light, table_notes
 from rig.cli import main
 from rig.config.scenes import load_scene
 from rig.errors import InputError
-from sim.datasets import illuminant_on
-from sim.render.transport import TransportSettings, transport_key
-from sim.spectral_grid import CANONICAL_GRID
-from sim.spectral_tables import SpectralTable, reflectance_shift_delta_E00, table_to_grid
+from sim.colour.datasets import illuminant_on
+from sim.colour.grid import CANONICAL_GRID
+from sim.colour.tables import SpectralTable, reflectance_shift_delta_E00, table_to_grid
+from sim.render.light_transport import TransportSettings, transport_key
 
 from .scenes import CORNELL, CORNELL_WL, FIXTURES
 from .test_scene_files import BASE

@@ -6,14 +6,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sim.datasets import illuminant_on
+from sim.colour.datasets import illuminant_on
 from sim.errors import RenderError, SceneError
 from sim.render import meshing, solve_transport, transport_settings
 from sim.render.scene import (
     AreaLuminaire,
-    Camera,
     Emission,
     Material,
+    PinholeCamera,
     PointLuminaire,
     Scene,
     Sensor,
@@ -38,7 +38,7 @@ def scaled_cornell(scale: float, offset=(0.0, 0.0, 0.0)) -> Scene:
     lum = base.luminaires[0]
     luminaires = (AreaLuminaire(lum.name, move(lum.corners), lum.normal, lum.emission),)
     c = base.camera
-    camera = Camera(move(c.position), move(c.look_at), c.up, c.fov_deg, c.width, c.height)
+    camera = PinholeCamera(move(c.position), move(c.look_at), c.up, c.fov_deg, c.width, c.height)
     sensors = tuple(Sensor(s.name, move(s.position), s.normal) for s in base.sensors)
     return Scene(base.name, base.materials, surfaces, luminaires, camera, sensors)
 
@@ -72,7 +72,7 @@ def test_degenerate_and_zero_area_triangles_are_harmless():
     scene = Scene("junk", (Material("grey", flat_spectrum(0.5)),),
                   (room, Surface("junk", junk, 0)),
                   (PointLuminaire("lamp", [0, 0.8, 0.5], Emission(flat_spectrum(0.01))),),
-                  Camera([0, 0, 0.95], [0, 0, 0], fov_deg=100, width=24, height=16),
+                  PinholeCamera([0, 0, 0.95], [0, 0, 0], fov_deg=100, width=24, height=16),
                   (Sensor("on-the-junk", [0, 0, 0], [0, 0, 1]),))
     XYZ, image = solve(scene)
     assert np.isfinite(image).all() and np.isfinite(XYZ).all()
@@ -86,7 +86,7 @@ def test_grazing_rays_and_rays_leaving_the_scene():
     sensors = (Sensor("edge-on", [0, -0.5, 0], [1, 0, 0]),
                Sensor("on-the-edge", [-1, -1, 0], [0.5 ** 0.5, 0.5 ** 0.5, 0]),
                Sensor("facing-away", [0, -0.999, 0], [0, -1, 0]))
-    camera = Camera([-0.999, -0.999, 5.0], [-0.999, -0.999, -1], [0, 1, 0], 60.0, 32, 24)
+    camera = PinholeCamera([-0.999, -0.999, 5.0], [-0.999, -0.999, -1], [0, 1, 0], 60.0, 32, 24)
     scene = Scene("grazing", (Material("grey", flat_spectrum(0.7)),), (room,), (lamp,), camera,
                   sensors)
     XYZ, image = solve(scene)

@@ -8,17 +8,17 @@ import shutil
 import numpy as np
 import pytest
 
-from sim.channel_model import ChannelModel
-from sim.colour_difference import XYZ_to_Lab, delta_E
-from sim.datasets import illuminant_on
+from sim.colour.datasets import illuminant_on
+from sim.colour.difference import XYZ_to_Lab, delta_E
+from sim.colour.tristimulus import spectra_to_XYZ_absolute
 from sim.errors import RenderError
-from sim.luminaire import DEFAULT_LUMINAIRE
+from sim.instruments.channel_model import ChannelModel
+from sim.instruments.luminaire import DEFAULT_LUMINAIRE
 from sim.render import SolvedTransport, solve_transport, transport_settings
 from sim.render.bands import SpectralBands, spectrum_to_weights
+from sim.render.light_transport import transport_key
 from sim.render.scene import Emission, Sensor
 from sim.render.solved import ChannelSynthesis
-from sim.render.transport import transport_key
-from sim.tristimulus import spectra_to_XYZ_absolute
 
 from .scenes import cornell_box, cornell_materials
 
@@ -72,7 +72,7 @@ def test_a_pattern_is_a_weighted_sum_of_the_solved_transport(model, cornell_solv
 
 
 def _ybar():
-    from sim.datasets import cmfs_on
+    from sim.colour.datasets import cmfs_on
 
     return cmfs_on()[:, 1]
 

@@ -8,7 +8,7 @@ from rig.report.data import load_report_data
 from rig.report.summary import fixed_floats, summary_json
 from rig.store.readers import meter_frame, simulated_frame
 from rig.store.store import Store
-from sim.tolerance import classify
+from sim.colour.tolerance import classify
 
 
 def test_summary_json_is_byte_for_byte_the_same_on_a_rerun(lab_store, tmp_path):

@@ -1,10 +1,10 @@
 import numpy as np
 import pytest
 
-from sim.channel_model import ChannelModel
+from sim.colour.tristimulus import spectra_to_XYZ_absolute
 from sim.errors import SpectrumError
-from sim.luminaire import DEFAULT_LUMINAIRE
-from sim.tristimulus import spectra_to_XYZ_absolute
+from sim.instruments.channel_model import ChannelModel
+from sim.instruments.luminaire import DEFAULT_LUMINAIRE
 
 rng = np.random.default_rng(11)
 DARK = rng.random(401) * 1e-4

@@ -7,9 +7,9 @@ from hypothesis import given
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from sim.colour_difference import XYZ_to_Lab, delta_E, normalise_to_Y100
-from sim.comparison import compare_XYZ, summarise
-from sim.datasets import white_xy, white_XYZ
+from sim.colour.comparison import compare_XYZ, summarise
+from sim.colour.datasets import white_xy, white_XYZ
+from sim.colour.difference import XYZ_to_Lab, delta_E, normalise_to_Y100
 from sim.errors import SpectrumError, UndefinedColourError
 
 # Sharma, G., Wu, W., Dalal, E. N. (2005). The CIEDE2000 color-difference formula:

@@ -1,18 +1,18 @@
-"""The batch Ra and Rf of sim.colour_quality against colour-science, spectrum by spectrum."""
+"""The batch Ra and Rf of sim.colour.quality against colour-science, spectrum by spectrum."""
 
 import colour
 import numpy as np
 import pytest
 
-from sim.colour_quality import (
+from sim.colour.grid import CANONICAL_GRID
+from sim.colour.quality import (
     CCT_Duv_to_xy,
     colour_fidelity_index_many,
     colour_rendering_index_many,
     spectrum_to_sd,
     xy_to_CCT_Duv,
 )
-from sim.luminaire import DEFAULT_LUMINAIRE
-from sim.spectral_grid import CANONICAL_GRID
+from sim.instruments.luminaire import DEFAULT_LUMINAIRE
 
 
 @pytest.fixture(scope="module")

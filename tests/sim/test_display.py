@@ -1,7 +1,7 @@
 import colour
 import numpy as np
 
-from sim.display import XYZ_to_linear_sRGB, outside_sRGB, pair_to_display
+from sim.colour.display import XYZ_to_linear_sRGB, outside_sRGB, pair_to_display
 
 D65 = colour.xy_to_XYZ(colour.CCS_ILLUMINANTS["CIE 1931 2 Degree Standard Observer"]["D65"])
 CMFS = colour.MSDS_CMFS["CIE 1931 2 Degree Standard Observer"]

@@ -5,11 +5,16 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from sim.datasets import cmfs_on, illuminant_on
-from sim.luminaire import DEFAULT_LUMINAIRE, ohno2005
-from sim.meter_model import FilterMismatch, TristimulusMeter, f1_prime, round_significant
-from sim.spectral_grid import CANONICAL_GRID
-from sim.tristimulus import spectra_to_XYZ_absolute
+from sim.colour.datasets import cmfs_on, illuminant_on
+from sim.colour.grid import CANONICAL_GRID
+from sim.colour.tristimulus import spectra_to_XYZ_absolute
+from sim.instruments.luminaire import DEFAULT_LUMINAIRE, ohno2005
+from sim.instruments.meter_model import (
+    FilterMismatch,
+    TristimulusMeter,
+    f1_prime,
+    round_significant,
+)
 
 
 def test_ohno_shape_matches_colour_science():

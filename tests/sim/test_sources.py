@@ -6,8 +6,8 @@ from colour.colorimetry import planck_law
 from hypothesis import given
 from hypothesis import strategies as st
 
-from sim.datasets import white_XYZ
-from sim.sources import illuminant_A_XYZ, planck_spectrum
+from sim.colour.datasets import white_XYZ
+from sim.colour.sources import illuminant_A_XYZ, planck_spectrum
 
 
 @given(st.floats(1000.0, 20000.0))

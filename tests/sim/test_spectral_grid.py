@@ -2,8 +2,8 @@ import colour
 import numpy as np
 import pytest
 
+from sim.colour.grid import CANONICAL_GRID, SpectralGrid, resample_spectra
 from sim.errors import SpectrumError
-from sim.spectral_grid import CANONICAL_GRID, SpectralGrid, resample_spectra
 
 
 def test_canonical_grid_is_380_to_780_at_1_nm():

@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
 
-from sim.spectral_grid import CANONICAL_GRID
-from sim.spectroradiometer_model import SpectroradiometerModel
-from sim.tristimulus import spectra_to_XYZ_absolute
+from sim.colour.grid import CANONICAL_GRID
+from sim.colour.tristimulus import spectra_to_XYZ_absolute
+from sim.instruments.spectroradiometer_model import SpectroradiometerModel
 
 WL = CANONICAL_GRID.wavelengths_nm
 

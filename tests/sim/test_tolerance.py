@@ -3,7 +3,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from sim.tolerance import CLASS_NAMES, TOLERANCE_CLASSES, classify, tolerance_table
+from sim.colour.tolerance import CLASS_NAMES, TOLERANCE_CLASSES, classify, tolerance_table
 
 
 def test_nine_classes_of_the_study_in_order():

@@ -4,9 +4,9 @@ import colour
 import numpy as np
 import pytest
 
-from sim.datasets import OBSERVER, illuminant_on
-from sim.spectral_grid import CANONICAL_GRID, SpectralGrid
-from sim.tristimulus import XYZ_to_xy, spectra_to_XYZ_absolute, spectra_to_XYZ_relative
+from sim.colour.datasets import OBSERVER, illuminant_on
+from sim.colour.grid import CANONICAL_GRID, SpectralGrid
+from sim.colour.tristimulus import XYZ_to_xy, spectra_to_XYZ_absolute, spectra_to_XYZ_relative
 
 SHAPE = CANONICAL_GRID.to_colour_shape()
 CMFS = colour.MSDS_CMFS[OBSERVER].copy().trim(SHAPE)

@@ -6,9 +6,9 @@ from hypothesis import given
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from sim.colour_difference import XYZ_to_Lab, delta_E, normalise_to_Y100
+from sim.colour.difference import XYZ_to_Lab, delta_E, normalise_to_Y100
+from sim.colour.tristimulus import spectra_to_XYZ_absolute, spectra_to_XYZ_relative
 from sim.errors import SpectrumError, UndefinedColourError
-from sim.tristimulus import spectra_to_XYZ_absolute, spectra_to_XYZ_relative
 
 rng = np.random.default_rng(2026)
 positive_spectra = arrays(

@@ -1,4 +1,4 @@
-"""sim.tuning: the model step meets its target on the tables, the metamer follows the
+"""sim.instruments.tuning: the model step meets its target on the tables, the metamer follows the
 objective, the refusal's nearest target is reachable, Broyden corrects a linear error."""
 
 import numpy as np
@@ -6,9 +6,9 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from sim.channel_model import ChannelModel
-from sim.luminaire import DEFAULT_LUMINAIRE
-from sim.tuning import (
+from sim.instruments.channel_model import ChannelModel
+from sim.instruments.luminaire import DEFAULT_LUMINAIRE
+from sim.instruments.tuning import (
     Broyden,
     LevelTables,
     Tolerances,

@@ -14,8 +14,8 @@ from rig.tune import session
 from rig.tune.loop import stored_steps
 from rig.tune.model import tune_model
 from rig.tune.request import TuneRequest
-from sim.colour_quality import spectrum_to_sd
-from sim.tuning import model_step
+from sim.colour.quality import spectrum_to_sd
+from sim.instruments.tuning import model_step
 from tests.tune.conftest import random_targets
 
 WARM = 1800.0

@@ -17,8 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.colour_difference import XYZ_to_Lab, delta_E, normalise_to_Y100
-from sim.tolerance import classify, summary_statistics, tolerance_table
+from sim.colour.difference import XYZ_to_Lab, delta_E, normalise_to_Y100
+from sim.colour.tolerance import classify, summary_statistics, tolerance_table
 
 
 @dataclass(frozen=True)

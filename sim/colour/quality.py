@@ -22,8 +22,8 @@ from functools import lru_cache
 import colour
 import numpy as np
 
-from sim.datasets import cmfs_on
-from sim.spectral_grid import CANONICAL_GRID, SpectralGrid
+from sim.colour.datasets import cmfs_on
+from sim.colour.grid import CANONICAL_GRID, SpectralGrid
 
 
 def spectrum_to_sd(spectrum, grid: SpectralGrid = CANONICAL_GRID) -> colour.SpectralDistribution:

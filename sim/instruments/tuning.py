@@ -37,9 +37,9 @@ from dataclasses import dataclass
 import colour
 import numpy as np
 
-from sim.colour_quality import colour_fidelity_index_many, colour_rendering_index_many
+from sim.colour.grid import CANONICAL_GRID
+from sim.colour.quality import colour_fidelity_index_many, colour_rendering_index_many
 from sim.errors import SimError
-from sim.spectral_grid import CANONICAL_GRID
 
 OBJECTIVES = {"ra": "highest CIE 13.3 Ra", "rf": "highest ANSI/IES TM-30 Rf",
               "flux": "least radiant flux"}

@@ -17,9 +17,9 @@ from __future__ import annotations
 import colour
 import numpy as np
 
-from sim.datasets import cmfs_on
-from sim.spectral_grid import CANONICAL_GRID
-from sim.tristimulus import XYZ_to_xy
+from sim.colour.datasets import cmfs_on
+from sim.colour.grid import CANONICAL_GRID
+from sim.colour.tristimulus import XYZ_to_xy
 
 GAMUT_TOLERANCE = 1e-6
 """A linear component below -GAMUT_TOLERANCE (after scaling) is outside sRGB."""

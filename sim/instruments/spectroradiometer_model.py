@@ -29,7 +29,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from sim.spectral_grid import CANONICAL_GRID, SpectralGrid
+from sim.colour.grid import CANONICAL_GRID, SpectralGrid
 
 
 class SpectrumMeasurement(NamedTuple):

@@ -33,9 +33,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from sim.datasets import K_M_LM_PER_W, cmfs_on
+from sim.colour.datasets import K_M_LM_PER_W, cmfs_on
+from sim.colour.grid import CANONICAL_GRID, SpectralGrid
 from sim.errors import SpectrumError, UndefinedColourError, describe_rows
-from sim.spectral_grid import CANONICAL_GRID, SpectralGrid
 
 
 def check_spectra(spectra, grid: SpectralGrid, names=None, what: str = "spectrum") -> np.ndarray:

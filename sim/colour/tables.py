@@ -10,8 +10,8 @@ between renderers keeps its colour only under that rule. ``sprague`` (CIE
 167:2005's rule for uniformly spaced measured data, needing equal steps and at
 least 6 points) and ``cubic`` (a cubic spline, at least 4 points) are the
 alternatives, both colour-science's interpolators through
-:func:`sim.spectral_grid.resample_spectra`. Measured spectra of the lab (the
-``auto`` rule of :mod:`sim.spectral_grid`) are not scene tables and keep their
+:func:`sim.colour.grid.resample_spectra`. Measured spectra of the lab (the
+``auto`` rule of :mod:`sim.colour.grid`) are not scene tables and keep their
 own rule.
 
 Outside its range a table holds its nearest point (CIE 015:2018, 7.2.2), as
@@ -27,10 +27,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-from sim.colour_difference import XYZ_to_Lab, delta_E
+from sim.colour.difference import XYZ_to_Lab, delta_E
+from sim.colour.grid import CANONICAL_GRID, check_wavelengths, is_uniform, resample_spectra
+from sim.colour.tristimulus import XYZ_to_xy, spectra_to_XYZ_relative
 from sim.errors import SpectrumError
-from sim.spectral_grid import CANONICAL_GRID, check_wavelengths, is_uniform, resample_spectra
-from sim.tristimulus import XYZ_to_xy, spectra_to_XYZ_relative
 
 TABLE_INTERPOLATIONS = ("linear", "sprague", "cubic")
 DEFAULT_TABLE_INTERPOLATION = "linear"
@@ -89,7 +89,7 @@ class SpectralTable:
         return self.largest_step_nm > COARSE_STEP_NM + 1e-9
 
     def on_grid(self, interpolation: str | None = None) -> OnGrid:
-        """The table on :data:`~sim.spectral_grid.CANONICAL_GRID`, joined by
+        """The table on :data:`~sim.colour.grid.CANONICAL_GRID`, joined by
         ``interpolation`` (default its own), overshoot clipped and reported."""
         return table_to_grid(self.wavelength_nm, self.values,
                              interpolation or self.interpolation, self.upper)

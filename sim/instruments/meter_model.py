@@ -27,8 +27,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.datasets import K_M_LM_PER_W, cmfs_on, illuminant_on
-from sim.spectral_grid import CANONICAL_GRID, SpectralGrid
+from sim.colour.datasets import K_M_LM_PER_W, cmfs_on, illuminant_on
+from sim.colour.grid import CANONICAL_GRID, SpectralGrid
 
 
 def round_significant(values, digits: int = 4) -> np.ndarray:
@@ -94,9 +94,9 @@ class TristimulusMeter:
         return f1_prime(self.responsivities[:, 1], self.grid)
 
     def observer(self):
-        """The filters as a :class:`sim.camera.Observer`: a transport's sensor reading
+        """The filters as a :class:`sim.camera.sensor.Observer`: a transport's sensor reading
         through them is what the meter reads standing at that sensor."""
-        from sim.camera import Observer
+        from sim.camera.sensor import Observer
 
         return Observer("colour meter filters (model)", ("X", "Y", "Z"), self.responsivities,
                         self.grid, K_M_LM_PER_W, "lx")

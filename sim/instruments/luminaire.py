@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.spectral_grid import CANONICAL_GRID, SpectralGrid
+from sim.colour.grid import CANONICAL_GRID, SpectralGrid
 
 
 def ohno2005(wavelength_nm, peak_nm, half_width_nm) -> np.ndarray:

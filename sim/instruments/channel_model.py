@@ -28,11 +28,11 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from sim.channels import CHANNELS  # noqa: F401 (re-exported: the table axes)
-from sim.datasets import K_M_LM_PER_W, cmfs_on
+from sim.colour.datasets import K_M_LM_PER_W, cmfs_on
+from sim.colour.grid import CANONICAL_GRID, SpectralGrid
+from sim.colour.tristimulus import check_spectra
 from sim.errors import SpectrumError
-from sim.spectral_grid import CANONICAL_GRID, SpectralGrid
-from sim.tristimulus import check_spectra
+from sim.instruments.channels import CHANNELS  # noqa: F401 (re-exported: the table axes)
 
 
 def interpolate_levels(levels, spectra, max_level: int, dark: np.ndarray) -> np.ndarray:
@@ -150,7 +150,7 @@ class ChannelModel:
         """(N, 3) absolute XYZ of patterns (N, C), in the table's photometric unit.
 
         For an irradiance table in W/(m^2 nm) this is lx. Relative colour:
-        :func:`sim.colour_difference.normalise_to_Y100` of it.
+        :func:`sim.colour.difference.normalise_to_Y100` of it.
         """
         levels = self.check_levels(levels)
         channel_index = np.arange(len(self.channels))

@@ -29,7 +29,7 @@ that turns their sums into the signal's unit:
 
 - ``cie_1931_observer(grid)``: the CIE 1931 2 degree CMFs, constant ``K_m = 683 lm/W``
   (XYZ in cd/m^2 from radiance);
-- ``camera_observer(name, grid)`` (or ``Camera.observer(grid)``): a camera's
+- ``camera_observer(name, grid)`` (or ``CameraModel.observer(grid)``): a camera's
   sensitivities, constant 1 (camera signal in W/(m^2 sr)).
 
 ``observer.functions`` (W, 3) takes the place of ``cmfs_on(grid)`` and
@@ -67,11 +67,11 @@ from typing import NamedTuple
 import colour
 import numpy as np
 
-from sim.colour_difference import XYZ_to_Lab, delta_E
-from sim.datasets import K_M_LM_PER_W, cmfs_on, illuminant_on
+from sim.colour.datasets import K_M_LM_PER_W, cmfs_on, illuminant_on
+from sim.colour.difference import XYZ_to_Lab, delta_E
+from sim.colour.grid import CANONICAL_GRID, SpectralGrid, resample_spectra
+from sim.colour.tristimulus import XYZ_to_xy
 from sim.errors import SimError, SpectrumError
-from sim.spectral_grid import CANONICAL_GRID, SpectralGrid, resample_spectra
-from sim.tristimulus import XYZ_to_xy
 
 
 class CameraError(SimError, ValueError):
@@ -159,7 +159,7 @@ def camera_observer(name: str, grid: SpectralGrid = CANONICAL_GRID) -> Observer:
     """Camera ``name``'s sensitivities on ``grid`` as an :class:`Observer` (constant 1).
 
     The measured table (5 nm for the Nikon, 10 nm for the Sigma) is resampled with
-    :func:`sim.spectral_grid.resample_spectra` (Sprague for a uniform coarser table);
+    :func:`sim.colour.grid.resample_spectra` (Sprague for a uniform coarser table);
     outside the measured range the sensitivity is **zero** (the camera's response there
     is unknown, and an IR/UV cut filter makes it small), not held at its edge value;
     the interpolator's slight negative ringing near zero is clipped to 0. Each channel
@@ -282,8 +282,9 @@ class Vignetting:
 # -- the camera ----------------------------------------------------------------------------
 
 @dataclass(frozen=True)
-class Camera:
-    """A camera: sensitivities, white balance, exposure, sensor and display settings.
+class CameraModel:
+    """A camera's sensor model: sensitivities, white balance, exposure, sensor and display
+    settings (the scene's geometry of view is :class:`sim.render.scene.PinholeCamera`).
 
     Defaults are a plausible 16-bit mirrorless camera: a 4 um pixel behind f/2.8 with a
     peak quantum efficiency of 0.5 at 555 nm collects about
@@ -357,7 +358,7 @@ class Camera:
         return min(self.full_well_e * self.dn_per_e,
                    self.white_level_dn - self.black_level_dn) / self.dn_per_signal
 
-    def with_exposure(self, exposure_time_s: float) -> Camera:
+    def with_exposure(self, exposure_time_s: float) -> CameraModel:
         return dataclasses.replace(self, exposure_time_s=float(exposure_time_s))
 
     def settings(self) -> dict:
@@ -383,7 +384,7 @@ class Camera:
         }
 
 
-def auto_exposure_time_s(camera: Camera, signal, percentile: float = 99.0,
+def auto_exposure_time_s(camera: CameraModel, signal, percentile: float = 99.0,
                          target: float = 0.8) -> float:
     """Exposure time that puts the ``percentile`` of the brightest channel's mean signal
     (vignetting included) at ``target`` of the saturation signal: the camera's metering."""
@@ -410,10 +411,10 @@ class Photograph(NamedTuple):
 
     dn: np.ndarray
     saturated: np.ndarray
-    camera: Camera
+    camera: CameraModel
 
 
-def photograph(camera: Camera, radiance=None, *, signal=None,
+def photograph(camera: CameraModel, radiance=None, *, signal=None,
                grid: SpectralGrid = CANONICAL_GRID, seed=None, noise: bool = True
                ) -> Photograph:
     """Photograph spectral radiance (H, W, W_l) in W/(m^2 sr nm), or a precomputed camera
@@ -425,7 +426,7 @@ def photograph(camera: Camera, radiance=None, *, signal=None,
 
     Examples
     --------
-    >>> cam = Camera(read_noise_e=0.0)
+    >>> cam = CameraModel(read_noise_e=0.0)
     >>> flat = np.full((4, 4, 3), 0.5 * cam.saturation_signal)
     >>> shot = photograph(cam, signal=flat, seed=1)
     >>> shot.dn.dtype, bool(abs(shot.dn.mean() - 1024 - 30000) < 300)
@@ -456,9 +457,9 @@ def photograph(camera: Camera, radiance=None, *, signal=None,
     return Photograph(dn, np.any(full | top, axis=-1), camera)
 
 
-def raw_to_camera_signal(dn, camera: Camera) -> np.ndarray:
+def raw_to_camera_signal(dn, camera: CameraModel) -> np.ndarray:
     """(H, W, 3) camera signal in W/(m^2 sr) of a raw-like photograph: black subtracted,
-    divided by :attr:`Camera.dn_per_signal` (vignetting is not undone)."""
+    divided by :attr:`CameraModel.dn_per_signal` (vignetting is not undone)."""
     dn = np.asarray(dn, dtype=np.float64)
     return (dn - camera.black_level_dn) / camera.dn_per_signal
 
@@ -482,7 +483,7 @@ def tone_curve(linear, curve: str = "srgb") -> np.ndarray:
     raise CameraError(f"tone curve {curve!r}: allowed are {', '.join(TONE_CURVES)}")
 
 
-def develop(dn, camera: Camera, matrix=None, exposure: float = 1.0) -> np.ndarray:
+def develop(dn, camera: CameraModel, matrix=None, exposure: float = 1.0) -> np.ndarray:
     """A raw-like photograph made ready for display, (H, W, 3) in 0..1.
 
     Black subtracted, scaled to 0..1 of the usable range (``white - black``), the
@@ -548,7 +549,7 @@ class ChartFit:
                                                 strict=True))}
 
 
-def fit_camera_to_XYZ(camera: Camera | Observer | str, illuminant="D65",
+def fit_camera_to_XYZ(camera: CameraModel | Observer | str, illuminant="D65",
                       chart: str = "BabelColor Average",
                       grid: SpectralGrid = CANONICAL_GRID) -> ChartFit:
     """Fit the 3x3 camera-signal-to-XYZ matrix on ``chart`` under ``illuminant``.
@@ -564,7 +565,7 @@ def fit_camera_to_XYZ(camera: Camera | Observer | str, illuminant="D65",
     >>> fit.matrix.shape, bool(0.5 < fit.mean_delta_E00 < 1.5)
     ((3, 3), True)
     """
-    if isinstance(camera, Camera):
+    if isinstance(camera, CameraModel):
         observer = camera.observer(grid)
     elif isinstance(camera, Observer):
         observer = camera
@@ -597,5 +598,5 @@ def camera_signal_to_XYZ(signal, fit: ChartFit) -> np.ndarray:
 def XYZ_to_camera_signal(XYZ, fit: ChartFit) -> np.ndarray:
     """(..., 3) camera signal of (..., 3) XYZ through the inverse of the chart fit: for an
     image rendered in XYZ only; a spectral render should integrate against
-    :meth:`Camera.observer` instead, which has no fit error."""
+    :meth:`CameraModel.observer` instead, which has no fit error."""
     return np.asarray(XYZ, dtype=np.float64) @ np.linalg.inv(fit.matrix).T

@@ -34,9 +34,9 @@ from dataclasses import dataclass
 import colour
 import numpy as np
 
-from sim.camera import ChartFit, camera_signal_to_XYZ, tone_curve
-from sim.colour_difference import XYZ_to_Lab, delta_E
-from sim.datasets import white_xy
+from sim.camera.sensor import ChartFit, camera_signal_to_XYZ, tone_curve
+from sim.colour.datasets import white_xy
+from sim.colour.difference import XYZ_to_Lab, delta_E
 from sim.errors import SimError
 
 MIN_REGION_PIXELS = 16

@@ -20,7 +20,7 @@ from __future__ import annotations
 import colour
 import numpy as np
 
-from sim.datasets import white_xy
+from sim.colour.datasets import white_xy
 from sim.errors import ColourInputError, UndefinedColourError, describe_rows
 
 DELTA_E_METHODS = {"cie1976": "CIE 1976", "ciede2000": "CIE 2000"}
@@ -54,7 +54,7 @@ def XYZ_to_Lab(XYZ, white="D65", Y_n: float = 100.0) -> np.ndarray:
     ----------
     XYZ : (..., 3) tristimulus values in the unit of ``Y_n``.
     white : illuminant name, ``"x,y"`` or an (x, y) pair; see
-        :func:`sim.datasets.white_xy`.
+        :func:`sim.colour.datasets.white_xy`.
     Y_n : luminance of the reference white.
 
     Returns
@@ -68,7 +68,7 @@ def XYZ_to_Lab(XYZ, white="D65", Y_n: float = 100.0) -> np.ndarray:
     Examples
     --------
     >>> import numpy as np
-    >>> from sim.datasets import white_XYZ
+    >>> from sim.colour.datasets import white_XYZ
     >>> np.round(XYZ_to_Lab(white_XYZ("D65")), 6).tolist()
     [100.0, 0.0, 0.0]
     >>> np.round(XYZ_to_Lab([20.0, 20.0, 20.0]), 2).tolist()

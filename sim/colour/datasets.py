@@ -13,8 +13,8 @@ from functools import lru_cache
 import colour
 import numpy as np
 
+from sim.colour.grid import CANONICAL_GRID, SpectralGrid
 from sim.errors import SpectrumError
-from sim.spectral_grid import CANONICAL_GRID, SpectralGrid
 
 OBSERVER = "CIE 1931 2 Degree Standard Observer"
 K_M_LM_PER_W = 683.0
