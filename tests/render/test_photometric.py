@@ -114,7 +114,8 @@ def test_the_frames_meet_in_one_place():
      "allowed with 'photometry'"),
     ('kind = "area"\ncorners = [[0,2,0],[1,2,0],[1,2,1],[0,2,1]]\nnormal = [0,-1,0]\n'
      'aim = [0, -1, 0]', "unknown key 'luminaires[0].aim'; allowed keys in [luminaires[0]]: "
-     "name, kind, spectrum, photometry, rotate_deg, corners, normal"),
+     "name, kind, spectrum, interpolation, photometry, rotate_deg, corners, normal, "
+         "luminance_cd_m2, intensity_cd, flux_lm"),
 ])
 def test_photometric_keys_that_cannot_apply_are_refused(tmp_path, luminaire, message):
     path = write_scene(tmp_path, "quadrant.ies", luminaire)

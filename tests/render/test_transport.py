@@ -120,7 +120,7 @@ def test_the_cache_serves_only_the_transport_of_its_key(tmp_path):
 def test_the_key_covers_the_renderers_own_code(tmp_path, monkeypatch):
     """Not a hand-bumped version: any edit of a source under sim/render (Python or C) makes
     another key, so a transport cached by other code is not found."""
-    from sim.render import transport as T
+    from sim.render import light_transport as T
 
     draft = transport_settings("draft")
     keep = np.ones(draft.band_count, bool)
