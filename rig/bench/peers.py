@@ -20,6 +20,7 @@ import os
 import subprocess
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -45,8 +46,16 @@ from sim.spectral_grid import CANONICAL_GRID
 MITSUBA_SPP = (64, 256, 1024, 4096)
 MITSUBA_VARIANT = "llvm_ad_spectral"
 MITSUBA_AGREEMENT_SPP = 8192
-"""Mitsuba's samples for :func:`table_agreement`: its per-pixel noise about ΔE00 0.5, its
-8 x 8-region noise about 0.06, both well below the targets (1.5 and 0.5)."""
+"""Mitsuba's samples for :func:`table_agreement`, rendered as two halves of different seeds:
+at 8192 its own noise is about ΔE00 0.45 per pixel and, measured from the halves, up to
+about 0.36 in the worst of the 1002 8 x 8 regions (0.14 at the p95), so a region's ΔE00
+against it is ours and Mitsuba's error together."""
+
+FINE = replace(REFERENCE, patches_per_extent=96)
+"""The reference with patches half as large (about 2 cm in the Cornell box): constant patches
+of 5 cm leave the concave corner where the block stands on the floor (in its shadow, lit only
+by interreflected light) 4 % too bright, the worst region against Mitsuba at ``high`` and the
+reference (ΔE00 0.8); at 96 patches per extent it is within Mitsuba's own noise (0.5)."""
 
 
 def _write_ply(path: Path, triangles: np.ndarray) -> None:
@@ -125,9 +134,10 @@ def radiance_spectra(scene, spectra) -> dict:
     return out
 
 
-def mitsuba_images(scene, spectra, spp_ladder):
+def mitsuba_images(scene, spectra, spp_ladder, seeds=None):
     """(spp, seconds, XYZ (H, W, 3) with Y in cd/m^2) of Mitsuba's render at each spp of
-    the ladder, the scene loaded and its kernels compiled once, outside the timing."""
+    the ladder (its sampler seeded by ``seeds``, one per rung, default 0), the scene loaded
+    and its kernels compiled once, outside the timing."""
     import drjit as dr
     import mitsuba as mi
 
@@ -140,9 +150,9 @@ def mitsuba_images(scene, spectra, spp_ladder):
         loaded = mi.load_dict(description)
         warm = mi.render(loaded, spp=4)
         dr.eval(warm)
-        for spp in spp_ladder:
+        for spp, seed in zip(spp_ladder, seeds or [0] * len(spp_ladder), strict=True):
             started = time.perf_counter()
-            image = mi.render(loaded, spp=spp)
+            image = mi.render(loaded, spp=spp, seed=seed)
             XYZ = np.array(image, dtype=np.float64)
             seconds = time.perf_counter() - started
             yield spp, seconds, XYZ[..., :3] * scale
@@ -168,16 +178,20 @@ def mitsuba_rows(scene, spectra, reference, mask, spp_ladder=MITSUBA_SPP) -> lis
 
 
 def table_agreement(spp: int = MITSUBA_AGREEMENT_SPP, rules=("linear", "cubic"),
-                    qualities=("normal", "reference"), progress=print) -> dict:
+                    qualities=("normal", "reference", "fine"), progress=print) -> dict:
     """The Cornell box with its 9 published points, against Mitsuba 3 (unlimited depth,
     ``spp``) given the points joined linearly at 1 nm, as Mitsuba's own ``irregular``
     spectrum joins them: our image with the points joined by each of ``rules`` at each of
-    ``qualities`` (``reference``: :data:`rig.bench.render.REFERENCE`). Mean ΔE00 per pixel
-    and worst ΔE00 of the 8 x 8-pixel region means, the luminaire's pixels (those our samples
-    saw, grown by one pixel for the edge's partly covered ones: :func:`grown`) and the
-    regions touching them left out, Mitsuba's image as the white's reference."""
-    from dataclasses import replace
+    ``qualities`` (``reference``: :data:`rig.bench.render.REFERENCE`; ``fine``:
+    :data:`FINE`). Mean ΔE00 per pixel and worst ΔE00 of the 8 x 8-pixel region means, the
+    luminaire's pixels (those our samples saw, grown by one pixel for the edge's partly
+    covered ones: :func:`grown`) and the regions touching them left out, Mitsuba's image as
+    the white's reference.
 
+    Mitsuba renders ``spp`` as two halves of different seeds, their mean the image compared:
+    half against half, a region's ΔE00 is about twice the whole's own noise (the halves'
+    errors add, each sqrt(2) the whole's), so half of it is Mitsuba's noise floor, the part
+    of each ΔE00 below which no renderer can be told apart from it."""
     model = channel_model()
     scene = scene_at("cornell-box", 256, 256)
     linear = [m for m in scene.materials if m.table is not None
@@ -191,34 +205,49 @@ def table_agreement(spp: int = MITSUBA_AGREEMENT_SPP, rules=("linear", "cubic"),
                     table=replace(m.table, interpolation=rule)) for m in scene.materials))
         for quality in qualities:
             progress(f"cornell-box: ours, tables joined {rule!r}, {quality}")
-            settings = REFERENCE if quality == "reference" else transport_settings(quality)
+            settings = {"reference": REFERENCE, "fine": FINE}.get(quality) \
+                or transport_settings(quality)
             started = time.perf_counter()
             solved = solve_transport(joined, settings)
             seconds = time.perf_counter() - started
             synthesis, ours, _ = _image(solved, model)
             mask = ~grown(solved.luminaire_pixels())
             if mitsuba is None:  # once: Mitsuba always gets the linear tables
-                progress(f"cornell-box: Mitsuba 3 at {spp} spp, tables joined 'linear'")
-                _, mitsuba_seconds, mitsuba = next(iter(mitsuba_images(
-                    scene, synthesis.spectra(PATTERN), (spp,))))
-            dE = delta_E00(ours, mitsuba, mask)
-            dE_regions = delta_E00(region_means(ours, 8), region_means(mitsuba, 8),
-                                   whole_regions(mask, 8))
+                progress(f"cornell-box: Mitsuba 3 at {spp} spp in two seeded halves, "
+                         "tables joined 'linear'")
+                halves = list(mitsuba_images(scene, synthesis.spectra(PATTERN),
+                                             (spp // 2, spp - spp // 2), seeds=(1, 2)))
+                mitsuba_seconds = sum(h[1] for h in halves)
+                mitsuba = (halves[0][2] + halves[1][2]) / 2
+                floor = _agreement(halves[0][2], halves[1][2], mask)
             rows.append({"rule": rule, "quality": quality, "seconds": seconds,
-                         "mean_dE00": float(dE.mean()),
-                         "worst_region_dE00": float(dE_regions.max()),
-                         "p95_region_dE00": float(np.percentile(dE_regions, 95)),
-                         "regions": int(dE_regions.size),
-                         "regions_over_half": int(np.sum(dE_regions > 0.5))})
+                         **_agreement(ours, mitsuba, mask)})
     return {"scene": "cornell-box", "pattern": "R=600,G=1000,B=1000,Y=1000",
             "peer": mitsuba_peer(), "spp": spp, "peer_seconds": mitsuba_seconds,
+            "peer_noise": {k: v / 2 for k, v in floor.items() if k.endswith("dE00")},
             "rows": rows}
 
 
+def _agreement(ours, theirs, mask) -> dict:
+    """Mean per-pixel ΔE00 and the 8 x 8 regions' worst and p95 ΔE00, with ``mask``'s
+    whole regions only."""
+    dE = delta_E00(ours, theirs, mask)
+    dE_regions = delta_E00(region_means(ours, 8), region_means(theirs, 8),
+                           whole_regions(mask, 8))
+    return {"mean_dE00": float(dE.mean()), "worst_region_dE00": float(dE_regions.max()),
+            "p95_region_dE00": float(np.percentile(dE_regions, 95)),
+            "regions": int(dE_regions.size),
+            "regions_over_half": int(np.sum(dE_regions > 0.5))}
+
+
 def format_table_agreement(result: dict) -> str:
+    noise = result["peer_noise"]
     lines = [f"{result['scene']}, pattern {result['pattern']}, 256 x 256: ours against "
              f"{result['peer']} at {result['spp']} spp ({result['peer_seconds']:.0f} s), "
-             "its tables joined 'linear' at 1 nm"]
+             "its tables joined 'linear' at 1 nm",
+             f"Mitsuba's own noise at {result['spp']} spp (half against half, over 2): "
+             f"mean ΔE00 {noise['mean_dE00']:.2f}, 8x8 regions worst "
+             f"{noise['worst_region_dE00']:.2f}, p95 {noise['p95_region_dE00']:.2f}"]
     for r in result["rows"]:
         lines.append(f"ours, tables {r['rule']:<8} {r['quality']:<10} {r['seconds']:>7.1f} s  "
                      f"mean ΔE00 {r['mean_dE00']:.2f}  8x8 regions: worst ΔE00 "

@@ -89,3 +89,18 @@ def test_the_luminaires_pixels_grow_by_one_into_their_eight_neighbours():
     out = grown(pixels)
     assert out.sum() == 9 and out[1:4, 2:5].all()
     assert grown(pixels, 2).sum() == 25  # rows 0-4, columns 1-5
+
+
+@pytest.mark.skipif(not LLVM.is_file(), reason="libLLVM 19 is not installed (make bench-peers)")
+def test_mitsubas_halves_of_other_seeds_have_other_noise_and_of_one_seed_the_same():
+    """The noise floor of ``rig bench peers --tables`` is half against half: were the seed
+    lost on its way to Mitsuba's sampler the halves would agree and the floor read 0."""
+    os.environ.setdefault("DRJIT_LIBLLVM_PATH", str(LLVM))
+    pytest.importorskip("mitsuba", reason="make bench-peers installs Mitsuba 3")
+    from rig.bench.peers import mitsuba_images
+
+    scene = cornell_box(16, 16, Emission(illuminant_on("D65"), ("luminance_cd_m2", 5000.0)))
+    spectra = solve_transport(scene, transport_settings("draft", image=False)).component_spectra()
+    a, b, c = (XYZ for _, _, XYZ in mitsuba_images(scene, spectra, (16, 16, 16), (1, 2, 1)))
+    np.testing.assert_array_equal(a, c)
+    assert np.abs(a - b).mean() > 1e-3 * a.mean()
