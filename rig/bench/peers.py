@@ -47,15 +47,15 @@ MITSUBA_SPP = (64, 256, 1024, 4096)
 MITSUBA_VARIANT = "llvm_ad_spectral"
 MITSUBA_AGREEMENT_SPP = 8192
 """Mitsuba's samples for :func:`table_agreement`, rendered as two halves of different seeds:
-at 8192 its own noise is about ΔE00 0.45 per pixel and, measured from the halves, up to
-about 0.36 in the worst of the 1002 8 x 8 regions (0.14 at the p95), so a region's ΔE00
+at 8192 its own noise is about ΔE00 0.47 per pixel and, measured from 16 seeds' halves, up
+to about 0.33 in the worst of the 1002 8 x 8 regions (0.16 at the p95), so a region's ΔE00
 against it is ours and Mitsuba's error together."""
 
 FINE = replace(REFERENCE, patches_per_extent=96)
 """The reference with patches half as large (about 2 cm in the Cornell box): constant patches
-of 5 cm leave the concave corner where the block stands on the floor (in its shadow, lit only
-by interreflected light) 4 % too bright, the worst region against Mitsuba at ``high`` and the
-reference (ΔE00 0.8); at 96 patches per extent it is within Mitsuba's own noise (0.5)."""
+of 4-5 cm leave the concave corner where the block stands on the floor (in its shadow, lit
+only by interreflected light) 2-3 % too bright, the worst region against Mitsuba at ``high``
+and the reference (ΔE00 0.6-0.9); at 96 patches per extent it is 0.38 (docs/benchmarks.md)."""
 
 
 def _write_ply(path: Path, triangles: np.ndarray) -> None:
