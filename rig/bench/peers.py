@@ -45,11 +45,11 @@ from sim.spectral_grid import CANONICAL_GRID
 
 MITSUBA_SPP = (64, 256, 1024, 4096)
 MITSUBA_VARIANT = "llvm_ad_spectral"
-MITSUBA_AGREEMENT_SPP = 8192
-"""Mitsuba's samples for :func:`table_agreement`, rendered as two halves of different seeds:
-at 8192 its own noise is about ΔE00 0.47 per pixel and, measured from 16 seeds' halves, up
-to about 0.33 in the worst of the 1002 8 x 8 regions (0.16 at the p95), so a region's ΔE00
-against it is ours and Mitsuba's error together."""
+MITSUBA_AGREEMENT_SPP = 16384
+"""Mitsuba's samples for :func:`table_agreement`, rendered as two halves of different seeds.
+Its own noise, measured from the halves, is up to ΔE00 0.23 in the worst of the 1002 8 x 8
+regions at 16384 spp (0.11 at the p95, 0.33 per pixel); at 8192 it was 0.30, too much of
+the 0.5 the target allows for one render to tell our error from Mitsuba's."""
 
 FINE = replace(REFERENCE, patches_per_extent=96)
 """The reference with patches half as large (about 2 cm in the Cornell box): constant patches

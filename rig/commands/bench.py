@@ -68,7 +68,7 @@ def register(subparsers) -> None:
                               help="our renderer's quality to set against them")
     peers_parser.add_argument("--spp", default=None,
                               help="Mitsuba's samples per pixel, comma-separated (default "
-                                   "256,1024,4096; with --tables one number, default 8192)")
+                                   "256,1024,4096; with --tables one number, default 16384)")
     peers_parser.add_argument("--tables", action="store_true",
                               help="instead: the Cornell box's 9 published points joined "
                                    "linearly and by the cubic spline against Mitsuba given "
