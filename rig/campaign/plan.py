@@ -26,7 +26,7 @@ INSTRUMENTS = ("meter", "spectrometer")
 ORDERS = ("as-listed", "serpentine", "random")
 ON_DEVICE_ERROR = ("retry", "skip", "stop")
 AFTER_RETRIES = ("skip", "stop")
-PATTERN_SPECS = ("grid", "list", "single_channel")
+PATTERN_SPECS = ("grid", "list", "single_channel", "gains")
 
 StepKind = Literal["pattern", "dark", "reference"]
 Levels = tuple[int, int, int, int]
@@ -42,6 +42,9 @@ class Step:
     levels: Levels
     repeat: int
     """Which reading of this pattern, 0..repeats-1; the repeats of a pattern are consecutive."""
+    setting: tuple[tuple[str, tuple[int, ...]], ...] | None = None
+    """Every luminaire's levels (name, levels in its channel order) on a rig of several;
+    None on a one-luminaire rig, where ``levels`` is the whole truth."""
 
 
 @dataclass(frozen=True)
@@ -102,7 +105,19 @@ class SingleChannelPatterns:
         return [("dark", (0, 0, 0, 0))] if self.dark else []
 
 
-Patterns = GridPatterns | ListPatterns | SingleChannelPatterns
+@dataclass(frozen=True)
+class GainsPatterns:
+    """Each luminaire's each channel alone at each level, every other light off; the dark
+    first if asked. Its steps depend on the rig's luminaires: see
+    :mod:`rig.campaign.luminaires`."""
+
+    levels: tuple[int, ...]
+    dark: bool
+    lights: tuple[tuple[str, tuple[str, ...]], ...] | None = None
+    """The luminaires measured (name, channels), once bound to a rig."""
+
+
+Patterns = GridPatterns | ListPatterns | SingleChannelPatterns | GainsPatterns
 
 
 def snake_product(axes: Sequence[Sequence[int]]) -> list[tuple[int, ...]]:
@@ -166,9 +181,18 @@ class Campaign:
     """On-axis distance from the luminaire to the spectroradiometer (m), when the campaign
     states it: with the photometric file's shape it makes the characterised spectral
     irradiance an absolute spectral intensity, ``I = E d^2``."""
+    luminaires: tuple[str, ...] | None = None
+    """On a rig of several luminaires, those that show the patterns (None: every one)."""
+    others_level: int = 0
+    """The level every channel of the other luminaires is held at."""
+    lights: tuple[tuple[str, tuple[str, ...]], ...] | None = None
+    """Every luminaire of the rig (name, channels) once bound to a rig of several
+    (:func:`rig.campaign.luminaires.bind_campaign`); None: a one-luminaire plan."""
 
     def ordered_patterns(self) -> list[tuple[StepKind, Levels]]:
         """Patterns (and the dark) in campaign order, before references and repeats."""
+        if self._alone():
+            return [(kind, levels) for kind, levels, _ in self._entries()]
         if self.order == "serpentine":
             return self.patterns.serpentine()  # type: ignore[union-attr]
         listed = self.patterns.as_listed()
@@ -176,29 +200,57 @@ class Campaign:
             return [listed[i] for i in seeded_permutation(len(listed), self.seed)]  # type: ignore[arg-type]
         return listed
 
+    def _entries(self) -> list[tuple[StepKind, Levels, tuple | None]]:
+        """(kind, levels, setting) in campaign order: a gains campaign's settings are its
+        own (one channel of one luminaire); the others' follow from the levels."""
+        if self._alone():
+            from rig.campaign.luminaires import alone_entries
+
+            return alone_entries(self)
+        return [(kind, levels, None) for kind, levels in self.ordered_patterns()]
+
+    def _alone(self) -> bool:
+        """Each luminaire's channels measured alone: gains, or a characterisation (single
+        channel patterns) on a rig of several luminaires."""
+        return isinstance(self.patterns, GainsPatterns) or (
+            self.lights is not None and isinstance(self.patterns, SingleChannelPatterns))
+
+    def pattern_count(self) -> int:
+        if self._alone():
+            from rig.campaign.luminaires import alone_count
+
+            return alone_count(self)
+        return self.patterns.count()
+
     def plan(self) -> Iterator[Step]:
         """The steps in order. The reference, if any, is measured first, after every
         ``reference_every`` patterns (the dark counts; repeats do not), and last, so
         every pattern lies between two reference readings."""
-        measured = self.ordered_patterns()
-        sequence: list[tuple[StepKind, Levels]] = []
+        measured = self._entries()
+        sequence: list[tuple[StepKind, Levels, tuple | None]] = []
+        reference = ("reference", self.reference, None)
         if self.reference is None:
             sequence = measured
         else:
             every = self.reference_every or len(measured)
-            sequence.append(("reference", self.reference))
+            sequence.append(reference)
             for done, pattern in enumerate(measured, start=1):
                 sequence.append(pattern)
                 if done % every == 0 or done == len(measured):
-                    sequence.append(("reference", self.reference))
+                    sequence.append(reference)
+        if self.lights is not None:
+            from rig.campaign.luminaires import step_setting
+
+            sequence = [(kind, levels, setting or step_setting(self, levels))
+                        for kind, levels, setting in sequence]
         index = 0
-        for kind, levels in sequence:
+        for kind, levels, setting in sequence:
             for repeat in range(self.repeats):
-                yield Step(index, kind, levels, repeat)
+                yield Step(index, kind, levels, repeat, setting)
                 index += 1
 
     def step_count(self) -> int:
-        return plan_size(self.patterns.count(), self.reference is not None,
+        return plan_size(self.pattern_count(), self.reference is not None,
                          self.reference_every, self.repeats)
 
 

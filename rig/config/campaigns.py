@@ -22,6 +22,7 @@ from rig.campaign.plan import (
     ORDERS,
     PATTERN_SPECS,
     Campaign,
+    GainsPatterns,
     GridPatterns,
     Levels,
     ListPatterns,
@@ -38,7 +39,8 @@ MAX_STEPS = 10_000_000
 """The largest plan accepted: about four months at one step a second."""
 _TOP_KEYS = ("name", "description", "instruments", "max_level", "patterns", "order", "seed",
              "settle_s", "repeats", "warmup_s", "warmup_levels", "reference", "reference_every",
-             "on_device_error", "retries", "after_retries", "spectrometer_distance_m")
+             "on_device_error", "retries", "after_retries", "spectrometer_distance_m",
+             "luminaires", "others_level")
 
 
 def builtin_campaigns() -> tuple[str, ...]:
@@ -72,6 +74,10 @@ def campaign_from_toml(text: str, source: str | Path,
     max_level = top.integer("max_level", 1, MAX_LEVEL, default=1000)
     patterns = _patterns(top.table("patterns"), max_level)
     order = top.choice("order", ORDERS, default="as-listed")
+    gains = isinstance(patterns, GainsPatterns)
+    if gains and top.has("others_level"):
+        raise top.error("others_level", "not with patterns.gains: a gain is a channel alone, "
+                        "every other light off")
     if order == "serpentine" and isinstance(patterns, ListPatterns):
         raise top.error("order", "'serpentine' needs patterns.grid or patterns.single_channel; "
                         "for patterns.list allowed values: 'as-listed', 'random'")
@@ -98,11 +104,8 @@ def campaign_from_toml(text: str, source: str | Path,
                             "'spectrometer' in instruments",
                             lambda: top.number("spectrometer_distance_m", 0.0, low_open=True,
                                                unit="m"), required=False)
-    steps = plan_size(patterns.count(), reference is not None, reference_every, repeats)
-    if steps > MAX_STEPS:
-        raise InputError(f"{source}: the plan has {steps:,} steps ({patterns.count():,} "
-                         f"patterns x {repeats:,} repeats, with references); at most "
-                         f"{MAX_STEPS:,} are allowed: split it into several campaigns")
+    if not gains:  # a gains plan's size follows from the rig: checked when bound to it
+        _check_size(source, patterns.count(), reference is not None, reference_every, repeats)
     return Campaign(
         source=str(source), name=top.string("name"),
         description=top.string("description", "", non_empty=False),
@@ -112,7 +115,28 @@ def campaign_from_toml(text: str, source: str | Path,
         warmup_levels=warmup_levels, reference=reference, reference_every=reference_every,
         on_device_error=policy, retries=retries or 0, after_retries=after_retries,
         toml_text=text, spectrometer_distance_m=distance_m,
+        luminaires=_luminaire_names(top), others_level=top.integer("others_level", 0, max_level,
+                                                                    default=0),
     )
+
+
+def _check_size(source, patterns: int, reference: bool, reference_every, repeats: int) -> None:
+    steps = plan_size(patterns, reference, reference_every, repeats)
+    if steps > MAX_STEPS:
+        raise InputError(f"{source}: the plan has {steps:,} steps ({patterns:,} "
+                         f"patterns x {repeats:,} repeats, with references); at most "
+                         f"{MAX_STEPS:,} are allowed: split it into several campaigns")
+
+
+def _luminaire_names(top: TomlSection) -> tuple[str, ...] | None:
+    if not top.has("luminaires"):
+        return None
+    value = top.data["luminaires"]
+    if (not isinstance(value, list) or not value
+            or not all(isinstance(v, str) and v for v in value) or len(set(value)) != len(value)):
+        raise top.error("luminaires", f"{value!r} is not allowed; expected a non-empty list of "
+                        "distinct luminaire names of the rig")
+    return tuple(value)
 
 
 def _only_with(top: TomlSection, key: str, applies: bool, condition: str, read,
@@ -159,6 +183,10 @@ def _patterns(section: TomlSection, max_level: int) -> Patterns:
     if given[0] == "list":
         return _pattern_list(section, max_level)
     table = section.table(given[0])
+    if given[0] == "gains":
+        table.only(("levels", "dark"))
+        return GainsPatterns(_level_spec(table, "levels", max_level, low=1),
+                             table.boolean("dark", default=True))
     if given[0] == "grid":
         table.only(("levels", *CHANNELS))
         channel_levels = []
@@ -239,18 +267,38 @@ def _level_spec(section: TomlSection, key: str, max_level: int, low: int) -> tup
     raise section.error(key, f"{value!r} is not allowed; expected {expected}")
 
 
-def check_campaign_rig(campaign: Campaign, rig: RigConfig) -> None:
-    """Refuse a rig that lacks an instrument the campaign reads, or whose dimmer counts
-    levels on another scale."""
+def check_campaign_rig(campaign: Campaign, rig: RigConfig) -> Campaign:
+    """Refuse a rig that lacks an instrument the campaign reads, or whose dimmers count
+    levels on another scale; return the campaign bound to the rig's luminaires when it has
+    several (:func:`rig.campaign.luminaires.bind_campaign`), else as it is."""
     missing = [i for i in campaign.instruments if i not in rig.instruments()]
     if missing:
         raise InputError(
             f"{campaign.source}: key 'instruments': {', '.join(missing)} not configured in rig "
             f"{rig.source} (it has: {', '.join(rig.instruments()) or 'none'})"
         )
-    if rig.dimmer.max_level != campaign.max_level:
-        raise InputError(
-            f"{campaign.source}: key 'max_level': {campaign.max_level}, but the dimmer of rig "
-            f"{rig.source} has max_level = {rig.dimmer.max_level}; levels must be on the "
-            "dimmer's scale"
-        )
+    for lum in rig.luminaires:
+        if lum.max_level != campaign.max_level:
+            whose = "the dimmer" if rig.single else f"luminaire {lum.name}'s dimmer"
+            raise InputError(
+                f"{campaign.source}: key 'max_level': {campaign.max_level}, but {whose} of rig "
+                f"{rig.source} has max_level = {lum.max_level}; levels must be on the "
+                "dimmer's scale"
+            )
+    if rig.single:
+        stated = [key for key, value in (("luminaires", campaign.luminaires),
+                                         ("others_level", campaign.others_level)) if value]
+        if stated:
+            raise InputError(f"{campaign.source}: key {stated[0]!r}: rig {rig.source} has one "
+                             "luminaire; this key is for rigs of several")
+        if isinstance(campaign.patterns, GainsPatterns):
+            raise InputError(f"{campaign.source}: key 'patterns.gains': rig {rig.source} has "
+                             "one luminaire and no sensors to gain; use patterns.single_channel")
+        return campaign
+    from rig.campaign.luminaires import bind_campaign
+
+    bound = bind_campaign(campaign, tuple((lum.name, lum.channels) for lum in rig.luminaires))
+    _check_size(campaign.source, bound.pattern_count(), bound.reference is not None,
+                bound.reference_every, bound.repeats)
+    return bound
+

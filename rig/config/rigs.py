@@ -16,19 +16,22 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from drivers.cl200a import SETTINGS as CL200A_SETTINGS
-from drivers.dimmer import MAX_BAUDRATE, MAX_LEVEL, PARITIES, STOPBITS, parse_tcp
-from drivers.errors import ConfigError
+from drivers.dimmer import MAX_BAUDRATE
 from drivers.serial_link import MAX_RETRIES, MAX_TIMEOUT_S
 from drivers.specbos import BAUDRATES as SPECBOS_BAUDRATES
 from rig.builtin import builtin_file
+from rig.config.luminaires import (
+    SINGLE_LUMINAIRE,
+    VIRTUAL_PORT,
+    DimmerConfig,
+    LuminaireConfig,
+    read_dimmer,
+    read_luminaires,
+)
 from rig.config.toml import TomlSection, parse_toml, read_toml
 from rig.errors import InputError
 from sim.instruments.channels import CHANNELS
 
-VIRTUAL_PORT = "virtual"
-"""The port value meaning "made by the virtual lab at run time"."""
-
-DIMMER_DRIVERS = ("modbus-rtu", "modbus-tcp")
 METER_DRIVERS = ("cl200a",)
 SPECTROMETER_DRIVERS = ("specbos",)
 DRIVER_TIMINGS = {
@@ -40,27 +43,20 @@ after hold, and for the integration after a trigger (defaults 0.5 s each in the 
 DRIVER_BAUDRATES = {"cl200a": (CL200A_SETTINGS["baudrate"],), "specbos": SPECBOS_BAUDRATES}
 """The rates each instrument talks at: the CL-200A 9600 only; a specbos one of three (no
 ``baudrate``: the driver finds it with ``*idn?``)."""
-MODBUS_DEVICE_IDS = (1, 247)  # Modbus unit addresses: 0 is broadcast, 248..255 reserved
-REGISTER_ADDRESSES = (0, 65535)
+HEAD_NUMBERS = (0, 29)
+"""The CL-200A's receptor heads, 00..29 (99 addresses them all)."""
+SINGLE_HEAD = ""
+"""The name of the one head of a meter without ``[[meter.heads]]`` (the store's default)."""
+
 
 @dataclass(frozen=True)
-class DimmerConfig:
-    driver: str
-    """``modbus-rtu`` (serial line) or ``modbus-tcp``."""
-    port: str
-    """A pyserial URL or device path (rtu), ``host:port`` (tcp), or ``virtual``."""
-    device_id: int
-    max_level: int
-    baudrate: int | None
-    """Serial rate for modbus-rtu; ``None`` leaves the driver's default (19200)."""
-    timeout_s: float | None
-    retries: int
-    registers: tuple[tuple[str, int], ...]
-    """Overrides of the driver's register map, (channel, holding register address)."""
-    parity: str | None = None
-    """modbus-rtu parity, ``E``, ``O`` or ``N``; ``None``: the driver's (Modbus's 8E1)."""
-    stopbits: int | None = None
-    """modbus-rtu stop bits; ``None``: 1 with parity, 2 without."""
+class HeadConfig:
+    head: int
+    """The receptor head number, 0..29."""
+    name: str
+    """Unique over the rig's heads; the store's ``head`` column."""
+    sensor: str
+    """The scene sensor it stands at."""
 
 
 @dataclass(frozen=True)
@@ -73,6 +69,12 @@ class InstrumentConfig:
     baudrate: int | None
     timings: tuple[tuple[str, float], ...] = ()
     """Driver timing overrides in s, from :data:`DRIVER_TIMINGS` (e.g. the meter's integration)."""
+    name: str = "meter"
+    heads: tuple[HeadConfig, ...] = ()
+    """A meter's receptor heads; empty: head 0 alone, named :data:`SINGLE_HEAD`."""
+
+    def head_numbers(self) -> tuple[int, ...]:
+        return tuple(h.head for h in self.heads) or (0,)
 
 
 @dataclass(frozen=True)
@@ -81,16 +83,54 @@ class RigConfig:
     """The file it came from; a built-in rig gives ``rig/builtin/rigs/<name>.toml``."""
     name: str
     description: str
-    dimmer: DimmerConfig
-    meter: InstrumentConfig | None
+    luminaires: tuple[LuminaireConfig, ...]
+    meters: tuple[InstrumentConfig, ...]
     spectrometer: InstrumentConfig | None
     toml_text: str
     """The file as written, for the run record."""
+    scene: str | None = None
+    """The room the rig stands in (a built-in scene or a path relative to the rig file)."""
+    single: bool = True
+    """Written in the one-luminaire ``[dimmer]`` form."""
+
+    @property
+    def dimmer(self) -> DimmerConfig:
+        """The dimmer of a one-luminaire rig."""
+        if len(self.luminaires) != 1:
+            raise InputError(f"{self.source}: this rig has {len(self.luminaires)} luminaires "
+                             f"({', '.join(self.luminaire_names())}); this needs one dimmer")
+        return self.luminaires[0].dimmer
+
+    @property
+    def meter(self) -> InstrumentConfig | None:
+        """The (first) colour meter, if any."""
+        return self.meters[0] if self.meters else None
+
+    @property
+    def many(self) -> bool:
+        """True for a rig of several luminaires or several meter heads: its steps carry a
+        setting and its readings a head."""
+        return not self.single or len(self.heads()) > 1
+
+    def luminaire_names(self) -> tuple[str, ...]:
+        return tuple(lum.name for lum in self.luminaires)
+
+    def luminaire(self, name: str) -> LuminaireConfig:
+        for lum in self.luminaires:
+            if lum.name == name:
+                return lum
+        raise InputError(f"{self.source}: no luminaire {name!r}; its luminaires: "
+                         f"{', '.join(self.luminaire_names())}")
+
+    def heads(self) -> tuple[tuple[InstrumentConfig, HeadConfig], ...]:
+        """Every (meter, head) of the rig; a meter without heads has one, named ''."""
+        return tuple((m, h) for m in self.meters
+                     for h in (m.heads or (HeadConfig(0, SINGLE_HEAD, SINGLE_HEAD),)))
 
     @property
     def virtual(self) -> bool:
         """True when every device is made by the virtual lab (data is simulated)."""
-        return self.dimmer.port == VIRTUAL_PORT
+        return self.luminaires[0].dimmer.port == VIRTUAL_PORT
 
     def instruments(self) -> tuple[str, ...]:
         """The instruments this rig has, of ``meter`` and ``spectrometer``."""
@@ -121,15 +161,33 @@ def rig_from_toml(text: str, source: Path | str, data: dict | None = None) -> Ri
     """Validate a rig config given as text (e.g. the copy kept in a run record); ``data`` is
     the text already parsed, when the caller has it."""
     top = TomlSection(source, parse_toml(text, source) if data is None else data)
-    top.only(("name", "description", "dimmer", "meter", "spectrometer"))
-    dimmer = _dimmer(top.table("dimmer"))
-    meter = _instrument(top.table("meter"), METER_DRIVERS) if top.has("meter") else None
+    top.only(("name", "description", "scene", "dimmer", "buses", "luminaires", "meter",
+              "spectrometer"))
+    single = top.has("dimmer")
+    if not single and not top.has("luminaires"):
+        raise InputError(f"{source}: missing key 'dimmer'; expected a table [dimmer] (one "
+                         "luminaire) or [[luminaires]] tables (several)")
+    if single and top.has("luminaires"):
+        raise top.error("luminaires", "give either [dimmer] (one luminaire) or [[luminaires]] "
+                        "(several), not both")
+    if single:
+        if top.has("buses"):
+            raise top.error("buses", "only with [[luminaires]]: a [dimmer] has a port of its own")
+        luminaires = (LuminaireConfig(SINGLE_LUMINAIRE, CHANNELS, read_dimmer(
+            top.table("dimmer"), CHANNELS, owner=SINGLE_LUMINAIRE)),)
+    else:
+        luminaires = read_luminaires(top)
+    meters = _meters(top)
     spectrometer = (_instrument(top.table("spectrometer"), SPECTROMETER_DRIVERS)
                     if top.has("spectrometer") else None)
+    scene = top.string("scene") if top.has("scene") else None
     rig = RigConfig(str(source), top.string("name"), top.string("description", "", non_empty=False),
-                    dimmer, meter, spectrometer, text)
-    ports = {"dimmer": dimmer.port, "meter": meter and meter.port,
-             "spectrometer": spectrometer and spectrometer.port}
+                    luminaires, meters, spectrometer, text, scene, single)
+    ports = {f"luminaires[{i}].dimmer" if not single else "dimmer": lum.dimmer.port
+             for i, lum in enumerate(luminaires)}
+    ports.update({("meter" if len(meters) == 1 else f"meter[{i}]"): m.port
+                  for i, m in enumerate(meters)})
+    ports["spectrometer"] = spectrometer and spectrometer.port
     virtual = sorted(k for k, p in ports.items() if p == VIRTUAL_PORT)
     real = sorted(k for k, p in ports.items() if p and p != VIRTUAL_PORT)
     if virtual and real:
@@ -141,6 +199,54 @@ def rig_from_toml(text: str, source: Path | str, data: dict | None = None) -> Ri
             f"{VIRTUAL_PORT!r} or none"
         )
     return rig
+
+
+def _meters(top: TomlSection) -> tuple[InstrumentConfig, ...]:
+    """``[meter]`` (one) or ``[[meter]]`` (several, each with a ``name``), with their heads."""
+    if not top.has("meter"):
+        return ()
+    raw = top.data["meter"]
+    several = isinstance(raw, list)
+    entries = raw if several else [raw]
+    meters, head_names, ports = [], {}, {}
+    for i, entry in enumerate(entries):
+        if not isinstance(entry, dict):
+            raise top.error(f"meter[{i}]" if several else "meter", "expected a table")
+        section = TomlSection(top.source, entry, f"meter[{i}]" if several else "meter")
+        meter = _instrument(section, METER_DRIVERS, several)
+        if meter.port != VIRTUAL_PORT and meter.port in ports:
+            raise section.error("port", f"{meter.port!r} is the port of {ports[meter.port]} too; "
+                                "one meter per port (a meter's heads share its port)")
+        ports[meter.port] = meter.name
+        for head in meter.heads:
+            if head.name in head_names:
+                raise section.error("heads", f"head name {head.name!r} is used twice ("
+                                    f"{head_names[head.name]}); head names are unique")
+            head_names[head.name] = f"{meter.name} head {head.head:02d}"
+        meters.append(meter)
+    names = [m.name for m in meters]
+    if len(set(names)) != len(names):
+        raise top.error("meter", f"meter names {names!r}: each [[meter]] needs its own name")
+    return tuple(meters)
+
+
+def _heads(section: TomlSection) -> tuple[HeadConfig, ...]:
+    raw = section.data.get("heads", [])
+    if not isinstance(raw, list):
+        raise section.error("heads", "expected [[meter.heads]] tables, one per receptor head")
+    heads, numbers = [], set()
+    for i, entry in enumerate(raw):
+        if not isinstance(entry, dict):
+            raise section.error(f"heads[{i}]", "expected a table")
+        head = TomlSection(section.source, entry, section.dotted(f"heads[{i}]"))
+        head.only(("head", "name", "sensor"))
+        number = head.integer("head", *HEAD_NUMBERS)
+        if number in numbers:
+            raise head.error("head", f"head {number:02d} is listed twice")
+        numbers.add(number)
+        name = head.string("name")
+        heads.append(HeadConfig(number, name, head.string("sensor", name)))
+    return tuple(heads)
 
 
 def _serial_options(section: TomlSection, baudrates: tuple[int, ...] | None = None
@@ -155,49 +261,18 @@ def _serial_options(section: TomlSection, baudrates: tuple[int, ...] | None = No
     return baudrate, timeout_s, retries
 
 
-def _dimmer(section: TomlSection) -> DimmerConfig:
-    section.only(("driver", "port", "device_id", "max_level", "baudrate", "parity",
-                  "stopbits", "timeout_s", "retries", "registers"))
-    driver = section.choice("driver", DIMMER_DRIVERS)
-    port = section.string("port")
-    if driver == "modbus-tcp" and port != VIRTUAL_PORT:
-        _check_host_port(section, port)
-    for key in ("baudrate", "parity", "stopbits"):
-        if driver == "modbus-tcp" and section.has(key):
-            raise section.error(key, "only a modbus-rtu (serial) dimmer has a baud rate, "
-                                "parity and stop bits")
-    baudrate, timeout_s, retries = _serial_options(section)
-    parity = section.choice("parity", PARITIES, default=None)
-    stopbits = section.choice("stopbits", STOPBITS, default=None)
-    registers: list[tuple[str, int]] = []
-    if section.has("registers"):
-        table = section.table("registers")
-        table.only(CHANNELS)
-        registers = [(c, table.integer(c, *REGISTER_ADDRESSES)) for c in CHANNELS if table.has(c)]
-    return DimmerConfig(driver, port, section.integer("device_id", *MODBUS_DEVICE_IDS, default=1),
-                        section.integer("max_level", 1, MAX_LEVEL, default=1000), baudrate,
-                        timeout_s, retries, tuple(registers), parity, stopbits)
-
-
-def _instrument(section: TomlSection, drivers: tuple[str, ...]) -> InstrumentConfig:
+def _instrument(section: TomlSection, drivers: tuple[str, ...],
+                named: bool = False) -> InstrumentConfig:
     driver = section.choice("driver", drivers)
     timing_keys = DRIVER_TIMINGS[driver]
-    section.only(("driver", "port", "timeout_s", "retries", "baudrate", *timing_keys))
+    extra = ("name", "heads") if drivers == METER_DRIVERS else ()
+    section.only(("driver", "port", "timeout_s", "retries", "baudrate", *timing_keys, *extra))
     port = section.string("port")
     baudrate, timeout_s, retries = _serial_options(section, DRIVER_BAUDRATES[driver])
     timings = tuple((key, section.number(key, 0.0, unit="s")) for key in timing_keys
                     if section.has(key))
-    return InstrumentConfig(driver, port, timeout_s, retries, baudrate, timings)
-
-
-def _check_host_port(section: TomlSection, port: str) -> None:
-    # the driver's own parser decides what a host:port is; a config must also name the port
-    try:
-        parse_tcp(port)
-        valid = ":" in port
-    except ConfigError:
-        valid = False
-    if not valid:
-        raise section.error("port", f"{port!r} is not allowed; a modbus-tcp port is "
-                            f"'host:port' with port 1..65535 (e.g. '192.168.0.20:502'), "
-                            f"or {VIRTUAL_PORT!r}")
+    if not extra:
+        return InstrumentConfig(driver, port, timeout_s, retries, baudrate, timings)
+    name = section.string("name") if named else section.string("name", "meter")
+    return InstrumentConfig(driver, port, timeout_s, retries, baudrate, timings, name,
+                            _heads(section))

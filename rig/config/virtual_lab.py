@@ -16,13 +16,14 @@ from rig.builtin import builtin_file
 from rig.config.toml import TomlSection, parse_toml, read_toml
 from rig.errors import InputError
 from sim.instruments.channels import CHANNELS
-from sim.instruments.luminaire import LedChannel, Luminaire
+from sim.instruments.luminaire import LedChannel, Luminaire, LuminaireSpread
 from sim.instruments.meter_model import FilterMismatch, TristimulusMeter
 from sim.instruments.spectroradiometer_model import SpectroradiometerModel
 
 CHANNEL_KEYS = ("name", "peak_nm", "half_width_nm", "peak_irradiance", "gamma",
                 "electrical_power_W", "droop_per_K", "shift_nm_per_K", "broadening_nm_per_K")
 LUMINAIRE_KEYS = ("own_K_per_W", "shared_K_per_W", "warmup_tau_s")
+SPREAD_KEYS = tuple(f.name for f in fields(LuminaireSpread))
 PHOTOMETRIC_SUFFIXES = (".ies", ".ldt")
 SPECTROMETER_KEYS = tuple(f.name for f in fields(SpectroradiometerModel) if f.name != "grid")
 METER_KEYS = ("filter_shift_nm", "filter_tilt_per_100nm", "noise_floor_lx", "relative_noise",
@@ -47,6 +48,8 @@ class VirtualLabConfig:
     """The folder of the lab file, when read from one (relative ``photometry`` paths)."""
     source: str = "rig/builtin/virtual_lab.toml"
     """Where the parameters came from, as messages name it."""
+    spread: LuminaireSpread = LuminaireSpread()
+    """How the luminaires of a rig of several differ (``luminaire.spread``)."""
 
     def photometry_path(self) -> Path | None:
         """Where :attr:`photometry` is: beside the lab file, else built in; None if unset."""
@@ -125,7 +128,14 @@ def virtual_lab_from_toml(text: str, source, data: dict | None = None,
     step_duration_s = float(top.number("step_duration_s", 0.0, unit="s"))
 
     lum = top.table("luminaire")
-    lum.only((*LUMINAIRE_KEYS, "channels", "photometry"))
+    lum.only((*LUMINAIRE_KEYS, "channels", "photometry", "spread"))
+    spread = LuminaireSpread()
+    if lum.has("spread"):
+        table = lum.table("spread")
+        table.only(SPREAD_KEYS)
+        spread = LuminaireSpread(**{k: float(table.number(k, 0.0, high=0.5 if k != "peak_nm"
+                                                             else 10.0))
+                                    for k in SPREAD_KEYS if table.has(k)})
     photometry = None
     if lum.has("photometry"):
         photometry = lum.string("photometry")
@@ -173,7 +183,7 @@ def virtual_lab_from_toml(text: str, source, data: dict | None = None,
         relative_noise=float(met.number("relative_noise", 0.0)),
     )
     return VirtualLabConfig(seed, step_duration_s, luminaire, spectrometer, meter, text,
-                            distance_m, photometry, folder, str(source))
+                            distance_m, photometry, folder, str(source), spread)
 
 
 def check_campaign_lab(campaign, config: VirtualLabConfig) -> None:

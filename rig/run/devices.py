@@ -12,7 +12,7 @@ quietly, so the error shown is the one that stopped the opening.
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from urllib.parse import quote
 
@@ -35,9 +35,18 @@ log = logging.getLogger(__name__)
 
 @dataclass
 class Devices:
-    dimmer: Dimmer
+    dimmer: Dimmer | None
+    """The dimmer of a one-luminaire rig (None on a rig of several: :attr:`dimmers`)."""
     meter: CL200A | None
     spectrometer: Specbos | None
+    dimmers: dict[str, Dimmer] = field(default_factory=dict)
+    """Every luminaire's dimmer, by luminaire name (several may share one link)."""
+    meters: dict[str, CL200A] = field(default_factory=dict)
+    """Every colour meter, by its name in the rig."""
+    heads: dict[str, tuple[tuple[int, str], ...]] = field(default_factory=dict)
+    """Per meter, its heads (number, name); one unnamed head 0 where the rig names none."""
+    links: list = field(default_factory=list)
+    """The shared Modbus links the dimmers talk through (closed after them)."""
 
     def instrument(self, name: str):
         """The opened ``meter`` or ``spectrometer``."""
@@ -47,18 +56,44 @@ class Devices:
         return device
 
     def identities(self) -> dict[str, str]:
-        found = {"dimmer": self.dimmer.identity}
-        if self.meter is not None:
+        if self.dimmer is not None:
+            found = {"dimmer": self.dimmer.identity}
+        else:
+            found = {f"dimmer {name}": d.identity for name, d in self.dimmers.items()}
+        if len(self.meters) > 1:
+            found.update({f"meter {name}": m.identity for name, m in self.meters.items()})
+        elif self.meter is not None:
             found["meter"] = self.meter.identity
         if self.spectrometer is not None:
             found["spectrometer"] = self.spectrometer.identity
         return found
 
+    def set_setting(self, setting) -> None:
+        """Every luminaire at its levels (``setting``: (name, levels) pairs), each verified
+        by reading it back."""
+        for name, levels in setting:
+            self.dimmers[name].set_levels(*levels)
+
+    def read_heads(self) -> list[tuple[str, object]]:
+        """(head name, reading) of every head of every meter: one trigger per meter on all
+        its heads, then one read per head."""
+        out = []
+        for name, meter in self.meters.items():
+            heads = self.heads[name]
+            if len(heads) == 1 and heads[0][0] == 0:
+                out.append((heads[0][1], meter.measure()))
+                continue
+            readings = meter.measure_heads()
+            out += [(head_name, readings[number]) for number, head_name in heads]
+        return out
+
     def close(self, strict: bool = True) -> None:
         """Close every device. ``strict=False`` (after a run that did not complete) logs a
         device's complaint at close, e.g. a replay's unused exchanges, instead of raising."""
         first_error = None
-        for device in (self.spectrometer, self.meter, self.dimmer):
+        meters = list(self.meters.values()) or [self.meter]
+        dimmers = list(self.dimmers.values()) if self.dimmer is None else [self.dimmer]
+        for device in (self.spectrometer, *meters, *dimmers, *self.links):
             if device is None:
                 continue
             try:
@@ -116,6 +151,10 @@ def open_devices(rig: RigConfig, ports: dict[str, str] | None = None,
     ports = ports or {}
     declared = identities or {}
     wanted = rig.instruments() if instruments is None else instruments
+    if rig.many:
+        from rig.run.lights import open_many
+
+        return open_many(rig, ports, record_dir, wanted, declared)
     opened: list = []
     try:
         d = rig.dimmer
@@ -155,7 +194,9 @@ def open_devices(rig: RigConfig, ports: dict[str, str] | None = None,
             start, end, step = SPECTRAL_RANGE_NM
             spectrometer.configure(start_nm=start, end_nm=end, step_nm=step,
                                    max_integration_ms=MAX_INTEGRATION_MS)
-        return Devices(dimmer, meter, spectrometer)
+        return Devices(dimmer, meter, spectrometer, {rig.luminaires[0].name: dimmer},
+                       {rig.meter.name: meter} if meter is not None else {},
+                       {rig.meter.name: ((0, ""),)} if meter is not None else {})
     except BaseException:
         close_quietly(reversed(opened))
         raise
@@ -169,6 +210,11 @@ def register_map(rig: RigConfig) -> RegisterMap:
         return replace(DEFAULT_MAP, channels=channels)
     except ConfigError as error:
         raise InputError(f"{rig.source}: key 'dimmer.registers': {error}") from None
+
+
+def instrument_options(config) -> dict:
+    """Options every serial instrument driver takes; unset ones keep the driver's default."""
+    return _instrument_options(config)
 
 
 def _baudrate(baudrate: int | None) -> dict:

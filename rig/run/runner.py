@@ -25,6 +25,7 @@ from drivers.errors import DriverError, ReplayMismatch
 from rig.campaign.plan import Campaign, Step
 from rig.run.devices import Devices
 from rig.run.events import EVENT_DATA
+from rig.store.settings import encode_setting
 from rig.store.store import Store
 
 log = logging.getLogger(__name__)
@@ -135,8 +136,15 @@ class Runner:
 
     def _warm_up(self) -> None:
         if self.campaign.warmup_s > 0 and self.campaign.warmup_levels is not None:
-            self._call("dimmer", "set levels (warm-up)",
-                       lambda: self.devices.dimmer.set_levels(*self.campaign.warmup_levels))
+            if self.campaign.lights is not None:
+                from rig.campaign.luminaires import on_channels
+
+                self._set_setting(tuple((name, on_channels(channels, self.campaign.warmup_levels))
+                                        for name, channels in self.campaign.lights),
+                                  "set levels (warm-up)")
+            else:
+                self._call("dimmer", "set levels (warm-up)",
+                           lambda: self.devices.dimmer.set_levels(*self.campaign.warmup_levels))
             self.store.log(self.run_id, f"warm-up at {self.campaign.warmup_levels} for "
                                         f"{self.campaign.warmup_s:g} s")
             self.sleep(self.campaign.warmup_s)
@@ -156,11 +164,36 @@ class Runner:
 
     def _measure(self, step: Step) -> None:
         self.begin_step(step)
-        self._call("dimmer", "set levels", lambda: self.devices.dimmer.set_levels(*step.levels))
+        if step.setting is None:
+            self._call("dimmer", "set levels",
+                       lambda: self.devices.dimmer.set_levels(*step.levels))
+            self.sleep(self.campaign.settle_s)
+            for instrument in self.campaign.instruments:
+                reading = self._call(instrument, "measure",
+                                     self.devices.instrument(instrument).measure)
+                self.store.record_event(self.run_id, instrument, step,
+                                        EVENT_DATA[instrument](reading))
+            return
+        self._set_setting(step.setting, "set levels")
         self.sleep(self.campaign.settle_s)
+        setting = setting_text(self.campaign.lights, step.setting)
         for instrument in self.campaign.instruments:
-            reading = self._call(instrument, "measure", self.devices.instrument(instrument).measure)
-            self.store.record_event(self.run_id, instrument, step, EVENT_DATA[instrument](reading))
+            if instrument == "meter":
+                readings = self._call("meter", "measure", self.devices.read_heads)
+                self.store.record_events(self.run_id, "meter", step,
+                                         [(head, EVENT_DATA["meter"](r)) for head, r in readings],
+                                         setting=setting)
+            else:
+                reading = self._call(instrument, "measure",
+                                     self.devices.instrument(instrument).measure)
+                self.store.record_event(self.run_id, instrument, step,
+                                        EVENT_DATA[instrument](reading), setting=setting)
+
+    def _set_setting(self, setting, command: str) -> None:
+        """Every luminaire at its levels; a failure names the luminaire's dimmer."""
+        for name, levels in setting:
+            dimmer = self.devices.dimmers[name]
+            self._call(f"dimmer {name}", command, lambda d=dimmer, v=levels: d.set_levels(*v))
 
     def _call(self, device: str, command: str, action):
         start = time.perf_counter()
@@ -170,6 +203,13 @@ class Runner:
             raise StepFailed(device, command, error) from error
         finally:
             self._device_s += time.perf_counter() - start
+
+
+def setting_text(lights, setting) -> str:
+    """A step's setting as the store keeps it: ``{"L1": {"R": 100, ...}, ...}``."""
+    channels = dict(lights)
+    return encode_setting({name: dict(zip(channels[name], levels, strict=True))
+                           for name, levels in setting})
 
 
 class stop_on_sigint:

@@ -42,7 +42,7 @@ def _execute(db: str | Path, campaign: Campaign, rig: RigConfig,
              progress: TextIO | None) -> RunOutcome:
     """Open the store first (a bad one is refused before any device starts), take a resumed
     run's lock before its devices open, then measure."""
-    check_campaign_rig(campaign, rig)
+    campaign = check_campaign_rig(campaign, rig)
     if lab_config is not None:
         from rig.config.virtual_lab import check_campaign_lab
 
@@ -63,9 +63,7 @@ def _measure(store: Store, campaign: Campaign, rig: RigConfig,
              faults: dict[str, str] | None, progress: TextIO | None) -> RunOutcome:
     lab = None
     if rig.virtual:  # imported here: a real rig's run needs none of the simulated physics
-        from rig.run.virtual_lab import VirtualLab
-
-        lab = VirtualLab(lab_config, rig, faults)
+        lab = virtual_lab_for(rig, lab_config, faults)
     with lab if lab is not None else nullcontext():
         try:
             devices = open_devices(rig, lab.ports if lab else None, record_dir,
@@ -103,6 +101,18 @@ def _run(store, run_id, campaign, devices, lab, progress) -> RunOutcome:
     else:
         runner = Runner(store, run_id, campaign, devices, progress=progress)
     return runner.run()
+
+
+def virtual_lab_for(rig: RigConfig, lab_config: VirtualLabConfig, faults=None):
+    """The virtual lab of a virtual rig: the one-luminaire lab, or, for a rig of several
+    luminaires or heads, the simulated room (its transport solved or taken from the cache)."""
+    if rig.many:
+        from rig.run.virtual_room import VirtualRoomLab, solve_room
+
+        return VirtualRoomLab(lab_config, rig, solve_room(rig), faults)
+    from rig.run.virtual_lab import VirtualLab
+
+    return VirtualLab(lab_config, rig, faults)
 
 
 STDERR = "stderr"

@@ -138,3 +138,39 @@ DEFAULT_LUMINAIRE = Luminaire(
 """Channels near the study's (B 452, G 525, Y 592 phosphor-converted amber, R 633 nm);
 temperature coefficients typical of datasheets for lighting LEDs. Synthetic: used by the
 benchmark, the bundled fixture and the virtual lab's defaults."""
+
+
+@dataclass(frozen=True)
+class LuminaireSpread:
+    """How luminaires of one type differ (LED binning, lumen depreciation, heat sinks).
+
+    ``peak_irradiance``: relative standard deviation of each channel's output (binning);
+    ``peak_nm``: standard deviation of each channel's peak wavelength in nm (binning);
+    ``ageing``: the largest lumen depreciation, each luminaire's drawn uniformly in
+    ``[0, ageing]`` and applied to every channel (hours of use differ, LM-80 style);
+    ``heat_sink``: relative standard deviation of the thermal resistances.
+    """
+
+    peak_irradiance: float = 0.03
+    peak_nm: float = 0.8
+    ageing: float = 0.06
+    heat_sink: float = 0.10
+
+
+def vary_luminaire(base: Luminaire, spread: LuminaireSpread, rng: np.random.Generator
+                   ) -> Luminaire:
+    """One luminaire of the type ``base``, its differences drawn from ``rng`` (normal
+    deviations, clipped at three standard deviations so that no draw is unphysical)."""
+    from dataclasses import replace
+
+    def normal(sd: float) -> float:
+        return float(np.clip(rng.standard_normal(), -3.0, 3.0) * sd)
+
+    kept = 1.0 - float(rng.uniform(0.0, spread.ageing))
+    channels = tuple(replace(c, peak_irradiance=c.peak_irradiance * kept
+                             * (1.0 + normal(spread.peak_irradiance)),
+                             peak_nm=c.peak_nm + normal(spread.peak_nm))
+                     for c in base.channels)
+    thermal = 1.0 + normal(spread.heat_sink)
+    return replace(base, channels=channels, own_K_per_W=base.own_K_per_W * thermal,
+                   shared_K_per_W=base.shared_K_per_W * thermal)

@@ -1,0 +1,217 @@
+"""The virtual lab for a rig of several luminaires and meter heads: a simulated room.
+
+Each rig luminaire is its own simulated luminaire: the lab's type (``[luminaire]`` of the
+virtual lab's TOML) with its own binning, lumen depreciation and heat sink drawn from
+``luminaire.spread`` and the lab's seed (:func:`sim.instruments.luminaire.vary_luminaire`),
+its own levels (its dimmer's registers on its bus) and its own junction temperatures.
+Each meter head stands at a sensor of the rig's room (the rig's ``scene``) and reads every
+luminaire through the room's transport, solved once for all of them (one component per
+fixture), and through the meter's own mismatched filters, plus its noise. The
+spectroradiometer sits on the axis of each luminaire at the lab's ``instruments.distance_m``,
+as on a bench where every luminaire is characterised alone: it reads the sum of the lit
+luminaires' on-axis spectra.
+
+Everything it makes is SIMULATED, as the one-luminaire lab's is; its noise, virtual time
+and resumes follow :mod:`rig.run.virtual_lab`.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from drivers.cl200a_emulator import CL200AEmulator
+from drivers.dimmer_emulator import DimmerBusEmulator
+from drivers.specbos_emulator import SpecbosEmulator
+from rig.config.rigs import RigConfig
+from rig.config.virtual_lab import VirtualLabConfig
+from rig.errors import InputError
+from rig.run.lights import link_port_key, meter_port_key
+from rig.run.virtual_lab import INSTRUMENT_CODES, VirtualLab
+from sim.instruments.channels import CHANNELS
+from sim.instruments.luminaire import vary_luminaire
+from sim.instruments.meter_model import round_significant
+
+log = logging.getLogger(__name__)
+ROOM_QUALITY = "normal"
+"""The transport quality of the room the heads read through (sensors only)."""
+
+
+@dataclass(frozen=True)
+class Room:
+    """The rig's room for the virtual lab: its solved transport and where each head is."""
+
+    scene_name: str
+    transport: object
+    """A :class:`sim.render.solved.SolvedTransport` (sensors only)."""
+    sensor_of_head: dict[str, int]
+    """Head name -> the transport's sensor index."""
+
+
+def scene_path(rig: RigConfig) -> Path:
+    """The rig's ``scene``: a built-in scene's name, or a path relative to the rig file."""
+    from rig.builtin import builtin_file
+
+    if rig.scene is None:
+        raise InputError(f"{rig.source}: no key 'scene': a virtual rig of several luminaires or "
+                         "heads needs the room its heads stand in (a scene)")
+    builtin = builtin_file("scenes", f"{rig.scene}.toml")
+    if builtin.is_file():
+        return Path(str(builtin))
+    path = Path(rig.scene)
+    if not path.is_absolute() and not rig.source.startswith("rig/builtin") \
+            and not rig.source.startswith("run "):
+        path = Path(rig.source).parent / path
+    if not path.is_file():
+        raise InputError(f"{rig.source}: key 'scene': {rig.scene!r} is neither a built-in scene "
+                         f"nor a file ({path})")
+    return path
+
+
+def check_rig_scene(rig: RigConfig, scene, where: str) -> None:
+    """The scene's fixtures are the rig's luminaires and the heads' sensors are its sensors;
+    every mismatch listed in one line."""
+    fixtures = {lum.fixture for lum in scene.luminaires if lum.emission.is_channels}
+    names = set(rig.luminaire_names())
+    problems = []
+    without = sorted(f for f in fixtures if f is not None and f not in names)
+    if without:
+        problems.append(f"scene fixtures with no rig luminaire: {', '.join(without)}")
+    unlit = sorted(names - fixtures)
+    if unlit:
+        problems.append(f"rig luminaires with no scene fixture: {', '.join(unlit)}")
+    if None in fixtures:
+        problems.append("a \"channels\" luminaire without 'fixture' (each must name its rig "
+                        "luminaire)")
+    sensors = {s.name for s in scene.sensors}
+    missing = [f"{h.name} (sensor {h.sensor!r})" for _, h in rig.heads() if h.sensor not in sensors]
+    if missing:
+        problems.append(f"heads at no sensor of the scene: {', '.join(missing)} (its sensors: "
+                        f"{', '.join(sorted(sensors)) or 'none'})")
+    if problems:
+        raise InputError(f"{rig.source} against {where}: {'; '.join(problems)}")
+
+
+def solve_room(rig: RigConfig, cache=None) -> Room:
+    from rig.analysis.rendering import solved_transport
+    from rig.config.scenes import load_scene
+    from sim.render import transport_settings
+
+    path = scene_path(rig)
+    scene = load_scene(path)
+    check_rig_scene(rig, scene, str(path))
+    solved, _ = solved_transport(scene, transport_settings(ROOM_QUALITY, image=False), cache)
+    index = {s.name: i for i, s in enumerate(scene.sensors)}
+    return Room(scene.name, solved, {h.name: index[h.sensor] for _, h in rig.heads()})
+
+
+class VirtualRoomLab(VirtualLab):
+    """The virtual lab of a rig of several luminaires: start with :meth:`start`; its ports
+    replace the rig's ``virtual`` ones (keys of :mod:`rig.run.lights`)."""
+
+    def __init__(self, config: VirtualLabConfig, rig: RigConfig, room: Room,
+                 faults: dict[str, str] | None = None) -> None:
+        super().__init__(config, rig, faults)
+        odd = [f"{lum.name} ({', '.join(c for c in lum.channels if c not in CHANNELS)})"
+               for lum in rig.luminaires if any(c not in CHANNELS for c in lum.channels)]
+        if odd:
+            raise InputError(f"{rig.source}: the virtual lab models R, G, B, Y channels only; "
+                             f"{', '.join(odd)} cannot be simulated")
+        self.room = room
+        self.physics = {lum.name: vary_luminaire(config.luminaire, config.spread,
+                                                 np.random.default_rng([config.seed, 1000 + k]))
+                        for k, lum in enumerate(rig.luminaires)}
+        self.lit = {lum.name: np.zeros(4, np.int64) for lum in rig.luminaires}
+        self._observer = config.meter.observer()
+        if config.distance_m is None:
+            raise InputError(f"{config.source}: no instruments.distance_m: the lab's luminaires "
+                             "cannot be placed in a room without it")
+
+    # --- the physics ------------------------------------------------------------------
+    def _on_unit_levels(self, lum_name: str, levels) -> None:
+        channels = self.rig.luminaire(lum_name).channels
+        full = np.zeros(4, np.int64)
+        for channel, level in zip(channels, levels, strict=True):
+            full[CHANNELS.index(channel)] = level
+        self.lit[lum_name] = full
+
+    def luminaire_spectrum(self, name: str) -> np.ndarray:
+        """(W,) spectral irradiance luminaire ``name`` gives on its axis at the lab's
+        distance now, W/(m^2 nm)."""
+        return self.physics[name].spectra(self.lit[name][np.newaxis], self.time_on_s())[0]
+
+    def true_spectrum(self) -> np.ndarray:
+        return sum(self.luminaire_spectrum(name) for name in self.physics)
+
+    def heads_XYZ(self) -> np.ndarray:
+        """(H, 3) filtered XYZ (lx) at every head, noise-free: each luminaire's spectral
+        intensity ``E d^2`` through the room's transport and the meter's filters."""
+        from sim.photometry import axis_irradiance_to_intensity
+
+        solved = self.room.transport
+        d = self.config.distance_m
+        intensity = {name: axis_irradiance_to_intensity(self.luminaire_spectrum(name), d)
+                     for name in self.physics}
+        spectra = [intensity[c.fixture] if isinstance(c.spectrum, str) else c.spectrum
+                   for c in solved.components]
+        return solved.sensor_XYZ(spectra, observer=self._observer)
+
+    def head_xyz(self, meter_name: str):
+        """The meter's callable for its heads: head number -> displayed XYZ (lx)."""
+        heads = {h.head: h.name for m, h in self.rig.heads() if m.name == meter_name}
+        rig_meter = next(m for m in self.rig.meters if m.name == meter_name)
+        order = [h.name for h in rig_meter.heads]
+
+        def xyz(head: int) -> tuple[float, float, float]:
+            name = heads[head]
+            filtered = self.heads_XYZ()[self.room.sensor_of_head[name]]
+            rng = self._head_rng(order.index(name))
+            XYZ = self.config.meter.add_noise(filtered, rng)[0]
+            return tuple(float(v) for v in round_significant(XYZ, self.config.meter.digits))
+
+        return xyz
+
+    def _head_rng(self, head_index: int) -> np.random.Generator:
+        index, repeat = self._step if self._step is not None else (-1, next(self._unplanned))
+        return np.random.default_rng([self.config.seed, index + 1, repeat,
+                                      INSTRUMENT_CODES["meter"], head_index])
+
+    # --- serving ----------------------------------------------------------------------
+    def start(self) -> dict[str, str]:
+        links: dict[tuple, list] = {}
+        for lum in self.rig.luminaires:
+            links.setdefault(lum.dimmer.link_key(), []).append(lum)
+        for luminaires in links.values():
+            units = {}
+            for lum in luminaires:
+                units.setdefault(lum.dimmer.device_id, []).append(lum)
+            emulator = DimmerBusEmulator({
+                unit: [(lum.dimmer.register_addresses(),
+                        lambda levels, name=lum.name: self._on_unit_levels(name, levels))
+                       for lum in lums]
+                for unit, lums in units.items()}, max_level=luminaires[0].max_level)
+            self._servers.append(emulator)
+            first = luminaires[0].dimmer
+            if first.driver == "modbus-tcp":
+                self.ports[link_port_key(first)] = emulator.serve_tcp()
+            else:
+                self.ports[link_port_key(first)] = (emulator.serve_rtu() if first.baudrate is None
+                                                    else emulator.serve_rtu(first.baudrate))
+        for meter in self.rig.meters:
+            emulator = CL200AEmulator(None, CL200AEmulator.parse_faults(self.faults.get("meter")),
+                                      fast=True, heads=meter.head_numbers(),
+                                      head_xyz=self.head_xyz(meter.name))
+            server = emulator.serve()
+            self._servers.append(server)
+            self.ports[meter_port_key(meter.name)] = server.port
+        if self.rig.spectrometer is not None:
+            emulator = SpecbosEmulator(self.spectrum, SpecbosEmulator.parse_faults(
+                self.faults.get("spectrometer")), tristimulus=self.spectrum_XYZ, fast=True)
+            server = emulator.serve()
+            self._servers.append(server)
+            self.ports["spectrometer"] = server.port
+        log.info("virtual room serving %s", self.ports)
+        return dict(self.ports)
