@@ -65,11 +65,13 @@ def test_rgby_grid_is_ten_thousand_patterns_with_a_reference_every_500():
     assert (c.on_device_error, c.retries, c.after_retries) == ("retry", 3, "skip")
 
 
-def test_quick_is_81_meter_patterns_and_every_campaign_fits_the_virtual_rig():
+def test_quick_is_81_meter_patterns_and_every_campaign_fits_a_built_in_rig():
     quick = load_campaign(CAMPAIGNS / "quick.toml")
     assert len(list(quick.plan())) == 81 and quick.instruments == ("meter",)
     for path in sorted(CAMPAIGNS.glob("*.toml")):
-        check_campaign_rig(load_campaign(path), load_rig("virtual"))
+        # gains are measured on a rig of several luminaires; the rest on the study's one
+        rig = load_rig("virtual-office" if path.stem == "gains" else "virtual")
+        check_campaign_rig(load_campaign(path), rig)
 
 
 def test_as_listed_grid_runs_r_slowest_and_indices_count_from_zero():
