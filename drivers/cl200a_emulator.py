@@ -1,30 +1,35 @@
 """A CL-200A emulator: the device side of the protocol, served on a pty.
 
-The light comes from an injected callable ``xyz() -> (X, Y, Z)`` in lx (Y is
-the illuminance), sampled at each trigger. The emulator is as strict as the
-meter (docs/protocols.md section 1):
+The light comes from an injected callable, sampled at each trigger: ``xyz() ->
+(X, Y, Z)`` in lx (Y is the illuminance) for a meter with one head, or
+``head_xyz(head) -> (X, Y, Z)`` for one with several receptor heads (``heads``, head
+numbers 0..29), called once per head in EXT mode at the trigger, so every head's
+values are of one integration. The emulator is as strict as the meter
+(docs/protocols.md section 1):
 
 - it hears only 9600 baud (a client at another speed gets nothing), and only
   well-formed frames: ``STX`` + 8-char body + ``ETX`` + BCC + ``CR LF`` with the
-  right BCC, to head ``00`` or ``99``. Anything else gets no reply;
+  right BCC, to a fitted head or ``99`` (all heads). Anything else gets no reply:
+  a head that is not fitted cannot answer;
 - before PC mode (command 54) it answers nothing but 54;
-- EXT mode (40 to head 00) before hold (55) answers error 4; a reading before
+- EXT mode (40 to a head) before hold (55) answers error 4; a reading before
   EXT mode, or before a trigger since it, answers error 4 ("set hold again,
-  then EXT"). Entering PC mode again leaves hold and EXT mode;
+  then EXT"). Entering PC mode again leaves hold and EXT mode on every head;
 - in its default, timed mode every request takes the wire time of 9600 baud
   7E1 (10 bits a byte: 14.6 ms for a request) before the meter answers, and
   the reply comes byte by byte at that pace (33 ms for 32 bytes). ``fast=True``
   drops the waits (the virtual lab's fast mode); everything else is the same.
 
 Choices the public facts leave open, made here (docs/drivers.md): the reply
-to command 54 is the plain body ``0054    `` (head, command, four spaces: what
-a public client's disabled check expects), so an emulated meter cannot be told
-from a real one by its bytes, and whoever serves it declares its identity
-(:data:`IDENTITY`); the EXT-mode reply is ``0040`` + status ``1``, the error
-char, ``1``, ``0``; readings use the status chars ``1``/``1`` as in the
-verified example. Commands 01 (X, Y, Z), 02 (Ev, x, y), 03 (Ev, u', v'), 08
-(Ev, correlated colour temperature in K, delta-uv by Ohno 2013, error 7
-outside 1000-100 000 K or beyond |delta-uv| 0.05) and 15 (Ev, dominant
+to command 54 is the plain body ``NN54    `` (head, command, four spaces: what
+a public client's disabled check expects), answered by any fitted head, so an
+emulated meter cannot be told from a real one by its bytes, and whoever serves it
+declares its identity (:data:`IDENTITY`); hold (55) to ``99`` holds every head, to
+one fitted head that head, without a reply either way; the EXT-mode reply is
+``NN40`` + status ``1``, the error char, ``1``, ``0``; readings use the status
+chars ``1``/``1`` as in the verified example. Commands 01 (X, Y, Z), 02 (Ev, x, y),
+03 (Ev, u', v'), 08 (Ev, correlated colour temperature in K, delta-uv by Ohno 2013,
+error 7 outside 1000-100 000 K or beyond |delta-uv| 0.05) and 15 (Ev, dominant
 wavelength in nm, negative for a complementary one, and excitation purity in
 %, against the equal-energy white x = y = 1/3, to 1 nm) are answered. The
 meter's range is 0.1 lx (below: code 6, low luminance) to 99 990 lx (above:
@@ -41,16 +46,20 @@ from functools import cache
 import numpy as np
 
 from drivers.cl200a import (
+    ALL_HEADS,
     CRLF,
     EMULATED_IDENTITY,
     EMULATOR_STATUS,
     ETX,
+    HEAD_NUMBERS,
     SETTINGS,
     STX,
     bcc,
+    check_heads,
     encode_value,
     frame,
 )
+from drivers.errors import ConfigError
 from drivers.faults import FaultPlan
 from drivers.pty_server import PtyServer, Reply, byte_time_s, paced, take_through
 
@@ -73,30 +82,40 @@ PC_MODE_REPLY = b"0054    "
 IDENTITY = EMULATED_IDENTITY
 """The identity to declare for this emulator: CL200A(..., identity=IDENTITY)."""
 OK, EXT_ERROR, UNKNOWN = b" ", b"4", b"3"
+ALL = b"%02d" % ALL_HEADS
+XYZ = tuple[float, float, float]
 
 
 def command_name(body: bytes) -> str:
     code = body[2:4].decode("ascii", errors="replace")
     if code == "40":
-        return "trigger" if body[:2] == b"99" else "ext"
+        return "trigger" if body[:2] == ALL else "ext"
     return COMMAND_NAMES.get(code, code)
 
 
-def request_body(request: bytes) -> tuple[bytes | None, str]:
-    """The body of a request frame, or None and why the meter would not hear it.
+def request_body(request: bytes, heads: tuple[int, ...] = (0,)) -> tuple[bytes | None, str]:
+    """The body of a request frame, or None and why a meter with ``heads`` fitted would
+    not hear it (a head that is not fitted cannot answer).
 
     >>> request_body(frame(b"00541   "))
     (b'00541   ', 'ok')
     >>> request_body(b"\\x0200541   \\x0319\\r\\n")
     (None, 'bad BCC 19, expected 13')
+    >>> request_body(frame(b"07011200"), heads=(0, 1))
+    (None, 'head 07 is not fitted (fitted: 00, 01)')
     """
     if len(request) != FRAME_LENGTH or request[:1] != STX or request[9:10] != ETX:
         return None, f"not a {FRAME_LENGTH}-byte STX body ETX BCC CR LF frame"
     body, check = request[1:9], request[10:12]
     if check != bcc(body):
         return None, f"bad BCC {check.decode('latin-1')}, expected {bcc(body).decode()}"
-    if body[:2] not in (b"00", b"99"):
-        return None, f"head {body[:2].decode('latin-1')!r}: only 00 and 99 are connected"
+    head = body[:2].decode("latin-1")
+    if head != ALL.decode() and not (head.isdigit() and int(head) in HEAD_NUMBERS):
+        return None, (f"head {head!r}: not a head number (00..{HEAD_NUMBERS.stop - 1}, "
+                      f"{ALL_HEADS})")
+    if head != ALL.decode() and int(head) not in heads:
+        fitted = ", ".join(f"{h:02d}" for h in heads)
+        return None, f"head {head} is not fitted (fitted: {fitted})"
     return body, "ok"
 
 
@@ -146,19 +165,34 @@ def XYZ_to_Ev_dominant_purity(X: float, Y: float, Z: float) -> tuple[float, floa
 
 
 class CL200AEmulator:
-    """Answers CL-200A requests from the light that ``xyz`` reports.
+    """Answers CL-200A requests from the light that ``xyz`` (one head) or ``head_xyz``
+    (any heads: called with the head number) reports; give exactly one of them.
 
-    ``fast=True`` answers at once instead of taking the wire time (the virtual lab).
-    ``refused`` lists (request, reason) for every request the meter did not hear.
+    ``heads``: the receptor heads fitted (head numbers 0..29, default head 00 alone); a
+    request for another head is not heard. ``fast=True`` answers at once instead of
+    taking the wire time (the virtual lab). ``refused`` lists (request, reason) for every
+    request the meter did not hear. ``held``, ``ext``: the heads in hold and EXT mode.
     """
 
-    def __init__(self, xyz: Callable[[], tuple[float, float, float]],
-                 faults: FaultPlan | None = None, *, fast: bool = False) -> None:
+    def __init__(self, xyz: Callable[[], XYZ] | None = None,
+                 faults: FaultPlan | None = None, *, fast: bool = False,
+                 heads: tuple[int, ...] = (0,),
+                 head_xyz: Callable[[int], XYZ] | None = None) -> None:
+        self.heads = check_heads(heads, "CL-200A emulator")
+        if (xyz is None) == (head_xyz is None):
+            raise ConfigError("CL-200A emulator: give exactly one of xyz() (one head) or "
+                              "head_xyz(head) (any heads)")
+        if xyz is not None and len(self.heads) > 1:
+            raise ConfigError(f"CL-200A emulator: heads={self.heads}: several heads see "
+                              "different light; give head_xyz(head) instead of xyz()")
         self.xyz = xyz
+        self.head_xyz: Callable[[int], XYZ] = head_xyz or (lambda head: xyz())
         self.faults = faults or FaultPlan()
         self.fast = fast
-        self.pc_mode = self.held = self.ext = False
-        self._measured: tuple[float, float, float] | None = None
+        self.pc_mode = False
+        self.held: set[int] = set()
+        self.ext: set[int] = set()
+        self._measured: dict[int, XYZ] = {}
         self.received: list[bytes] = []
         self.refused: list[tuple[bytes, str]] = []
 
@@ -176,7 +210,7 @@ class CL200AEmulator:
 
     def handle(self, request: bytes) -> Reply:
         self.received.append(request)
-        body, why = request_body(request)
+        body, why = request_body(request, self.heads)
         fault = self.faults.on_command(command_name(body) if body else "?")
         if fault and fault.kind == "disconnect":
             return Reply(disconnect=True)
@@ -201,33 +235,42 @@ class CL200AEmulator:
 
     def _answer(self, body: bytes, error: int | None, nak: bool) -> bytes | None:
         name = command_name(body)
+        head = int(body[:2])
+        to_all = head == ALL_HEADS
         if name == "pc-mode":
-            self.pc_mode, self.held, self.ext = True, False, False
-            return frame(PC_MODE_REPLY) if body[:2] == b"00" else None
+            self.pc_mode = True
+            self.held.clear()
+            self.ext.clear()
+            self._measured.clear()
+            return None if to_all else frame(body[:2] + PC_MODE_REPLY[2:])
         if name == "hold":
-            self.held, self.ext = True, False
+            for held in (self.heads if to_all else (head,)):
+                self.held.add(held)
+                self.ext.discard(held)
             return None
-        if name == "trigger":
-            if self.ext:
-                self._measured = tuple(float(v) for v in self.xyz())  # type: ignore[assignment]
+        if name == "trigger":  # one integration: every head in EXT mode sampled now
+            self._measured.update({h: tuple(float(v) for v in self.head_xyz(h))
+                                   for h in self.heads if h in self.ext})
             return None
-        if body[:2] == b"99":
+        if to_all:
             return None
         forced = EXT_ERROR if nak else (b"%d" % error if error is not None else None)
         if name == "ext":
-            code = forced or (OK if self.held else EXT_ERROR)
+            code = forced or (OK if head in self.held else EXT_ERROR)
             if code == OK:
-                self.ext, self._measured = True, None
-            return frame(b"00401" + code + b"10")
+                self.ext.add(head)
+                self._measured.pop(head, None)
+            return frame(body[:2] + b"401" + code + b"10")
         if name not in READINGS:
             return frame(body[:4] + b"1" + UNKNOWN + b"10")
         return self._reading(body, name, forced)
 
     def _reading(self, body: bytes, name: str, forced: bytes | None) -> bytes:
-        if not self.ext or self._measured is None:  # not in EXT mode, or no trigger since it
+        head = int(body[:2])
+        if head not in self.ext or head not in self._measured:  # no EXT, or no trigger since
             return frame(body[:4] + b"1" + (forced or EXT_ERROR) + b"10"
                          + encode_value(0.0) * 3)
-        X, Y, Z = self._measured
+        X, Y, Z = self._measured[head]
         code = forced or (b"6" if Y < MIN_LX else b"5" if max(X, Y, Z) > MAX_LX else OK)
         if name == "xyz":
             values = (X, Y, Z)
