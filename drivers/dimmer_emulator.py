@@ -1,14 +1,20 @@
-"""A Modbus dimmer emulator: a pymodbus server on loopback TCP, or RTU on a pty.
+"""A Modbus dimmer emulator: a pymodbus server on loopback TCP, or RTU on a pty, serving
+one dimmer or several on one line (an RS-485 bus, or a TCP gateway), one unit id each.
 
 Registers as in :class:`drivers.dimmer.RegisterMap` (channels, fade time,
 PWM cycle = max level, reset register: write 1 to reset; address/baud/parity
-at 1000-1002). Level changes go to the ``on_levels`` callback. Faults are
+at 1000-1002), each unit its own. Level changes go to the unit's ``on_levels``
+callback. ``DimmerEmulator(on_levels, ...)`` is one dimmer;
+``DimmerEmulator.bus({1: DimmerUnit(...), 2: DimmerUnit(...)})`` several, each with its
+own register map, maximum level, callback and identity. Faults (one plan for the line,
+counting every request whatever its unit) are
 applied through pymodbus's ``trace_pdu`` / ``trace_packet`` hooks: ``error``
 answers Modbus exception VALUE (default 4, device failure), ``nak`` exception
 7, ``reset`` puts the channels back to their power-on levels before the
-request is served. It answers Read Device Identification (function 43 /
-MEI 14, fault-plan name ``identify``) with VENDOR, PRODUCT_CODE,
-PRODUCT_NAME (which says EMULATED) and REVISION; ``error`` and ``nak`` on
+request is served. Each unit answers Read Device Identification (function 43 /
+MEI 14, fault-plan name ``identify``) with its own objects
+(:func:`drivers.dimmer_units.device_identification`: VENDOR, a product code and name
+that say its channel count and EMULATED, REVISION, and ``unit N``); ``error`` and ``nak`` on
 ``identify`` answer its exception as a dimmer without function 43 would.
 
 As strict as a standard Modbus device (docs/protocols.md section 3):
@@ -19,9 +25,11 @@ As strict as a standard Modbus device (docs/protocols.md section 3):
   (illegal data value) and changes nothing;
 - a read of 0 or more than 125 registers (a write of more than 123) gets
   exception 3, answered for that function;
-- over RTU it answers only its own unit id: another id gets no reply, the
-  broadcast id 0 is served without a reply; and it hears only its line speed
-  (``serve_rtu(baudrate=...)``): a client at another speed gets nothing.
+- over RTU it answers only its own unit ids: another id gets no reply, the
+  broadcast id 0 is served (by every unit) without a reply; and it hears only its line
+  speed (``serve_rtu(baudrate=...)``): a client at another speed gets nothing. Over
+  TCP a unit id it does not serve gets exception 11 (gateway target failed to
+  respond), as a Modbus TCP gateway answers for a device that is not there.
 """
 
 from __future__ import annotations
@@ -30,16 +38,25 @@ import asyncio
 import logging
 import struct
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 
-from pymodbus import ModbusDeviceIdentification
 from pymodbus.constants import ExcCodes
 from pymodbus.framer.rtu import FramerRTU
 from pymodbus.pdu import ExceptionResponse, ModbusPDU
+from pymodbus.pdu.mei_message import ReadDeviceInformationResponse
 from pymodbus.server import ModbusSerialServer, ModbusTcpServer
-from pymodbus.simulator import DataType, SimData, SimDevice
 
 from drivers.dimmer import DEFAULT_BAUDRATE, DEFAULT_MAP, DEFAULT_MAX_LEVEL, RegisterMap
+from drivers.dimmer_units import (
+    REGISTER_COUNT,
+    VENDOR,
+    DimmerUnit,
+    EmulatedUnit,
+    device_identification,
+    identity_of,
+    product_code,
+    product_name,
+)
 from drivers.errors import ConfigError, ConnectionLost
 from drivers.faults import Fault, FaultPlan
 from drivers.pty_server import PtyBridge
@@ -56,19 +73,16 @@ MAX_READ, MAX_WRITE = 125, 123
 COMMANDS = tuple(COMMAND_NAMES.values())
 FAULTS = ("no-reply", "bad-bcc", "truncated", "extra-bytes", "error", "nak", "disconnect",
           "reset")
-REGISTER_COUNT = 1003
 IDENTIFY = 43
-VENDOR, PRODUCT_CODE, REVISION = "spectral-rig", "RGBY-4x1000-EMU", "1.0"
-PRODUCT_NAME = "Modbus 4-channel LED dimmer EMULATED (drivers.dimmer_emulator)"
-IDENTITY = f"{VENDOR} {PRODUCT_NAME}"
-"""What Dimmer names this emulator, from its answer to function 43."""
-
-
-def device_identification() -> ModbusDeviceIdentification:
-    """The emulator's answer to Read Device Identification."""
-    return ModbusDeviceIdentification(info_name={
-        "VendorName": VENDOR, "ProductCode": PRODUCT_CODE, "ProductName": PRODUCT_NAME,
-        "MajorMinorRevision": REVISION})
+PRODUCT_CODE = product_code(DEFAULT_MAP, DEFAULT_MAX_LEVEL)
+"""``RGBY-4x1000-EMU``: the default dimmer's product code."""
+PRODUCT_NAME = product_name(DEFAULT_MAP)
+"""``Modbus 4-channel LED dimmer EMULATED (drivers.dimmer_emulator)``."""
+IDENTITY = identity_of(DEFAULT_MAP)
+"""What Dimmer names a default (4-channel) emulated dimmer, from its answer to
+function 43; :func:`drivers.dimmer_units.identity_of` for another map."""
+__all__ = ["IDENTITY", "PRODUCT_CODE", "PRODUCT_NAME", "REGISTER_COUNT", "VENDOR",
+           "DimmerEmulator", "DimmerUnit", "device_identification", "identity_of"]
 
 
 def exception_code(fault: Fault) -> ExcCodes:
@@ -94,28 +108,51 @@ def _function_and_count(request: bytes, rtu: bool) -> tuple[int | None, int | No
 
 
 class DimmerEmulator:
-    """A 4-channel dimmer; ``on_levels((r, g, b, y))`` hears every level change."""
+    """Dimmers on one emulated Modbus line: one (the arguments here) or several
+    (:meth:`bus`). ``on_levels(levels)`` hears every level change of its unit, in the
+    map's channel order (``(r, g, b, y)`` for the default map).
+
+    ``requests``: the fault-plan name of every request on the line; ``traffic``:
+    ``("request" | "reply", unit id, name)`` in the order they crossed the line;
+    ``units``: the served units by id (``units[3].levels``, ``units[3].requests``).
+    """
 
     def __init__(self, on_levels: Callable[[tuple[int, ...]], None] | None = None,
                  faults: FaultPlan | None = None, register_map: RegisterMap = DEFAULT_MAP,
                  max_level: int = DEFAULT_MAX_LEVEL, device_id: int = 1,
-                 power_on_levels: tuple[int, int, int, int] = (0, 0, 0, 0)) -> None:
-        self.on_levels = on_levels or (lambda levels: None)
+                 power_on_levels: tuple[int, ...] | None = None, *,
+                 units: Mapping[int, DimmerUnit] | None = None) -> None:
+        if units is None:
+            units = {device_id: DimmerUnit(on_levels, register_map, max_level,
+                                           power_on_levels)}
+        elif on_levels is not None or power_on_levels is not None or device_id != 1 or \
+                register_map is not DEFAULT_MAP or max_level != DEFAULT_MAX_LEVEL:
+            raise ConfigError("dimmer emulator: with units=..., give each unit's settings "
+                              "in its DimmerUnit")
+        if not units:
+            raise ConfigError("dimmer emulator: units: give at least one unit")
+        self.units = {unit_id: EmulatedUnit(unit_id, unit, self._action)
+                      for unit_id, unit in sorted(units.items())}
         self.faults = faults or FaultPlan()
-        self.map, self.device_id, self.power_on = register_map, device_id, power_on_levels
-        values = [0] * REGISTER_COUNT
-        values[register_map.pwm_cycle] = max_level
-        for register, level in zip(register_map.channels, power_on_levels, strict=True):
-            values[register] = level
-        self._device = SimDevice(device_id, simdata=[SimData(
-            0, values=values, datatype=DataType.REGISTERS)], action=self._action)
-        self._registers: list[int] | None = None
+        first = next(iter(self.units.values()))
+        self.map, self.device_id, self.power_on = first.map, first.device_id, first.power_on
+        self.on_levels = first.on_levels
         self._pending: Fault | None = None
         self._identify_fault: Fault | None = None
+        self._identify_request: ModbusPDU | None = None
         self._loop: asyncio.AbstractEventLoop | None = None
         self._server = None
         self._bridge: PtyBridge | None = None
         self.requests: list[str] = []
+        self.traffic: list[tuple[str, int, str]] = []
+
+    @classmethod
+    def bus(cls, units: Mapping[int, DimmerUnit],
+            faults: FaultPlan | None = None) -> DimmerEmulator:
+        """Several dimmers on one line, by unit id (1..247):
+        ``DimmerEmulator.bus({1: DimmerUnit(on_l1), 2: DimmerUnit(on_w, RegisterMap(
+        channels=(0,)), max_level=255)})``."""
+        return cls(faults=faults, units=units)
 
     @staticmethod
     def parse_faults(spec: str | None) -> FaultPlan:
@@ -123,52 +160,52 @@ class DimmerEmulator:
 
     @property
     def levels(self) -> tuple[int, ...]:
-        if self._registers is None:
-            return self.power_on
-        return tuple(self._registers[r] for r in self.map.channels)
+        """The first (or only) unit's levels; ``units[id].levels`` for another."""
+        return next(iter(self.units.values())).levels
 
-    def _reset(self, registers: list[int] | None) -> None:
-        """Channels back to power-on levels (``None``: no register served yet, already there)."""
-        for register, level in zip(self.map.channels, self.power_on, strict=True):
-            if registers is not None:
-                registers[register] = level
-        log.info("dimmer emulator: reset to power-on levels %s", self.power_on)
-        self.on_levels(self.power_on)
+    def unit_levels(self, device_id: int) -> tuple[int, ...]:
+        return self.units[device_id].levels
 
-    async def _action(self, function_code, start_address, address, count, registers,
+    @property
+    def _devices(self) -> list:
+        return [unit.device for unit in self.units.values()]
+
+    async def _action(self, unit: EmulatedUnit, function_code, address, count, registers,
                       set_values):
-        """pymodbus calls this on every register access: reset, errors, level reports."""
-        self._registers = registers
+        """pymodbus calls this on every register access of ``unit``: reset, errors,
+        level reports."""
         fault, self._pending = self._pending, None
         if function_code not in SUPPORTED:
             return ExcCodes.ILLEGAL_FUNCTION  # a coil or input access: nothing changes
         if fault and fault.kind == "reset":
-            self._reset(registers)
+            unit.reset(registers)
         if fault and fault.kind in ("error", "nak"):
             return exception_code(fault)
-        if set_values and self._above_maximum(registers, address, set_values):
+        if set_values and self._above_maximum(unit, registers, address, set_values):
             return ExcCodes.ILLEGAL_VALUE
         if set_values:
             written = dict(zip(range(address, address + count), set_values, strict=False))
-            if written.get(self.map.reset) == 1:
-                self._reset(registers)
-                written.pop(self.map.reset)
-                set_values[self.map.reset - address] = 0
-            if any(r in written for r in self.map.channels):
-                new = tuple(written.get(r, registers[r]) for r in self.map.channels)
-                self.on_levels(new)
+            if written.get(unit.map.reset) == 1:
+                unit.reset(registers)
+                written.pop(unit.map.reset)
+                set_values[unit.map.reset - address] = 0
+            if any(r in written for r in unit.map.channels):
+                new = tuple(written.get(r, registers[r]) for r in unit.map.channels)
+                unit.on_levels(new)
         return None
 
-    def _above_maximum(self, registers: list[int], address: int, values: list[int]) -> bool:
+    @staticmethod
+    def _above_maximum(unit: EmulatedUnit, registers: list[int], address: int,
+                       values: list[int]) -> bool:
         """Whether a write puts a channel above the maximum level (the PWM cycle)."""
-        maximum = registers[self.map.pwm_cycle]
-        if self.map.pwm_cycle in range(address, address + len(values)):
-            maximum = values[self.map.pwm_cycle - address]
+        maximum = registers[unit.map.pwm_cycle]
+        if unit.map.pwm_cycle in range(address, address + len(values)):
+            maximum = values[unit.map.pwm_cycle - address]
         written = dict(zip(range(address, address + len(values)), values, strict=True))
-        over = {r: v for r, v in written.items() if r in self.map.channels and v > maximum}
+        over = {r: v for r, v in written.items() if r in unit.map.channels and v > maximum}
         if over:
-            log.info("dimmer emulator: levels %s above the maximum %d: exception 3", over,
-                     maximum)
+            log.info("dimmer emulator: unit %d: levels %s above the maximum %d: exception 3",
+                     unit.device_id, over, maximum)
         return bool(over)
 
     def _refusal(self, pdu: ModbusPDU) -> ModbusPDU | None:
@@ -193,29 +230,24 @@ class DimmerEmulator:
 
     def _trace_pdu(self, sending: bool, pdu: ModbusPDU) -> ModbusPDU:
         if sending:
-            if self._rtu and self._request_unit not in (self.device_id, None):
-                self._silent = True  # another unit's request: an RTU device says nothing
-            refusal = self._refusal(pdu)
-            self._request_function = self._request_unit = None
-            if refusal is not None:
-                return refusal
-            fault, self._identify_fault = self._identify_fault, None
-            if fault is None or pdu.function_code != IDENTIFY:
-                return pdu
-            return ExceptionResponse(IDENTIFY, exception_code(fault), device_id=pdu.dev_id,
-                                     transaction=pdu.transaction_id)
+            return self._reply(pdu)
         self._request_function = self._masked_function or pdu.function_code
         self._request_unit = pdu.dev_id
         self._masked_function = None
         name = COMMAND_NAMES.get(self._request_function, str(self._request_function))
         fault = self.faults.on_command(name)
         self.requests.append(name)
+        self.traffic.append(("request", pdu.dev_id, name))
+        unit = self.units.get(pdu.dev_id)
+        if unit is not None:
+            unit.requests.append(name)
+        self._identify_request = pdu if pdu.function_code == IDENTIFY else None
         self._pending = fault
         if pdu.function_code == IDENTIFY and fault and fault.kind in ("error", "nak", "reset"):
             self._pending = None  # no register access follows to apply it: do it here
-            if fault.kind == "reset":
-                self._reset(self._registers)
-            else:
+            if fault.kind == "reset" and unit is not None:
+                unit.reset(unit.registers)
+            elif fault.kind != "reset":
                 self._identify_fault = fault
         if fault and fault.kind == "disconnect":
             self._pending = None
@@ -223,6 +255,33 @@ class DimmerEmulator:
         elif fault and fault.kind in ("no-reply", "bad-bcc", "truncated", "extra-bytes"):
             self._packet_fault = fault
             self._pending = None
+        return pdu
+
+    def _reply(self, pdu: ModbusPDU) -> ModbusPDU:
+        """The reply to send for ``pdu`` (pymodbus's): a refusal, an identify fault, or the
+        addressed unit's own identification."""
+        absent = self._request_unit not in (*self.units, 0, None)
+        if absent and self._rtu:
+            self._silent = True  # another unit's request: an RTU device says nothing
+        if not self._silent:
+            self.traffic.append(("reply", pdu.dev_id, COMMAND_NAMES.get(
+                pdu.function_code & 0x7F, str(pdu.function_code & 0x7F))))
+        refusal = self._refusal(pdu)
+        self._request_function = self._request_unit = None
+        request, self._identify_request = self._identify_request, None
+        if refusal is not None:
+            return refusal
+        if absent:  # over TCP, as a gateway whose target is not there (function 43 too)
+            return ExceptionResponse(pdu.function_code & 0x7F, ExcCodes.GATEWAY_NO_RESPONSE,
+                                     device_id=pdu.dev_id, transaction=pdu.transaction_id)
+        fault, self._identify_fault = self._identify_fault, None
+        if fault is not None and pdu.function_code == IDENTIFY:
+            return ExceptionResponse(IDENTIFY, exception_code(fault), device_id=pdu.dev_id,
+                                     transaction=pdu.transaction_id)
+        unit = self.units.get(pdu.dev_id)
+        if isinstance(pdu, ReadDeviceInformationResponse) and request is not None and \
+                unit is not None:
+            pdu.information = unit.information(request.read_code, request.object_id)
         return pdu
 
     _packet_fault: Fault | None = None
@@ -237,7 +296,7 @@ class DimmerEmulator:
         """An RTU request for a function code pymodbus cannot frame (it finds an RTU
         frame's end by its function): stands in a Report Server ID request for it, so
         that it is answered exception 1 for its own code, as a standard device does."""
-        if (self._rtu and len(packet) >= 4 and packet[0] == self.device_id
+        if (self._rtu and len(packet) >= 4 and packet[0] in self.units
                 and packet[1] not in STANDARD_FUNCTIONS and packet[1] < 0x80
                 and struct.pack(">H", FramerRTU.compute_CRC(packet[:-2])) == packet[-2:]):
             self._masked_function = packet[1]
@@ -313,7 +372,7 @@ class DimmerEmulator:
         """Serve Modbus TCP; return ``HOST:PORT`` (port 0 picks a free one)."""
         if not 0 <= port <= 65535:
             raise ConfigError(f"dimmer emulator: port={port}: allowed 0..65535 (0: a free one)")
-        self._start(lambda: ModbusTcpServer(self._device, address=(host, port),
+        self._start(lambda: ModbusTcpServer(self._devices, address=(host, port),
                                             identity=device_identification(),
                                             trace_pdu=self._trace_pdu,
                                             trace_packet=self._trace_packet), f"{host}:{port}")
@@ -329,7 +388,7 @@ class DimmerEmulator:
         """
         self._rtu = True
         self._bridge = PtyBridge(baudrate=baudrate)
-        self._start(lambda: ModbusSerialServer(self._device, port=self._bridge.port_b,
+        self._start(lambda: ModbusSerialServer(self._devices, port=self._bridge.port_b,
                                                baudrate=baudrate, parity="N", stopbits=1,
                                                ignore_missing_devices=True,
                                                broadcast_enable=True,

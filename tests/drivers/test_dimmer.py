@@ -156,8 +156,12 @@ def test_level_out_of_range_is_refused_before_sending():
 def test_bad_configuration_names_the_field():
     with pytest.raises(ConfigError, match="HOST:PORT"):
         parse_tcp("localhost:99999")
-    with pytest.raises(ConfigError, match="consecutive"):
-        RegisterMap(channels=(0, 1, 2, 5))
+    # any registers, one per channel (non-contiguous ones are written run by run:
+    # tests/drivers/test_dimmer_bus.py), but never one register for two jobs
+    with pytest.raises(ConfigError, match="register 2 is given to two channels"):
+        RegisterMap(channels=(0, 1, 2, 2))
+    with pytest.raises(ConfigError, match="register 6 is also the pwm_cycle register"):
+        RegisterMap(channels=(0, 1, 2, 6))
     with pytest.raises(ConfigError, match="exactly one"):
         Dimmer()
 
