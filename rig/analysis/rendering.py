@@ -142,6 +142,26 @@ def channels_from_store(db, run_id: int) -> Channels:
     return Channels(model, label, record.virtual, distance_m, how)
 
 
+def luminaire_channels_from_store(db, run_id: int) -> dict[str, Channels]:
+    """Each luminaire's characterised channels from run ``run_id``: on a rig of several, each
+    its own; a one-luminaire characterisation is every luminaire's (as ``None``: the one
+    model each fixture takes)."""
+    from rig.analysis.simulation import luminaire_channel_models
+    from rig.store.store import Store
+
+    with Store.existing(db, read_only=True) as store:
+        record = store.run(run_id)
+        models = luminaire_channel_models(store, run_id)
+    if models is None:
+        return {None: channels_from_store(db, run_id)}
+    label = f"characterisation run {run_id} in {db}, {record.measured_by}"
+    if record.virtual:
+        label = "VIRTUAL " + label
+    distance_m, how = characterisation_distance(record)
+    return {name: Channels(model, f"{label}, luminaire {name}", record.virtual, distance_m, how)
+            for name, model in models.items()}
+
+
 def absolute_channel_luminaires(scene) -> list[str]:
     """Names of the scene's ``"channels"`` luminaires without a scale key (absolute)."""
     return [lum.name for lum in scene.luminaires

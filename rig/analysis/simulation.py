@@ -21,16 +21,48 @@ from sim.instruments.channel_model import CHANNELS, ChannelModel
 
 
 def channel_model_from_run(store: Store, char_run_id: int) -> ChannelModel:
+    """The channel model of a characterisation run of one luminaire."""
+    levels, values = _char_spectra(store, char_run_id)
+    return _model_from(levels, values, f"run {char_run_id}")
+
+
+def luminaire_channel_models(store: Store, char_run_id: int) -> dict[str, ChannelModel] | None:
+    """Each luminaire's channel model from a characterisation run on a rig of several
+    (each luminaire's channels measured alone, the dark with every light off); None for a
+    run of one luminaire. A luminaire with a channel outside R, G, B, Y is left out."""
+    from rig.campaign.luminaires import active_column
+    from rig.store.settings import decode_setting
+
+    levels, values = _char_spectra(store, char_run_id)
+    _, rows = store.rows("SELECT setting FROM spectra WHERE run_id = ? AND kind IN "
+                         "('pattern', 'dark') ORDER BY step_index, repeat", (char_run_id,))
+    settings = [decode_setting(r[0]) for r in rows]
+    if all(s is None for s in settings):
+        return None
+    lit = [active_column(s) for s in settings]
+    names = [n for n in settings[0] if all(c in CHANNELS for c in settings[0][n])]
+    models = {}
+    for name in names:
+        mine = np.array([a is None or a[0] == name for a in lit])
+        models[name] = _model_from(levels[mine], values[mine],
+                                   f"run {char_run_id} luminaire {name}")
+    return models
+
+
+def _char_spectra(store: Store, char_run_id: int) -> tuple[np.ndarray, np.ndarray]:
     try:
         levels, wavelength_nm, values = store.spectra_array(char_run_id,
                                                             kinds=("pattern", "dark"))
     except StoreError as error:
         raise InputError(f"run {char_run_id} is no characterisation: {error}") from None
-    values = resample_spectra(wavelength_nm, values).values
+    return levels, resample_spectra(wavelength_nm, values).values
+
+
+def _model_from(levels: np.ndarray, values: np.ndarray, what: str) -> ChannelModel:
     on = levels > 0
     if np.any(on.sum(axis=1) > 1):
         row = int(np.flatnonzero(on.sum(axis=1) > 1)[0])
-        raise InputError(f"run {char_run_id}: spectrum of levels {tuple(levels[row])} has more "
+        raise InputError(f"{what}: spectrum of levels {tuple(levels[row])} has more "
                          "than one channel on; a characterisation measures each channel alone")
     dark_rows = ~on.any(axis=1)
     dark = values[dark_rows].mean(axis=0) if dark_rows.any() else None
@@ -38,7 +70,7 @@ def channel_model_from_run(store: Store, char_run_id: int) -> ChannelModel:
     for c, name in enumerate(CHANNELS):
         rows = on[:, c]
         if not rows.any():
-            raise InputError(f"run {char_run_id}: channel {name} was never measured alone")
+            raise InputError(f"{what}: channel {name} was never measured alone")
         unique, inverse = np.unique(levels[rows, c], return_inverse=True)
         mean = np.zeros((unique.size, values.shape[1]))
         np.add.at(mean, inverse, values[rows])

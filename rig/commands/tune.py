@@ -9,6 +9,7 @@ from pathlib import Path
 from rig.commands import DB_HELP, RUN_ID, add_command
 from rig.errors import InputError
 from rig.io.json_output import print_json
+from rig.tune.targets import LIGHTING_OBJECTIVES
 from sim.instruments.tuning import OBJECTIVES
 
 
@@ -26,11 +27,19 @@ def register(subparsers) -> None:
                         help=DB_HELP + "; it holds the characterisation run")
     parser.add_argument("--characterization", required=True, type=RUN_ID, metavar="RUN",
                         help="the characterisation run whose channel model predicts")
-    parser.add_argument("--target", required=True, metavar="TARGET",
+    target = parser.add_mutually_exclusive_group(required=True)
+    target.add_argument("--target", metavar="TARGET",
                         help="E=LX,x=X,y=Y or E=LX,cct=K,duv=D (CIE 1931; duv default 0)")
-    parser.add_argument("--objective", default="ra", choices=tuple(OBJECTIVES),
-                        help="the metamer to choose: " + "; ".join(
-                            f"{k}: {v}" for k, v in OBJECTIVES.items()) + " (default ra)")
+    target.add_argument("--targets", metavar="TARGETS.toml",
+                        help="per-sensor targets for a rig of several luminaires: [[targets]] "
+                             "with sensor, E and optionally cct/duv or x/y, E_min "
+                             "(docs/intelligent-lighting.md)")
+    parser.add_argument("--objective", choices=(*OBJECTIVES, *LIGHTING_OBJECTIVES),
+                        help="with --target, the metamer to choose: " + "; ".join(
+                            f"{k}: {v}" for k, v in OBJECTIVES.items()) + " (default ra); "
+                        "with --targets: " + "; ".join(
+                            f"{k}: {v}" for k, v in LIGHTING_OBJECTIVES.items())
+                        + " (default power)")
     parser.add_argument("--tolerance-de", type=float, default=0.5, metavar="DE",
                         help="ΔE*ab to the target, each at Y = 100, D65 (default 0.5)")
     parser.add_argument("--tolerance-e", type=float, default=0.01, metavar="REL",
@@ -45,7 +54,8 @@ def register(subparsers) -> None:
                         help="show the first levels this long before the first reading, so "
                              "the heat sink warms (default 0)")
     parser.add_argument("--scene", metavar="SCENE.toml",
-                        help="the target is at a sensor of this scene, through its transport")
+                        help="the target is at a sensor of this scene, through its transport; "
+                             "with --targets the room (default: the rig's scene)")
     parser.add_argument("--sensor", metavar="NAME", help="with --scene: the sensor")
     parser.add_argument("--quality", choices=("draft", "normal", "high"), default="draft",
                         help="with --scene: the transport's quality (default draft)")
@@ -64,7 +74,21 @@ def _request(args):
         if not value >= 0:
             raise InputError(f"{name} {value}: expected a time >= 0 (s)")
     scene = str(Path(args.scene).resolve()) if args.scene else None
-    return TuneRequest(args.target, args.characterization, args.objective, args.tolerance_de,
+    if args.targets is not None:
+        from rig.tune.targets import TargetsRequest, read_targets
+
+        if args.sensor is not None:
+            raise InputError("--sensor is for --target; --targets names each target's sensor")
+        text, _ = read_targets(Path(args.targets))
+        return TargetsRequest(text, args.characterization, args.objective or "power",
+                              args.tolerance_de, args.tolerance_e, args.max_steps,
+                              args.readings, args.settle_s, args.warmup_s, scene, args.quality,
+                              str(args.targets))
+    if args.objective in LIGHTING_OBJECTIVES:
+        raise InputError(f"--objective {args.objective}: with --target (one luminaire) allowed "
+                         f"values: {', '.join(OBJECTIVES)}")
+    return TuneRequest(args.target, args.characterization, args.objective or "ra",
+                       args.tolerance_de,
                        args.tolerance_e, args.max_steps, args.readings, args.settle_s,
                        args.warmup_s, scene, args.sensor, args.quality)
 
@@ -75,20 +99,72 @@ def run_tune(args) -> int:
 
     request = _request(args)
     rig = load_rig(args.rig)
+    if args.targets is not None:
+        return run_lighting_tune(args, request, rig)
     outcome = session.start(args.db, request, rig, lab_path=args.lab,
                             record_dir=Path(args.record) if args.record else None,
                             progress=None if args.json else sys.stderr)
     return report_outcome(args.db, outcome, request, args.json)
 
 
+def run_lighting_tune(args, request, rig) -> int:
+    from rig.tune import lighting
+
+    if not rig.many:
+        raise InputError(f"--targets: rig {rig.name} has one luminaire and one head; use "
+                         "--target")
+    model, outcome = lighting.start(args.db, request, rig, lab_path=args.lab,
+                                    record_dir=Path(args.record) if args.record else None,
+                                    progress=None if args.json else sys.stderr)
+    return report_lighting(args.db, model, outcome, request, rig.virtual, args.json)
+
+
+def report_lighting(db, model, outcome, request, virtual: bool, json_out: bool) -> int:
+    from rig.tune.lighting import outcome_json
+
+    result = outcome_json(model, outcome, request, virtual)
+    if json_out:
+        print_json(result)
+    else:
+        state = (f"converged in {len(outcome.steps)} step(s)" if outcome.converged
+                 else outcome.status + (f" ({outcome.reason})" if outcome.reason else ""))
+        print(f"run {outcome.run_id}: tune {request.label}: {state}; "
+              f"{result['power_w']:.1f} W" if result["power_w"] is not None else
+              f"run {outcome.run_id}: tune {request.label}: {state}")
+        for sensor, entry in result["sensors"].items():
+            if entry["target"] is None or "measured" not in entry:
+                continue
+            Y, sem = entry["measured"]["Y"], entry["measured_sem"]["Y"]
+            de = "" if entry["delta_e"] is None else f", ΔE*ab {entry['delta_e']:.3f}"
+            sem_text = "" if sem is None else f" ± {sem:.2f}"
+            print(f"  {sensor} ({entry['head']}): {Y:.1f}{sem_text} lx (target "
+                  f"{'>= ' if entry['target']['E_min'] else ''}{entry['target']['E']:g}), "
+                  f"E error {100 * entry['e_error']:+.2f} %{de}")
+        if virtual:
+            print("  (VIRTUAL lab: simulated instruments)")
+    if outcome.status in ("failed", "interrupted"):
+        print(f"continue with: rig resume --db {db} {outcome.run_id}", file=sys.stderr)
+    return 0 if outcome.converged else {"interrupted": 130}.get(outcome.status, 1)
+
+
 def resume_tune(db, run_id: int, json_out: bool = False) -> int:
     from rig.store.store import Store
     from rig.tune import session
     from rig.tune.request import request_from_toml
+    from rig.tune.targets import is_targets_request
 
-    outcome = session.resume(db, run_id, progress=None if json_out else sys.stderr)
     with Store.existing(db, read_only=True) as store:
-        request = request_from_toml(store.run(run_id).campaign_toml, f"run {run_id}")
+        record = store.run(run_id)
+    if is_targets_request(record.campaign_toml):
+        from rig.tune import lighting
+        from rig.tune.targets import targets_request_from_toml
+
+        model, outcome = lighting.resume(db, run_id, record,
+                                         progress=None if json_out else sys.stderr)
+        request = targets_request_from_toml(record.campaign_toml, f"run {run_id}")
+        return report_lighting(db, model, outcome, request, record.virtual, json_out)
+    outcome = session.resume(db, run_id, progress=None if json_out else sys.stderr)
+    request = request_from_toml(record.campaign_toml, f"run {run_id}")
     return report_outcome(db, outcome, request, json_out)
 
 

@@ -19,12 +19,12 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
 from drivers.cl200a_emulator import CL200AEmulator
-from drivers.dimmer_emulator import DimmerBusEmulator
+from drivers.dimmer import RegisterMap
+from drivers.dimmer_emulator import DimmerEmulator, DimmerUnit
 from drivers.specbos_emulator import SpecbosEmulator
 from rig.config.rigs import RigConfig
 from rig.config.virtual_lab import VirtualLabConfig
@@ -51,59 +51,17 @@ class Room:
     """Head name -> the transport's sensor index."""
 
 
-def scene_path(rig: RigConfig) -> Path:
-    """The rig's ``scene``: a built-in scene's name, or a path relative to the rig file."""
-    from rig.builtin import builtin_file
-
-    if rig.scene is None:
-        raise InputError(f"{rig.source}: no key 'scene': a virtual rig of several luminaires or "
-                         "heads needs the room its heads stand in (a scene)")
-    builtin = builtin_file("scenes", f"{rig.scene}.toml")
-    if builtin.is_file():
-        return Path(str(builtin))
-    path = Path(rig.scene)
-    if not path.is_absolute() and not rig.source.startswith("rig/builtin") \
-            and not rig.source.startswith("run "):
-        path = Path(rig.source).parent / path
-    if not path.is_file():
-        raise InputError(f"{rig.source}: key 'scene': {rig.scene!r} is neither a built-in scene "
-                         f"nor a file ({path})")
-    return path
-
-
-def check_rig_scene(rig: RigConfig, scene, where: str) -> None:
-    """The scene's fixtures are the rig's luminaires and the heads' sensors are its sensors;
-    every mismatch listed in one line."""
-    fixtures = {lum.fixture for lum in scene.luminaires if lum.emission.is_channels}
-    names = set(rig.luminaire_names())
-    problems = []
-    without = sorted(f for f in fixtures if f is not None and f not in names)
-    if without:
-        problems.append(f"scene fixtures with no rig luminaire: {', '.join(without)}")
-    unlit = sorted(names - fixtures)
-    if unlit:
-        problems.append(f"rig luminaires with no scene fixture: {', '.join(unlit)}")
-    if None in fixtures:
-        problems.append("a \"channels\" luminaire without 'fixture' (each must name its rig "
-                        "luminaire)")
-    sensors = {s.name for s in scene.sensors}
-    missing = [f"{h.name} (sensor {h.sensor!r})" for _, h in rig.heads() if h.sensor not in sensors]
-    if missing:
-        problems.append(f"heads at no sensor of the scene: {', '.join(missing)} (its sensors: "
-                        f"{', '.join(sorted(sensors)) or 'none'})")
-    if problems:
-        raise InputError(f"{rig.source} against {where}: {'; '.join(problems)}")
-
-
-def solve_room(rig: RigConfig, cache=None) -> Room:
-    from rig.analysis.rendering import solved_transport
+def solve_room(rig: RigConfig) -> Room:
+    """The rig's room solved for the virtual lab (sensors only, :data:`ROOM_QUALITY`); each
+    run solves it anew (a few seconds for the built-in office)."""
+    from rig.config.rig_scene import check_rig_scene, scene_path
     from rig.config.scenes import load_scene
-    from sim.render import transport_settings
+    from sim.render import solve_transport, transport_settings
 
     path = scene_path(rig)
     scene = load_scene(path)
     check_rig_scene(rig, scene, str(path))
-    solved, _ = solved_transport(scene, transport_settings(ROOM_QUALITY, image=False), cache)
+    solved = solve_transport(scene, transport_settings(ROOM_QUALITY, image=False))
     index = {s.name: i for i, s in enumerate(scene.sensors)}
     return Room(scene.name, solved, {h.name: index[h.sensor] for _, h in rig.heads()})
 
@@ -180,19 +138,33 @@ class VirtualRoomLab(VirtualLab):
                                       INSTRUMENT_CODES["meter"], head_index])
 
     # --- serving ----------------------------------------------------------------------
+    def _unit(self, luminaires) -> DimmerUnit:
+        """One emulated Modbus unit driving ``luminaires`` (one, or several on its registers):
+        its level changes, in its map's order, split back into each luminaire's."""
+        registers = tuple(r for lum in luminaires for r in lum.dimmer.register_addresses())
+        spans, start = [], 0
+        for lum in luminaires:
+            spans.append((lum.name, start, start + len(lum.channels)))
+            start += len(lum.channels)
+
+        def on_levels(levels) -> None:
+            for name, a, b in spans:
+                self._on_unit_levels(name, levels[a:b])
+
+        return DimmerUnit(on_levels, RegisterMap(channels=registers),
+                          luminaires[0].max_level)
+
     def start(self) -> dict[str, str]:
         links: dict[tuple, list] = {}
         for lum in self.rig.luminaires:
             links.setdefault(lum.dimmer.link_key(), []).append(lum)
         for luminaires in links.values():
-            units = {}
+            units: dict[int, list] = {}
             for lum in luminaires:
                 units.setdefault(lum.dimmer.device_id, []).append(lum)
-            emulator = DimmerBusEmulator({
-                unit: [(lum.dimmer.register_addresses(),
-                        lambda levels, name=lum.name: self._on_unit_levels(name, levels))
-                       for lum in lums]
-                for unit, lums in units.items()}, max_level=luminaires[0].max_level)
+            emulator = DimmerEmulator.bus(
+                {unit: self._unit(lums) for unit, lums in units.items()},
+                DimmerEmulator.parse_faults(self.faults.get("dimmer")))
             self._servers.append(emulator)
             first = luminaires[0].dimmer
             if first.driver == "modbus-tcp":

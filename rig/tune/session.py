@@ -34,7 +34,8 @@ def _wait(rig: RigConfig):
     """How the loop waits: real time, except on a rig whose every port replays a cassette
     without its recorded timing, where a wait would only cost time (the bytes do not
     depend on it)."""
-    ports = [rig.dimmer.port, *(c.port for c in (rig.meter, rig.spectrometer) if c)]
+    ports = [*(lum.dimmer.port for lum in rig.luminaires),
+             *(c.port for c in (*rig.meters, rig.spectrometer) if c)]
     if all(p.startswith("replay://") and "timing=recorded" not in p for p in ports):
         return lambda seconds: None
     return time.sleep
@@ -49,14 +50,15 @@ def _first_step(model: TuneModel, request: TuneRequest):
 
 
 @contextmanager
-def _opened(rig: RigConfig, lab_config, record_dir=None, faults=None, on_open_error=None):
-    """(devices, lab or None, state) for the block: the virtual lab serving, the meter and
-    the dimmer open; ``on_open_error(error)`` is told when they cannot be opened."""
+def _opened_lab(rig: RigConfig, lab_config, record_dir=None, faults=None, on_open_error=None):
+    """(devices, lab or None, state) for the block: the virtual lab serving (the simulated
+    room for a rig of several luminaires), the meters and the dimmers open;
+    ``on_open_error(error)`` is told when they cannot be opened."""
     lab = None
     if rig.virtual:  # the simulated physics only for a virtual rig
-        from rig.run.virtual_lab import VirtualLab
+        from rig.run.session import virtual_lab_for
 
-        lab = VirtualLab(lab_config, rig, faults)
+        lab = virtual_lab_for(rig, lab_config, faults)
     with lab if lab is not None else nullcontext():
         try:
             devices = open_devices(rig, lab.ports if lab else None, record_dir,
@@ -80,14 +82,8 @@ def _tune(store: Store, opened, request: TuneRequest, rig: RigConfig, lab_config
     devices, lab, state = opened
     new = run_id is None
     if new:
-        identities = devices.identities()
-        virtual = rig.virtual or any("EMULATED" in i for i in identities.values())
-        run_id = store.start_run(
-            campaign_name=f"tune {request.target}", campaign_toml=request.to_toml(),
-            rig_toml=rig.toml_text,
-            streams=("meter", "tune"), virtual=virtual, device_identities=identities,
-            plan_steps=request.max_steps, lab_toml=lab_config.toml_text if lab else None,
-            run_kind="tune")
+        run_id = start_tune_run(store, devices, rig, request, lab_config if lab else None,
+                                f"tune {request.target}")
     with store.lock_run(run_id) if new else nullcontext():
         if progress is not None:
             label = " on the VIRTUAL lab (simulated instruments)" if lab else ""
@@ -105,6 +101,18 @@ def _tune(store: Store, opened, request: TuneRequest, rig: RigConfig, lab_config
         outcome = loop.run()
     state["ok"] = outcome.status == "completed"
     return outcome
+
+
+def start_tune_run(store: Store, devices, rig: RigConfig, request, lab_config,
+                   name: str) -> int:
+    """A new run of kind ``tune`` holding ``request`` (its TOML), the rig and the lab."""
+    identities = devices.identities()
+    virtual = rig.virtual or any("EMULATED" in i for i in identities.values())
+    return store.start_run(
+        campaign_name=name, campaign_toml=request.to_toml(), rig_toml=rig.toml_text,
+        streams=("meter", "tune"), virtual=virtual, device_identities=identities,
+        plan_steps=request.max_steps,
+        lab_toml=lab_config.toml_text if lab_config is not None else None, run_kind="tune")
 
 
 def start(db, request: TuneRequest, rig: RigConfig, *, lab_path=None, record_dir=None,
@@ -132,7 +140,7 @@ def start_many(db, requests: list[TuneRequest], rig: RigConfig, *, lab_path=None
             models[key] = tune_model(db, request)
         # refuses an unreachable target: nothing opened, nothing stored
         planned.append((request, models[key], _first_step(models[key], request)))
-    with Store(db) as store, _opened(rig, lab_config, record_dir, faults) as opened:
+    with Store(db) as store, _opened_lab(rig, lab_config, record_dir, faults) as opened:
         return [_tune(store, opened, request, rig, lab_config, model, None, progress, first)
                 for request, model, first in planned]
 
@@ -146,6 +154,12 @@ def resume(db, run_id: int, *, faults=None, progress: TextIO | None = sys.stderr
         raise InputError(f"{db}: run {run_id} is a {record.run_kind} run, not a tune")
     if record.status == "completed":
         raise RigError(f"{db}: run {run_id} is completed; nothing to resume")
+    from rig.tune.targets import is_targets_request
+
+    if is_targets_request(record.campaign_toml):
+        from rig.tune import lighting
+
+        return lighting.resume(db, run_id, record, faults=faults, progress=progress)[1]
     request = request_from_toml(record.campaign_toml, f"run {run_id} tune request")
     rig = rig_from_toml(record.rig_toml, f"run {run_id} rig")
     lab_config = lab_config_for(rig, lab_toml=record.lab_toml, source=f"run {run_id} virtual lab")
@@ -155,5 +169,5 @@ def resume(db, run_id: int, *, faults=None, progress: TextIO | None = sys.stderr
         def failed(error):
             store.finish_run(run_id, "failed", f"devices could not be opened: {error}")
 
-        with _opened(rig, lab_config, None, faults, on_open_error=failed) as opened:
+        with _opened_lab(rig, lab_config, None, faults, on_open_error=failed) as opened:
             return _tune(store, opened, request, rig, lab_config, model, run_id, progress)

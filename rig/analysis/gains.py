@@ -1,0 +1,277 @@
+"""The illumination-gain matrix, measured against simulated: how a lab validates its room.
+
+**Measured** (:func:`measured_gains`): a ``gains`` run lights each luminaire's each channel
+alone at a few levels, every head read at each step; an entry's gain is its heads' mean
+XYZ minus the dark's (the dark step, every light off, read by the same heads), so what the
+room gives without the luminaires (daylight, a meter's offset) cancels.
+
+**Simulated** (:func:`simulated_gains`): the rig's room solved once for every luminaire
+(:class:`sim.render.fixtures.FixtureSynthesis`), each luminaire's characterised channel at
+the entry's level at each head's sensor, net of the dark.
+
+**Compared** (:func:`compare_gains`): per (luminaire, channel, level, sensor) the
+illuminance error ``simulated / measured - 1`` and Δu'v' between the two chromaticities
+(CIE 1976 UCS), then what the worst entries point to (:func:`diagnose`): a luminaire whose
+every sensor is off by the same share (its photometric file, its intensity or its
+characterisation), a sensor off under every luminaire (the head: misplaced, its
+calibration), or errors that follow a surface of the room (a wrong reflectance there).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from rig.errors import InputError
+
+
+@dataclass(frozen=True)
+class GainEntry:
+    luminaire: str
+    channel: str
+    level: int
+    sensor: str
+    head: str
+    measured_XYZ: np.ndarray
+    simulated_XYZ: np.ndarray
+    measured_sem_lx: float
+    indirect_share: float = float("nan")
+    """Of the simulated illuminance, the share that came by interreflection."""
+
+    @property
+    def measured_lx(self) -> float:
+        return float(self.measured_XYZ[1])
+
+    @property
+    def simulated_lx(self) -> float:
+        return float(self.simulated_XYZ[1])
+
+    @property
+    def error(self) -> float:
+        """Simulated against measured: ``simulated / measured - 1``."""
+        return self.simulated_lx / self.measured_lx - 1.0 if self.measured_lx > 0 \
+            else float("nan")
+
+    @property
+    def delta_uv(self) -> float:
+        return float(np.hypot(*(uv(self.simulated_XYZ) - uv(self.measured_XYZ))))
+
+    def as_json(self) -> dict:
+        return {"luminaire": self.luminaire, "channel": self.channel, "level": self.level,
+                "sensor": self.sensor, "head": self.head, "measured_lx": self.measured_lx,
+                "measured_sem_lx": self.measured_sem_lx, "simulated_lx": self.simulated_lx,
+                "error": self.error, "delta_uv": self.delta_uv,
+                "indirect_share": self.indirect_share}
+
+
+def uv(XYZ) -> np.ndarray:
+    """CIE 1976 u', v' of (..., 3) XYZ (NaN where X + 15 Y + 3 Z is not positive)."""
+    XYZ = np.asarray(XYZ, dtype=np.float64)
+    d = XYZ[..., 0] + 15 * XYZ[..., 1] + 3 * XYZ[..., 2]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.stack([4 * XYZ[..., 0] / d, 9 * XYZ[..., 1] / d], axis=-1)
+
+
+@dataclass(frozen=True)
+class MeasuredGains:
+    run_id: int
+    heads: tuple[str, ...]
+    columns: tuple[tuple[str, str, int], ...]
+    """(luminaire, channel, level) of each entry row."""
+    XYZ: np.ndarray
+    """(entries, heads, 3) mean XYZ net of the dark."""
+    sem: np.ndarray
+    """(entries, heads) standard error of the mean of Y (NaN with one reading)."""
+    dark: np.ndarray
+    """(heads, 3) the dark's mean XYZ."""
+    measured_by: str
+    virtual: bool
+
+
+def measured_gains(store, run_id: int) -> MeasuredGains:
+    """The gain matrix of a stored ``gains`` run (its meter readings per head)."""
+    from rig.campaign.luminaires import active_column
+    from rig.store.settings import decode_setting
+
+    record = store.run(run_id)
+    _, rows = store.rows("SELECT step_index, kind, setting, head, X, Y, Z FROM meter_readings "
+                         "WHERE run_id = ? ORDER BY step_index, repeat, head", (run_id,))
+    if not rows:
+        raise InputError(f"{store.path}: run {run_id} has no meter readings")
+    if any(r[2] is None for r in rows):
+        raise InputError(f"{store.path}: run {run_id} was measured on a rig of one luminaire; "
+                         "a gain matrix needs a gains run of a rig of several")
+    heads = tuple(dict.fromkeys(r[3] for r in rows))
+    groups: dict[object, dict[str, list]] = {}
+    for _, kind, setting, head, X, Y, Z in rows:
+        key = "dark" if kind == "dark" else active_column(decode_setting(setting))
+        if kind == "reference" or key is None:
+            key = "dark" if key is None else key
+        groups.setdefault(key, {}).setdefault(head, []).append((X, Y, Z))
+    if "dark" not in groups:
+        raise InputError(f"{store.path}: run {run_id} has no dark step (every light off): its "
+                         "light cannot be subtracted; measure gains with dark = true")
+    dark = np.array([np.mean(groups["dark"][h], axis=0) for h in heads])
+    columns = tuple(k for k in groups if k != "dark")
+    XYZ = np.zeros((len(columns), len(heads), 3))
+    sem = np.full((len(columns), len(heads)), np.nan)
+    for i, column in enumerate(columns):
+        for k, head in enumerate(heads):
+            readings = np.array(groups[column][head])
+            XYZ[i, k] = readings.mean(axis=0) - dark[k]
+            if len(readings) > 1:
+                sem[i, k] = readings[:, 1].std(ddof=1) / np.sqrt(len(readings))
+    return MeasuredGains(run_id, heads, columns, XYZ, sem, dark, record.measured_by,
+                         record.virtual)
+
+
+def simulated_gains(synthesis, models, columns, sensor_rows) -> tuple[np.ndarray, np.ndarray]:
+    """((entries, sensors, 3) simulated net XYZ, (entries, sensors) its direct share) of
+    each (luminaire, channel, level) at the transport's sensors ``sensor_rows``."""
+    XYZ = np.zeros((len(columns), len(sensor_rows), 3))
+    direct = np.zeros((len(columns), len(sensor_rows)))
+    for i, (name, channel, level) in enumerate(columns):
+        c = models[name].channels.index(channel)
+        total = synthesis.channel_sensor_XYZ(name, c, np.array([level]))[0]
+        only = synthesis.channel_sensor_XYZ(name, c, np.array([level]), direct_only=True)[0]
+        XYZ[i] = total[sensor_rows]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            direct[i] = only[sensor_rows, 1] / total[sensor_rows, 1]
+    return XYZ, direct
+
+
+@dataclass(frozen=True)
+class GainComparison:
+    entries: tuple[GainEntry, ...]
+    measured: MeasuredGains
+    scene_name: str
+    channels_label: str
+    findings: tuple[str, ...]
+
+    def worst(self, n: int = 10) -> list[GainEntry]:
+        finite = [e for e in self.entries if np.isfinite(e.error)]
+        return sorted(finite, key=lambda e: -abs(e.error))[:n]
+
+    def summary(self) -> dict:
+        errors = np.array([e.error for e in self.entries if np.isfinite(e.error)])
+        duv = np.array([e.delta_uv for e in self.entries if np.isfinite(e.delta_uv)])
+        return {"entries": len(self.entries),
+                "error_abs_mean": float(np.abs(errors).mean()) if errors.size else None,
+                "error_abs_max": float(np.abs(errors).max()) if errors.size else None,
+                "within_1_percent": int((np.abs(errors) <= 0.01).sum()),
+                "delta_uv_mean": float(duv.mean()) if duv.size else None,
+                "delta_uv_max": float(duv.max()) if duv.size else None}
+
+    def as_json(self) -> dict:
+        return {"run": self.measured.run_id, "scene": self.scene_name,
+                "measured_by": self.measured.measured_by, "virtual": self.measured.virtual,
+                "channels": self.channels_label, "summary": self.summary(),
+                "findings": list(self.findings),
+                "entries": [e.as_json() for e in self.entries]}
+
+
+def compare_gains(db, run_id: int, characterization: int, scene_path=None,
+                  quality: str = "normal") -> GainComparison:
+    """The measured gains of run ``run_id`` against those simulated in the rig's room
+    (``scene_path`` or the rig's ``scene``) from characterisation run ``characterization``."""
+    from pathlib import Path
+
+    from rig.analysis.rendering import (
+        luminaire_channels_from_store,
+        scene_fixture_models,
+        solved_transport,
+    )
+    from rig.config.rigs import rig_from_toml
+    from rig.config.scenes import load_scene
+    from rig.config.rig_scene import check_rig_scene, scene_path as rig_scene_path
+    from rig.store.store import Store
+    from sim.render import transport_settings
+    from sim.render.fixtures import FixtureSynthesis
+
+    with Store.existing(db, read_only=True) as store:
+        record = store.run(run_id)
+        measured = measured_gains(store, run_id)
+    rig = rig_from_toml(record.rig_toml, f"run {run_id} rig")
+    path = Path(scene_path) if scene_path is not None else rig_scene_path(rig)
+    scene = load_scene(path)
+    check_rig_scene(rig, scene, str(path))
+    channels = luminaire_channels_from_store(db, characterization)
+    if None in channels:
+        channels = {lum.name: channels[None] for lum in rig.luminaires}
+    models = scene_fixture_models(scene, channels, None, str(path))
+    solved, _ = solved_transport(scene, transport_settings(quality, image=False))
+    synthesis = FixtureSynthesis(solved, models)
+    head_sensor = {h.name: h.sensor for _, h in rig.heads()}
+    index = {name: i for i, name in enumerate(solved.sensor_names)}
+    rows = [index[head_sensor[h]] for h in measured.heads]
+    simulated, direct = simulated_gains(synthesis, models, measured.columns, rows)
+    entries = tuple(
+        GainEntry(lum, channel, level, head_sensor[head], head, measured.XYZ[i, k],
+                  simulated[i, k], float(measured.sem[i, k]), float(1.0 - direct[i, k]))
+        for i, (lum, channel, level) in enumerate(measured.columns)
+        for k, head in enumerate(measured.heads))
+    first = next(iter(channels.values()))
+    return GainComparison(entries, measured, scene.name, first.source,
+                          diagnose(entries, scene))
+
+
+def diagnose(entries, scene=None, threshold: float = 0.01) -> tuple[str, ...]:
+    """What the errors point to, worst first, each one line. At each level of the entries
+    (the highest, where noise matters least):
+
+    - a luminaire whose entries share one error (mean beyond ``threshold``, spread below
+      half of it): its photometric file, intensity or characterisation;
+    - a sensor whose entries share one error under every luminaire: the head (where it
+      stands, its calibration);
+    - errors that grow with the interreflected share (correlation > 0.8 over the entries):
+      a reflectance, with the surfaces the worst sensors face named.
+    """
+    entries = [e for e in entries if np.isfinite(e.error)]
+    if not entries:
+        return ()
+    top = max(e.level for e in entries)
+    at_top = [e for e in entries if e.level == top]
+    found: list[tuple[float, str]] = []
+    for key, what, cause in (("luminaire", "luminaire", "its photometric file, its intensity "
+                              "or its characterisation"),
+                             ("sensor", "sensor", "the head there: where it stands, its "
+                              "calibration")):
+        groups: dict[str, list[float]] = {}
+        for e in at_top:
+            groups.setdefault(getattr(e, key), []).append(e.error)
+        for name, errors in groups.items():
+            errors = np.array(errors)
+            mean, spread = float(errors.mean()), float(errors.std())
+            if len(errors) > 1 and abs(mean) > threshold and spread < abs(mean) / 2:
+                found.append((abs(mean), f"{what} {name}: every entry {100 * mean:+.1f} % "
+                              f"(spread {100 * spread:.1f} %): {cause}"))
+    errors = np.array([e.error for e in at_top])
+    indirect = np.array([e.indirect_share for e in at_top])
+    ok = np.isfinite(indirect)
+    if ok.sum() > 3 and errors[ok].std() > threshold / 2 and indirect[ok].std() > 0:
+        r = float(np.corrcoef(indirect[ok], errors[ok])[0, 1])
+        if abs(r) > 0.8:
+            worst = sorted(at_top, key=lambda e: -abs(e.error))[:3]
+            sensors = ", ".join(dict.fromkeys(e.sensor for e in worst))
+            faced = ""
+            if scene is not None:
+                faced = "; the worst sensors face most " + ", ".join(
+                    nearest_surfaces(scene, sorted({e.sensor for e in worst})))
+            found.append((float(np.abs(errors).max()),
+                          f"errors grow with the interreflected share (r = {r:+.2f}; worst at "
+                          f"{sensors}): a reflectance is {'high' if r > 0 else 'low'} in the "
+                          f"model{faced}"))
+    return tuple(text for _, text in sorted(found, key=lambda t: -t[0]))
+
+
+def nearest_surfaces(scene, sensors, count: int = 2) -> list[str]:
+    """The scene surfaces nearest to the named sensors (the distance from each sensor to
+    each surface's nearest vertex-centroid, a coarse but honest neighbourhood)."""
+    points = np.array([s.position for s in scene.sensors if s.name in sensors])
+    scores = []
+    for surface in scene.surfaces:
+        centres = surface.triangles.mean(axis=1)
+        d = np.linalg.norm(points[:, None, :] - centres[None, :, :], axis=-1).min(axis=1)
+        scores.append((float(d.mean()), surface.name))
+    return [f"{name} ({d:.1f} m)" for d, name in sorted(scores)[:count]]

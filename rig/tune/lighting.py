@@ -1,0 +1,478 @@
+"""``rig tune --targets``: every luminaire of a rig set so that each sensor meets its target.
+
+**The model** (:func:`lighting_model`): the rig's room (its ``scene``, or ``--scene``)
+solved once for every luminaire (one transport component per fixture), each luminaire's
+characterised channels (its own from a characterisation of the rig, or one luminaire's
+for all), and so, at every meter head's sensor, each (luminaire, channel)'s XYZ per unit
+level fraction at full, ``G (S, J, 3)``, and the dark's, ``D (S, 3)``
+(:class:`sim.render.fixtures.FixtureSynthesis`). Every sensor's XYZ is linear in the
+fractions to the tables' curvature, so least power under the targets is a linear
+programme (:mod:`sim.instruments.lighting_control`, HiGHS); the fractions are rounded to
+whole levels and checked. Before any hardware step the model step is refined on the
+exact tables (the correction applied to the model's own prediction, at most
+:data:`MODEL_REFINEMENTS` times), and infeasible targets are refused (exit 2) with the
+sensors that conflict and the nearest feasible set.
+
+**The loop** (:class:`LightingLoop`): set every dimmer (each verified), settle, read every
+head ``readings`` times (stored as the ``meter`` stream, one row per head), then each
+head's ``tune`` event (predicted, measured mean, ΔE*ab, E error); the correction takes
+each head's reading as a bias and solves the programme again
+(:func:`sim.instruments.lighting_control.correct`). A target is met when ΔE*ab and the
+E error are within the tolerances (a floor: only a shortfall counts). The loop's state is
+the last stored step alone, so a resumed tune goes on as an uninterrupted one would.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from drivers.errors import DriverError
+from rig.campaign.plan import Step
+from rig.config.rigs import RigConfig
+from rig.errors import InputError
+from rig.run.events import meter_event
+from rig.run.runner import stop_on_sigint
+from rig.store.settings import decode_setting, encode_setting
+from rig.store.store import Store
+from rig.tune.targets import LIGHTING_OBJECTIVES, TargetsRequest, check_sensors
+from sim.instruments.lighting_control import (
+    PowerModel,
+    check_levels,
+    correct,
+    plan_levels,
+    repair_levels,
+    round_levels,
+    score,
+)
+from sim.instruments.tuning import Tolerances
+
+MODEL_REFINEMENTS = 4
+"""Corrections of the model step on the model's exact tables before the first hardware step."""
+
+
+@dataclass
+class LightingModel:
+    columns: tuple[tuple[str, str], ...]
+    """(luminaire, channel) of each column, in the rig's order."""
+    heads: tuple[str, ...]
+    sensors: tuple[str, ...]
+    """Each head's scene sensor."""
+    G: np.ndarray
+    D: np.ndarray
+    max_level: np.ndarray
+    power: PowerModel
+    targets: tuple
+    """One :class:`SensorTarget` or None per head."""
+    synthesis: object
+    lights: tuple[tuple[str, tuple[str, ...]], ...]
+    label: str
+    where: str
+    rows: tuple[int, ...] = ()
+    """Each head's sensor's index in the transport."""
+
+    def setting(self, levels) -> tuple[tuple[str, tuple[int, ...]], ...]:
+        by = {}
+        for (name, _), level in zip(self.columns, levels, strict=True):
+            by.setdefault(name, []).append(int(level))
+        return tuple((name, tuple(by[name])) for name, _ in self.lights)
+
+    def predict(self, levels) -> np.ndarray:
+        """(S, 3) XYZ at the heads from the exact tables at whole ``levels`` (J,)."""
+        setting = {name: np.array(v) for name, v in self.setting(levels)}
+        return self.synthesis.sensor_XYZ(setting)[0][list(self.rows)]
+
+
+def _columns(rig: RigConfig) -> tuple[tuple[str, str], ...]:
+    return tuple((lum.name, c) for lum in rig.luminaires for c in lum.channels)
+
+
+def _power(rig: RigConfig, request: TargetsRequest, channels) -> PowerModel:
+    columns = _columns(rig)
+    names = tuple(f"{n}.{c}" for n, c in columns)
+    if request.objective == "flux":
+        # radiant flux at full is proportional to the characterised net spectrum's sum
+        watts = [float(np.nansum(channels[n].model.table[channels[n].model.channels.index(c), -1]
+                                 - channels[n].model.dark)) for n, c in columns]
+        return PowerModel(np.array(watts), (), names)
+    missing = [lum.name for lum in rig.luminaires if lum.watts is None]
+    if missing:
+        raise InputError(f"{rig.source}: objective power needs every luminaire's watts; "
+                         f"{', '.join(missing)} state none (or use --objective flux)")
+    watts = [w for lum in rig.luminaires for w in lum.watts]
+    tables = [None if lum.power_curve is None else
+              (lum.power_curve.levels, lum.power_curve.fractions)
+              for lum in rig.luminaires for _ in lum.channels]
+    top = [lum.max_level for lum in rig.luminaires for _ in lum.channels]
+    return PowerModel.from_levels(np.array(watts, float), tables, np.array(top, float), names)
+
+
+def lighting_model(db, request: TargetsRequest, rig: RigConfig) -> LightingModel:
+    from rig.analysis.rendering import (
+        luminaire_channels_from_store,
+        scene_fixture_models,
+        solved_transport,
+    )
+    from rig.config.scenes import load_scene
+    from rig.config.rig_scene import check_rig_scene, scene_path
+    from sim.render import transport_settings
+    from sim.render.fixtures import FixtureSynthesis
+
+    path = Path(request.scene) if request.scene else scene_path(rig)
+    scene = load_scene(path)
+    check_rig_scene(rig, scene, str(path))
+    head_sensors = {h.name: h.sensor for _, h in rig.heads()}
+    goals = request.goals
+    check_sensors(goals, tuple(dict.fromkeys(head_sensors.values())),
+                  f"rig {rig.name}'s heads in {path}", request.source)
+    by_sensor = {g.sensor: g for g in goals}
+    channels = luminaire_channels_from_store(db, request.characterization)
+    if None in channels:  # one luminaire's characterisation: every luminaire's
+        channels = {lum.name: channels[None] for lum in rig.luminaires}
+    missing = [lum.name for lum in rig.luminaires if lum.name not in channels]
+    if missing:
+        raise InputError(f"run {request.characterization}: no characterisation of "
+                         f"{', '.join(missing)}")
+    models = scene_fixture_models(scene, channels, None, str(path))
+    solved, _ = solved_transport(scene, transport_settings(request.quality, image=False))
+    synthesis = FixtureSynthesis(solved, models)
+    index = {name: i for i, name in enumerate(solved.sensor_names)}
+    heads = tuple(head_sensors)
+    sensors = tuple(head_sensors[h] for h in heads)
+    rows = [index[s] for s in sensors]
+    columns = _columns(rig)
+    G = np.zeros((len(rows), len(columns), 3))
+    for j, (name, channel) in enumerate(columns):
+        model = models[name]
+        full = synthesis.channel_sensor_XYZ(name, model.channels.index(channel),
+                                            np.array([model.highest_level]))[0]
+        G[:, j] = full[rows]
+    D = synthesis.dark_sensor_XYZ()[rows]
+    top = np.array([rig.luminaire(n).max_level for n, _ in columns], float)
+    lights = tuple((lum.name, lum.channels) for lum in rig.luminaires)
+    first = next(iter(channels.values()))
+    model = LightingModel(columns, heads, sensors, G, D, top, _power(rig, request, channels),
+                          tuple(by_sensor.get(s) for s in sensors), synthesis, lights,
+                          first.label, f"{len(heads)} heads in {scene.name}", tuple(rows))
+    return model
+
+
+@dataclass(frozen=True)
+class PlannedStep:
+    levels: np.ndarray
+    predicted: np.ndarray
+    power_w: float
+
+
+def model_step(model: LightingModel, tolerances: Tolerances) -> PlannedStep:
+    """The least-power levels for the targets on the model, refined on its exact tables;
+    infeasible targets are refused (:class:`InputError`, exit 2)."""
+    plan = plan_levels(model.G, model.D, model.targets, model.power, model.max_level,
+                       tolerances=tolerances)
+    if not plan.solution.feasible and not plan.solution.infeasibility.within_tolerances:
+        raise InputError(plan.solution.infeasibility.text())
+    levels = plan.check.levels
+    D = model.D
+    for _ in range(MODEL_REFINEMENTS):
+        exact = model.predict(levels)
+        if (score(exact, model.targets, tolerances)[2] <= 1.0).all():
+            break
+        step = correct(model.G, D, model.targets, model.power, levels / model.max_level,
+                       exact, tolerances=tolerances)
+        D = step.D
+        levels = _whole(step.fractions, model, step.G, D, tolerances)
+    return PlannedStep(levels, model.predict(levels), float(model.power.power_w(
+        levels / model.max_level)))
+
+
+def _whole(fractions, model, G, D, tolerances) -> np.ndarray:
+    levels = round_levels(fractions, model.max_level)
+    check = check_levels(levels, model.max_level, G, D, model.targets, tolerances)
+    if not check.all_met:
+        check = repair_levels(levels, fractions, model.max_level, G, D, model.targets,
+                              tolerances, model.power)
+    return check.levels
+
+
+class _StepFailed(Exception):
+    def __init__(self, device: str, command: str, error: DriverError):
+        super().__init__(f"{device}: {command}: {error}")
+        self.device, self.command, self.error = device, command, error
+
+
+@dataclass
+class LightingStep:
+    index: int
+    levels: np.ndarray
+    predicted: np.ndarray
+    measured: np.ndarray
+    sem: np.ndarray
+    delta_e: np.ndarray
+    e_error: np.ndarray
+    fit: np.ndarray
+    phase: str
+
+
+@dataclass
+class LightingOutcome:
+    run_id: int
+    status: str
+    converged: bool
+    steps: list
+    reason: str = ""
+    model_step_s: float | None = None
+    power_w: float | None = None
+
+
+class LightingLoop:
+    def __init__(self, store: Store, run_id: int, request: TargetsRequest, model: LightingModel,
+                 devices, *, sleep=time.sleep, begin_step=None, first=None, model_step_s=None,
+                 progress=None):
+        self.store, self.run_id, self.request, self.model = store, run_id, request, model
+        self.devices, self.sleep = devices, sleep
+        self.begin_step = begin_step or (lambda step: None)
+        self.first, self.model_step_s, self.progress = first, model_step_s, progress
+        self.tolerances = Tolerances(request.tolerance_de, request.tolerance_e)
+        self._stop = False
+
+    # -- the stored state --------------------------------------------------------------
+    def _setting_text(self, levels) -> str:
+        channels = dict(self.model.lights)
+        return encode_setting({n: dict(zip(channels[n], v, strict=True))
+                               for n, v in self.model.setting(levels)})
+
+    def _levels_of(self, text: str) -> np.ndarray:
+        setting = decode_setting(text)
+        return np.array([setting[n][c] for n, c in self.model.columns])
+
+    def history(self) -> list[LightingStep]:
+        _, rows = self.store.rows(
+            "SELECT step_index, head, setting, predicted_X, predicted_Y, predicted_Z, "
+            "measured_X, measured_Y, measured_Z, phase FROM tune_steps WHERE run_id = ? "
+            "ORDER BY step_index", (self.run_id,))
+        heads = {h: i for i, h in enumerate(self.model.heads)}
+        by_step: dict[int, list] = {}
+        for row in rows:
+            by_step.setdefault(row[0], []).append(row)
+        steps = []
+        for index in sorted(by_step):
+            got = by_step[index]
+            if len(got) != len(heads):
+                break  # a step killed while writing its events: measured again
+            predicted, measured = np.zeros((len(heads), 3)), np.zeros((len(heads), 3))
+            for r in got:
+                predicted[heads[r[1]]], measured[heads[r[1]]] = r[3:6], r[6:9]
+            steps.append(self._scored(index, self._levels_of(got[0][2]), predicted, measured,
+                                      np.full((len(heads), 3), np.nan), got[0][9]))
+        return steps
+
+    def _scored(self, index, levels, predicted, measured, sem, phase) -> LightingStep:
+        delta_e, e_error, fit = score(measured, self.model.targets, self.tolerances)
+        return LightingStep(index, np.asarray(levels), predicted, measured, sem, delta_e,
+                            e_error, fit, phase)
+
+    # -- a step --------------------------------------------------------------------------
+    def _next_levels(self, steps: list[LightingStep]) -> np.ndarray:
+        if not steps:
+            if self.first is None:
+                started = time.perf_counter()
+                self.first = model_step(self.model, self.tolerances)
+                self.model_step_s = time.perf_counter() - started
+            return self.first.levels
+        last = steps[-1]
+        step = correct(self.model.G, self.model.D, self.model.targets, self.model.power,
+                       last.levels / self.model.max_level, last.measured,
+                       tolerances=self.tolerances)
+        return _whole(step.fractions, self.model, step.G, step.D, self.tolerances)
+
+    def _call(self, device: str, command: str, action):
+        try:
+            return action()
+        except DriverError as error:
+            raise _StepFailed(device, command, error) from error
+
+    def _measure(self, index: int, levels, phase: str, warm: bool) -> LightingStep:
+        setting = self.model.setting(levels)
+        text = self._setting_text(levels)
+        for name, values in setting:
+            dimmer = self.devices.dimmers[name]
+            self._call(f"dimmer {name}", "set levels", lambda d=dimmer, v=values: d.set_levels(*v))
+        self.sleep((self.request.warmup_s if warm else 0.0) + self.request.settle_s)
+        heads = {h: i for i, h in enumerate(self.model.heads)}
+        readings = np.zeros((self.request.readings, len(heads), 3))
+        pattern = tuple(0 for _ in range(4))
+        for repeat in range(self.request.readings):
+            step = Step(index, "pattern", pattern, repeat, setting)
+            self.begin_step(step)
+            got = self._call("meter", "measure", self.devices.read_heads)
+            self.store.record_events(self.run_id, "meter", step,
+                                     [(h, meter_event(r)) for h, r in got], setting=text)
+            for h, r in got:
+                readings[repeat, heads[h]] = (r.X, r.Y, r.Z)
+        measured = readings.mean(axis=0)
+        n = self.request.readings
+        sem = readings.std(axis=0, ddof=1) / np.sqrt(n) if n > 1 else np.full_like(measured,
+                                                                                     np.nan)
+        predicted = self.model.predict(levels)
+        result = self._scored(index, levels, predicted, measured, sem, phase)
+        events = [(h, {**{f"predicted_{c}": float(predicted[i, k]) for k, c in enumerate("XYZ")},
+                       **{f"measured_{c}": float(measured[i, k]) for k, c in enumerate("XYZ")},
+                       "delta_e": float(np.nan_to_num(result.delta_e[i], nan=0.0)),
+                       "e_error": float(np.nan_to_num(result.e_error[i], nan=0.0)),
+                       "phase": phase}) for h, i in heads.items()]
+        self.store.record_events(self.run_id, "tune", Step(index, "pattern", pattern, 0),
+                                 events, setting=text)
+        return result
+
+    def _say(self, step: LightingStep) -> None:
+        if self.progress is None:
+            return
+        aimed = [i for i, t in enumerate(self.model.targets) if t is not None]
+        worst = max(aimed, key=lambda i: step.fit[i])
+        met = int((step.fit[aimed] <= 1.0).sum())
+        watts = self.model.power.power_w(step.levels / self.model.max_level)
+        de = step.delta_e[worst]
+        self.progress.write(
+            f"  step {step.index} ({step.phase}): {met}/{len(aimed)} heads met, {watts:.1f} W; "
+            f"worst {self.model.heads[worst]}: E error {100 * step.e_error[worst]:+.2f} %"
+            + ("" if np.isnan(de) else f", ΔE*ab {de:.3f}") + "\n")
+        self.progress.flush()
+
+    def run(self) -> LightingOutcome:
+        steps = self.history()
+        with stop_on_sigint(lambda: setattr(self, "_stop", True)):
+            while True:
+                aimed = [i for i, t in enumerate(self.model.targets) if t is not None]
+                if steps and (steps[-1].fit[aimed] <= 1.0).all():
+                    return self._finish("completed", True, steps, "")
+                if len(steps) >= self.request.max_steps:
+                    return self._finish("completed", False, steps,
+                                        f"not converged in {len(steps)} steps")
+                if self._stop:
+                    return self._finish("interrupted", False, steps,
+                                        f"stopped by the user before step {len(steps)}")
+                index = len(steps)
+                levels = self._next_levels(steps)
+                try:
+                    step = self._measure(index, levels, "model" if index == 0 else "correction",
+                                         warm=index == 0)
+                except _StepFailed as failure:
+                    self.store.record_failure(self.run_id, Step(index, "pattern", (0, 0, 0, 0), 0),
+                                              device=failure.device, command=failure.command,
+                                              message=str(failure.error))
+                    return self._finish("failed", False, steps, f"step {index}: {failure}")
+                steps.append(step)
+                self._say(step)
+
+    def _finish(self, status, converged, steps, reason) -> LightingOutcome:
+        self.store.finish_run(self.run_id, status, reason)
+        power = None if not steps else float(self.model.power.power_w(
+            steps[-1].levels / self.model.max_level))
+        return LightingOutcome(self.run_id, status, converged, steps, reason, self.model_step_s,
+                               power)
+
+
+def outcome_json(model: LightingModel, outcome: LightingOutcome, request: TargetsRequest,
+                 virtual: bool) -> dict:
+    """The contract of ``rig tune --targets --json`` (docs/intelligent-lighting.md)."""
+    last = outcome.steps[-1] if outcome.steps else None
+    levels = {}
+    if last is not None:
+        for name, values in model.setting(last.levels):
+            levels[name] = dict(zip(dict(model.lights)[name], values, strict=True))
+    sensors = {}
+    for i, head in enumerate(model.heads):
+        target = model.targets[i]
+        entry = {"head": head, "target": None if target is None else
+                 {"E": target.E_lx, "E_min": target.floor,
+                  **({} if target.xy is None else {"x": target.xy[0], "y": target.xy[1]})}}
+        if last is not None:
+            entry["measured"] = dict(zip("XYZ", map(float, last.measured[i]), strict=True))
+            entry["measured_sem"] = {c: (None if np.isnan(v) else float(v))
+                                     for c, v in zip("XYZ", last.sem[i], strict=True)}
+            entry["delta_e"] = None if np.isnan(last.delta_e[i]) else float(last.delta_e[i])
+            entry["e_error"] = None if np.isnan(last.e_error[i]) else float(last.e_error[i])
+        sensors[model.sensors[i]] = entry
+    steps = [{"index": s.index, "phase": s.phase, "levels": {
+        n: dict(zip(dict(model.lights)[n], v, strict=True)) for n, v in model.setting(s.levels)},
+        "power_w": float(model.power.power_w(s.levels / model.max_level)),
+        "heads_met": int(sum(1 for i, t in enumerate(model.targets)
+                             if t is not None and s.fit[i] <= 1.0))} for s in outcome.steps]
+    return {"run": outcome.run_id, "status": outcome.status, "converged": outcome.converged,
+            "virtual": virtual, "objective": request.objective,
+            "objective_means": LIGHTING_OBJECTIVES[request.objective],
+            "power_w": outcome.power_w, "levels": levels, "sensors": sensors, "steps": steps,
+            "model_step_ms": None if outcome.model_step_s is None
+            else 1000 * outcome.model_step_s, "reason": outcome.reason}
+
+
+def start(db, request: TargetsRequest, rig: RigConfig, *, lab_path=None, record_dir=None,
+          faults=None, progress=sys.stderr):
+    """A new tune of every luminaire to ``request``'s targets: the model step (refusing
+    infeasible targets) before any device opens."""
+    from rig.run.session import lab_config_for
+    from rig.tune.session import _opened_lab, start_tune_run
+
+    if not rig.meters:
+        raise InputError(f"{rig.source}: the rig has no [meter]; rig tune measures with it")
+    with Store.existing(db) as store:
+        store.require_runs(request.characterization)
+    model = lighting_model(db, request, rig)
+    tolerances = Tolerances(request.tolerance_de, request.tolerance_e)
+    started = time.perf_counter()
+    first = model_step(model, tolerances)
+    elapsed = time.perf_counter() - started
+    lab_config = lab_config_for(rig, lab_path)
+    with Store(db) as store, _opened_lab(rig, lab_config, record_dir, faults) as opened:
+        devices, lab, state = opened
+        run_id = start_tune_run(store, devices, rig, request, lab_config if lab else None,
+                                f"tune {request.label}")
+        with store.lock_run(run_id):
+            outcome = _run(store, run_id, request, model, devices, lab, first, elapsed,
+                           progress, rig)
+        state["ok"] = outcome.status == "completed"
+    return model, outcome
+
+
+def _run(store, run_id, request, model, devices, lab, first, elapsed, progress, rig):
+    from rig.tune.session import _wait
+
+    if progress is not None:
+        label = " on the VIRTUAL lab (simulated instruments)" if lab else ""
+        progress.write(f"run {run_id}: tune {request.label} at {model.where}, objective "
+                       f"{request.objective}{label}\n")
+    if lab is not None:
+        lab.begin_run(request.settle_s, request.warmup_s)
+    loop = LightingLoop(store, run_id, request, model, devices,
+                        sleep=lab.sleep if lab else _wait(rig),
+                        begin_step=lab.begin_step if lab else None, first=first,
+                        model_step_s=elapsed, progress=progress)
+    return loop.run()
+
+
+def resume(db, run_id: int, record, *, faults=None, progress=sys.stderr):
+    from rig.config.rigs import rig_from_toml
+    from rig.run.session import lab_config_for
+    from rig.tune.session import _opened_lab
+    from rig.tune.targets import targets_request_from_toml
+
+    request = targets_request_from_toml(record.campaign_toml, f"run {run_id} tune request")
+    rig = rig_from_toml(record.rig_toml, f"run {run_id} rig")
+    lab_config = lab_config_for(rig, lab_toml=record.lab_toml, source=f"run {run_id} virtual lab")
+    model = lighting_model(db, request, rig)
+    with Store(db) as store, store.lock_run(run_id):
+        store.resume_run(run_id)
+
+        def failed(error):
+            store.finish_run(run_id, "failed", f"devices could not be opened: {error}")
+
+        with _opened_lab(rig, lab_config, None, faults, on_open_error=failed) as opened:
+            devices, lab, state = opened
+            outcome = _run(store, run_id, request, model, devices, lab, None, None, progress,
+                           rig)
+            state["ok"] = outcome.status == "completed"
+    return model, outcome
