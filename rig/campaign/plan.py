@@ -42,6 +42,10 @@ class Step:
     levels: Levels
     repeat: int
     """Which reading of this pattern, 0..repeats-1; the repeats of a pattern are consecutive."""
+    setting: tuple[tuple[str, tuple[int, ...]], ...] | None = None
+    """The levels of every luminaire at this step (luminaire name, its levels in its
+    channel order); None for a one-luminaire rig, whose ``levels`` are the whole truth.
+    The store keeps it as JSON with the channels named (:func:`rig.store.settings.setting_json`)."""
 
 
 @dataclass(frozen=True)

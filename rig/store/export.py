@@ -1,9 +1,10 @@
 """Exporting a run's stream as parquet or CSV, with the run's provenance kept.
 
-Streams: ``meter`` and ``spectrometer`` (the frames of :mod:`rig.store.readers`;
-a spectrum adds one float64 column per wavelength, named by its value in nm,
-``"380"``, ``"380.5"``), and ``simulated``: the simulated XYZ of a grid run from
-a characterisation run, with the levels of each step. Every export has a
+Streams: ``meter``, ``spectrometer`` and ``tune`` (the frames of
+:mod:`rig.store.readers`: a meter reading's ``head``, every event's ``setting`` as its
+JSON text; a spectrum adds one float64 column per wavelength, named by its value in
+nm, ``"380"``, ``"380.5"``), and ``simulated``: the simulated XYZ of a grid run from
+a characterisation run, with the levels (and setting) of each step. Every export has a
 leading ``virtual`` column, so simulated data stays marked outside the store;
 parquet also keeps the run record (without the TOML texts) as schema metadata
 under ``spectral_rig.run``.
@@ -49,7 +50,8 @@ def _simulated(store: Store, run_id: int, char_run_id: int | None) -> pd.DataFra
     record = store.run(run_id)
     stream = "meter" if "meter" in record.streams else record.streams[0]
     steps = readers.stream_frame(store, run_id, stream).drop_duplicates("step_index")
-    frame = steps[["step_index", "kind", *LEVEL_COLUMNS]].merge(simulated, on="step_index")
+    frame = steps[["step_index", "kind", *LEVEL_COLUMNS, "setting"]].merge(simulated,
+                                                                          on="step_index")
     frame.insert(1, "characterization_run", char_run_id)
     return frame
 

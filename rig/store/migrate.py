@@ -29,6 +29,8 @@ from rig.store.schema import (
     ADDED_IN_2,
     METER_DATA_KEYS,
     SCHEMA_VERSION,
+    added_in_4_sql,
+    meter_rebuild_sql,
     migrations_sql,
     spectrometer_data_keys,
 )
@@ -82,7 +84,24 @@ def _to_3(execute: Callable[[str, tuple], Any], dialect: str) -> None:
         execute(statement, ())
 
 
-STEPS = {1: _to_2, 2: _to_3}
+def _to_4(execute: Callable[[str, tuple], Any], dialect: str) -> None:
+    """Every reading so far is of a rig's one head ('') with no setting (NULL): the
+    columns' defaults; descriptors are kept (head and setting are no data keys). On
+    SQLite the meter readings' table is rebuilt from its own definition as the store
+    holds it (:func:`rig.store.schema.meter_rebuild_sql`)."""
+    if dialect != "sqlite":
+        for statement in migrations_sql(dialect)[3]:
+            execute(statement, ())
+        return
+    for statement in added_in_4_sql(dialect):
+        execute(statement, ())
+    (create,) = execute("SELECT sql FROM sqlite_master WHERE type = 'table' AND "
+                        "name = 'meter_readings'", ()).fetchone()
+    for statement in meter_rebuild_sql(create):
+        execute(statement, ())
+
+
+STEPS = {1: _to_2, 2: _to_3, 3: _to_4}
 
 
 def _apply(execute: Callable[[str, tuple], Any], version: int, dialect: str) -> None:

@@ -46,9 +46,9 @@ from rig.errors import (
     StoreError,
     StoreUnavailableError,
 )
-from rig.store.schema import COLUMN_NAMES, SCHEMA_VERSION, STREAM_TABLES, schema_sql
+from rig.store.schema import COLUMN_NAMES, SCHEMA_VERSION, schema_sql
 from rig.store.spool import Spool
-from rig.store.store import StepLike, Store, check_schema_version, timestamp
+from rig.store.store import Event, StepLike, Store, check_schema_version, timestamp
 
 log = logging.getLogger(__name__)
 T = TypeVar("T")
@@ -336,25 +336,28 @@ class PostgresStore(Store):
         return Spool(self._uids[run_id])
 
     def _deliver(self, run_id: int) -> int:
-        """Store every event of the run's spool (idempotently), then empty it."""
+        """Store every event of the run's spool (idempotently) in one transaction, so the
+        heads of a step arrive together, then empty it."""
         spool = self._spool(run_id)
         entries = spool.entries()
-        for table, head, columns, values in entries:
-            self._insert_row(table, (run_id, *head[1:]), columns, values)
+        if entries:
+            with self._transaction():
+                for table, head, columns, values in entries:
+                    self._insert_row(table, (run_id, *head[1:]), columns, values)
         spool.clear()
         return len(entries)
 
     # -- the writes of a run ------------------------------------------------------------
 
-    def record_event(self, run_id: int, stream: str, step: StepLike, data: Any,
-                     measured_at: datetime | None = None) -> bool:
+    def record_events(self, run_id: int, stream: str, step: StepLike, events: Sequence[Event],
+                      measured_at: datetime | None = None, setting: Any = None) -> int:
         keys = self._descriptors.get((run_id, stream))
         if keys is None or run_id not in self._uids:  # not locked by this store: ask now
             keys = self._retrying(f"reading run {run_id}'s descriptor",
                                   lambda: self._recording_keys(run_id, stream))
             self._retrying(f"reading run {run_id}", lambda: self._run_uid(run_id))
-        columns, values = self._event_values(run_id, stream, keys, data, measured_at)
-        table, head = STREAM_TABLES[stream], self._event_head(run_id, step)
+        table, head, rows = self._event_rows(run_id, stream, step, keys, events, measured_at,
+                                             setting)
         spool = self._spool(run_id)
         if not spool.path.exists():  # else earlier readings wait there: keep their order
             try:
@@ -362,17 +365,17 @@ class PostgresStore(Store):
                     self._recording_keys(run_id, stream)  # the run is running
                     if run_id in self._locks:
                         self._running.add(run_id)
-                return self._insert_row(table, head, columns, values)
+                return self._insert_step(table, head, rows)
             except _ConnectionLost:
                 pass
-        spool.append(table, head, columns, values)
+        spool.append_events(table, head, rows)  # one line: the step's heads go together
         lost_at = time.monotonic()
         count = self._retrying(f"storing run {run_id}'s readings (kept in the spool "
                                f"{spool.path})", lambda: self._deliver(run_id))
         self._retrying(f"logging run {run_id}", lambda: Store.log(
             self, run_id, f"store connection lost for {time.monotonic() - lost_at:.1f} s; "
             f"{count} reading(s) kept in the local spool meanwhile, then stored"))
-        return True
+        return len(rows)
 
     def record_failure(self, run_id: int, step: StepLike, **kwargs: Any) -> None:
         self._retrying(f"recording a failure of run {run_id}",

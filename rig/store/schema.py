@@ -12,15 +12,18 @@ kept apart from the code that uses it.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from typing import Any
 
+from rig.errors import StoreError
 from sim.instruments.channels import CHANNELS
 
-SCHEMA_VERSION = 3
+SCHEMA_VERSION = 4
 """Version 2 added ``battery_low`` to meter readings and ``averages`` and ``saturated``
-to spectra; version 3 the runs' ``run_kind`` and the ``tune`` stream of ``rig tune``
-(see :data:`MIGRATIONS`)."""
+to spectra; version 3 the runs' ``run_kind`` and the ``tune`` stream of ``rig tune``;
+version 4 the meter readings' ``head`` and every event's ``setting`` (many luminaires,
+many meter heads) (see :data:`MIGRATIONS`)."""
 RUN_KINDS = ("campaign", "tune")
 """What a run is: a campaign's plan (``rig run``), or a closed loop (``rig tune``)."""
 STATUSES = ("running", "completed", "interrupted", "failed", "stopped")
@@ -150,6 +153,14 @@ _EVENT_HEAD = (
     *(Column(c, "integer", not_null=True) for c in LEVEL_COLUMNS),
 )
 _MEASURED_AT = Column("measured_at", "text", not_null=True)
+HEAD = Column("head", "text", not_null=True, default="''")
+"""The meter head that read (its name in the rig); '' is the one head of a one-head rig
+and of every reading stored before version 4."""
+SETTING = Column("setting", "text")
+"""The levels of every luminaire at the step, as JSON (:mod:`rig.store.settings`); NULL
+for a one-luminaire run (its levels are the whole truth) and before version 4."""
+HEADED_STREAMS = ("meter",)
+"""The streams whose events are one per meter head: several rows per step, keyed by head."""
 
 
 ADDED_IN_2 = {"meter": ("battery_low",), "spectrometer": ("averages", "saturated"),
@@ -167,8 +178,14 @@ def _event_table(stream: str) -> Table:
     # sync`); a new run's descriptor still requires them.
     columns = tuple(Column(c.name, c.type) if c.name in ADDED_IN_2[stream] else c
                     for c in event_columns(STREAM_DATA_KEYS[stream]))
-    return Table(STREAM_TABLES[stream], _EVENT_HEAD + columns + (_MEASURED_AT,),
-                 unique=(("run_id", "step_index", "repeat"),), checks=checks)
+    key: tuple[str, ...] = ("run_id", "step_index", "repeat")
+    head = _EVENT_HEAD
+    if stream in HEADED_STREAMS:  # the head after the step it read, as it keys the row
+        key += ("head",)
+        head = (*_EVENT_HEAD[:3], HEAD, *_EVENT_HEAD[3:])
+    # the setting last: where adding it to an older table puts it
+    return Table(STREAM_TABLES[stream], head + columns + (_MEASURED_AT, SETTING),
+                 unique=(key,), checks=checks)
 
 
 _RUN_KIND = Column("run_kind", "text", not_null=True, check=f"run_kind IN {RUN_KINDS}",
@@ -222,6 +239,9 @@ TABLES = (
 )
 TABLE_NAMES = tuple(t.name for t in TABLES)
 TABLES_BY_NAME = {t.name: t for t in TABLES}
+EVENT_KEYS = {table: TABLES_BY_NAME[table].unique[0] for table in STREAM_TABLES.values()}
+"""Per event table: the columns that key an event (one row per step and repeat, and per
+head for the meter's)."""
 COLUMN_NAMES = {c.name.lower(): c.name for t in TABLES for c in t.columns}
 """Lower-case column name -> its spelling in the schema (``x`` -> ``X``)."""
 
@@ -292,14 +312,70 @@ def migrations_sql(dialect: str = "sqlite") -> dict[int, list[str]]:
         # 3: the run's kind, the tune stream's table, and descriptors that accept the
         # stream: a column's CHECK cannot be altered in SQLite, so the table is rebuilt
         2: [add_column_sql("runs", _RUN_KIND, dialect),
-            table_sql(TABLES_BY_NAME["tune_steps"], dialect),
+            table_sql(_before_4(TABLES_BY_NAME["tune_steps"]), dialect),
             table_sql(Table("descriptors_v3", _DESCRIPTORS.columns,
                             primary_key=_DESCRIPTORS.primary_key), dialect),
             "INSERT INTO descriptors_v3 (run_id, stream, data_keys, created_at) "
             "SELECT run_id, stream, data_keys, created_at FROM descriptors",
             "DROP TABLE descriptors",
             "ALTER TABLE descriptors_v3 RENAME TO descriptors"],
+        3: _to_4_sql(dialect),
     }
+
+
+def _before_4(table: Table) -> Table:
+    """An event table as versions before 4 created it: without the setting."""
+    return Table(table.name, tuple(c for c in table.columns if c != SETTING),
+                 unique=table.unique, checks=table.checks)
+
+
+def added_in_4_sql(dialect: str) -> list[str]:
+    """The columns of version 4, added: the meter readings' ``head`` (every row so far
+    read by a rig's one head: '') and every event's ``setting`` (NULL)."""
+    return [add_column_sql("meter_readings", HEAD, dialect),
+            *(add_column_sql(STREAM_TABLES[s], SETTING, dialect) for s in STREAMS)]
+
+
+def _to_4_sql(dialect: str) -> list[str]:
+    """4: the meter readings' ``head`` (in their key) and every event's ``setting``."""
+    added = added_in_4_sql(dialect)
+    if dialect == "postgresql":  # the key altered in place, so the grants on the table stay
+        return [*added,
+                # the name PostgreSQL gave the key of version 1's CREATE TABLE
+                "ALTER TABLE meter_readings DROP CONSTRAINT "
+                "meter_readings_run_id_step_index_repeat_key",
+                "ALTER TABLE meter_readings ADD UNIQUE "
+                f"({', '.join(EVENT_KEYS['meter_readings'])})"]
+    # as versions 2 and 3 created the table, the columns of 4 added at its end
+    table = TABLES_BY_NAME["meter_readings"]
+    before = Table(table.name, (*(c for c in table.columns if c not in (HEAD, SETTING)),
+                                HEAD, SETTING), unique=(EVENT_KEYS[table.name][:-1],))
+    return [*added, *meter_rebuild_sql(table_sql(before, dialect))]
+
+
+_OLD_KEY = re.compile(r"UNIQUE\s*\(\s*run_id\s*,\s*step_index\s*,\s*repeat\s*\)",
+                      re.IGNORECASE)
+_CREATE = re.compile(r"^\s*CREATE\s+TABLE\s+\"?meter_readings\"?\s*\(", re.IGNORECASE)
+
+
+def meter_rebuild_sql(create_sql: str) -> list[str]:
+    """SQLite statements that give the table ``meter_readings`` the key of version 4,
+    (run_id, step_index, repeat, head): SQLite cannot alter a table's UNIQUE, so the table
+    is made again from its own definition (``create_sql``, as ``sqlite_master`` holds it,
+    the columns of 4 added), the key alone changed, and every row copied, as it is.
+
+    Its own definition, not this code's: a store upgraded from version 1 keeps version
+    1's columns (nullable values), and each of its rows must fit the new table."""
+    rebuilt, keys = _OLD_KEY.subn(f"UNIQUE ({', '.join(EVENT_KEYS['meter_readings'])})",
+                                  create_sql)
+    rebuilt, names = _CREATE.subn("CREATE TABLE meter_readings_v4 (", rebuilt)
+    if (keys, names) != (1, 1):
+        raise StoreError("damaged store: the table meter_readings is not as schema 3 made "
+                         f"it (its definition: {' '.join(create_sql.split())[:300]})")
+    return [rebuilt,
+            "INSERT INTO meter_readings_v4 SELECT * FROM meter_readings ORDER BY rowid",
+            "DROP TABLE meter_readings",
+            "ALTER TABLE meter_readings_v4 RENAME TO meter_readings"]
 
 
 MIGRATIONS = migrations_sql("sqlite")

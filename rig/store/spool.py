@@ -6,9 +6,12 @@ so a runner killed during the outage loses nothing it measured: the next
 ``rig resume`` of the run on this machine delivers the spool first. A spool
 is one file per run, named by the run's UUID, in :func:`spool_dir`.
 
-Delivering is idempotent: a reading is keyed by (run, step index, repeat) in
-the store, so one whose commit reached the server before the connection
-dropped is not stored twice.
+Delivering is idempotent: a reading is keyed by (run, step index, repeat, and
+head for a meter reading) in the store, so one whose commit reached the server
+before the connection dropped is not stored twice. The readings of several
+meter heads at one step are one line (:meth:`Spool.append_events`), so a torn
+line drops the whole step, never some of its heads, and the spool is delivered
+in one transaction.
 """
 
 from __future__ import annotations
@@ -54,8 +57,22 @@ class Spool:
 
     def append(self, table: str, head: tuple, columns: list[str], values: tuple) -> None:
         """Keep one event (``head``: run_id, step_index, repeat, kind, levels), durably."""
-        entry = {"uid": self.uid, "table": table, "head": list(head), "columns": columns,
-                 "values": [_encode(v) for v in values]}
+        self._write({"uid": self.uid, "table": table, "head": list(head), "columns": columns,
+                     "values": [_encode(v) for v in values]})
+
+    def append_events(self, table: str, head: tuple,
+                      rows: list[tuple[list[str], tuple]]) -> None:
+        """Keep the events of one step (``rows``: (columns, values) each, e.g. one per
+        meter head) durably, as one line: all of them, or, torn, none."""
+        if len(rows) == 1:
+            self.append(table, head, *rows[0])
+            return
+        self._write({"uid": self.uid, "table": table, "head": list(head),
+                     "events": [{"columns": list(columns),
+                                 "values": [_encode(v) for v in values]}
+                                for columns, values in rows]})
+
+    def _write(self, entry: dict) -> None:
         line = json.dumps(entry, allow_nan=False) + "\n"
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True, mode=0o700)
@@ -71,8 +88,9 @@ class Spool:
                              f"set {SPOOL_ENV} to a writable local folder") from None
 
     def entries(self) -> list[tuple[str, tuple, list[str], tuple]]:
-        """(table, head, columns, values) of each event kept. A last line cut short (the
-        process died while writing it) is the reading in flight, never acknowledged."""
+        """(table, head, columns, values) of each event kept (a line of several events gives
+        each). A last line cut short (the process died while writing it) is the reading in
+        flight, never acknowledged."""
         try:
             lines = self.path.read_text(encoding="utf-8").splitlines()
         except FileNotFoundError:
@@ -83,8 +101,9 @@ class Spool:
         for number, line in enumerate(lines, 1):
             try:
                 entry = json.loads(line)
-                found.append((entry["table"], tuple(entry["head"]), list(entry["columns"]),
-                              tuple(_decode(v) for v in entry["values"])))
+                events = entry["events"] if "events" in entry else [entry]
+                found += [(entry["table"], tuple(entry["head"]), list(event["columns"]),
+                           tuple(_decode(v) for v in event["values"])) for event in events]
             except (ValueError, KeyError, TypeError) as error:
                 if number == len(lines):
                     break

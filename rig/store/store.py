@@ -3,9 +3,11 @@
 Tables follow the start / descriptor / event / stop document model: a row of
 ``runs`` is the start (and, once finished, the stop) of a run; ``descriptors``
 say what each stream's data keys hold (dtype, shape, units); each row of
-``meter_readings`` or ``spectra`` is one event, written by
-:meth:`Store.record_event` after checking its data against the stream's
-descriptor; ``failures``, ``run_log`` and ``simulated_xyz`` hang off runs. The
+``meter_readings`` (one per meter head), ``spectra`` or ``tune_steps`` is one
+event, written by :meth:`Store.record_event` (a step's heads together:
+:meth:`Store.record_events`) after checking its data against the stream's
+descriptor, with the step's ``setting`` (every luminaire's levels,
+:mod:`rig.store.settings`); ``failures``, ``run_log`` and ``simulated_xyz`` hang off runs. The
 schema is in :mod:`rig.store.schema`; column by column, with units, in
 ``docs/storage.md``. Tables as pandas frames: :mod:`rig.store.readers` (this
 module imports no pandas, so the runner's path stays light).
@@ -21,9 +23,12 @@ Durability: one transaction per event, committed (and, on SQLite with WAL and
 to disk) before the record call returns. A ``kill -9`` loses at most the
 measurement in flight, and a power cut loses nothing that was committed.
 
-Recording a step again (same run, step index, repeat) is a no-op that
-returns ``False``, so a resumed run may re-record freely; it is an error if
-the stored row has other levels or kind, since then the plan has changed.
+Recording a step again (same run, step index, repeat, and head for a meter
+reading) is a no-op that returns ``False``, so a resumed run may re-record
+freely; it is an error if the stored row has another kind, other levels or
+another setting, since then the plan has changed. The readings of several meter
+heads at one step are written together (:meth:`Store.record_events`), in one
+transaction.
 
 Opening never writes into a file or database that is not a spectral-rig store:
 a file that is not SQLite, a foreign SQLite file or database, an empty file, a
@@ -51,7 +56,9 @@ from rig.errors import NotAStoreError, StoreError, UnknownRunError
 from rig.store.schema import (
     BLOB_DTYPES,
     BUSY_TIMEOUT_S,
+    EVENT_KEYS,
     FINAL_STATUSES,
+    HEADED_STREAMS,
     KINDS,
     LEVEL_COLUMNS,
     RUN_KINDS,
@@ -63,8 +70,9 @@ from rig.store.schema import (
     event_columns,
     spectrometer_data_keys,
 )
+from rig.store.settings import setting_text
 
-__all__ = ["BUSY_TIMEOUT_S", "RunRecord", "StepLike", "Store", "encode_event",
+__all__ = ["BUSY_TIMEOUT_S", "Event", "RunRecord", "StepLike", "Store", "encode_event",
            "check_schema_version", "is_server_target", "timestamp"]
 
 
@@ -73,12 +81,18 @@ MAX_RUN_ID = 2**63 - 1
 
 
 class StepLike(Protocol):
-    """What the store needs of a step; :class:`rig.campaign.plan.Step` is one."""
+    """What the store needs of a step; :class:`rig.campaign.plan.Step` is one. A step may
+    also carry a ``setting`` (see :meth:`Store.record_events`)."""
 
     index: int
     kind: str
     levels: tuple[int, int, int, int]
     repeat: int
+
+
+Event = tuple[str, Mapping[str, Any]]
+"""(head, data) of one event: the meter head that read ('' for a rig's one head, and for
+every stream but the meter's), and the data its descriptor describes."""
 
 
 @dataclass(frozen=True)
@@ -288,17 +302,78 @@ class Store:
     # -- events -------------------------------------------------------------------------
 
     def record_event(self, run_id: int, stream: str, step: StepLike, data: Mapping[str, Any],
-                     measured_at: datetime | None = None) -> bool:
+                     measured_at: datetime | None = None, *, head: str = "",
+                     setting: str | Mapping[str, Mapping[str, int]] | None = None) -> bool:
         """Store one event of ``stream``, committed before return.
 
         ``data`` must hold exactly the keys of the stream's descriptor, each of its dtype
         (and shape, for arrays); anything else is a :class:`StoreError` naming the key.
-        Returns ``False``, writing nothing, when the store already held this (run, step
-        index, repeat).
+        ``head`` names the meter head that read ('' for a rig's one head); ``setting`` as
+        in :meth:`record_events`. Returns ``False``, writing nothing, when the store
+        already held this (run, step index, repeat, head).
+        """
+        return self.record_events(run_id, stream, step, [(head, data)], measured_at,
+                                  setting) == 1
+
+    def record_events(self, run_id: int, stream: str, step: StepLike, events: Sequence[Event],
+                      measured_at: datetime | None = None,
+                      setting: str | Mapping[str, Mapping[str, int]] | None = None) -> int:
+        """Store the events of one step, one per meter head (``events``: (head, data), heads
+        distinct), in one transaction: all are stored, or, when one is refused, none.
+        Returns how many were new (a head already stored at the step is kept as it was).
+
+        ``setting`` is the levels of every luminaire at the step: its stored text
+        (:func:`rig.store.settings.encode_setting`) or the mapping luminaire -> {channel:
+        level}; left out (None), the step's own ``setting`` is taken when it is such a text
+        or mapping, and NULL stored when the step has none (a one-luminaire run). A
+        :class:`rig.campaign.plan.Step`'s setting holds level tuples without the channel
+        names: give it as ``setting=setting_json(step.setting, channels_of)``.
         """
         keys = self._recording_keys(run_id, stream)
-        columns, values = self._event_values(run_id, stream, keys, data, measured_at)
-        return self._insert_event(STREAM_TABLES[stream], run_id, step, columns, values)
+        table, head, rows = self._event_rows(run_id, stream, step, keys, events, measured_at,
+                                             setting)
+        return self._insert_step(table, head, rows)
+
+    def _insert_step(self, table: str, head: tuple, rows: list[tuple[list[str], tuple]]
+                     ) -> int:
+        """Insert a step's event rows in one transaction; how many were new."""
+        if len(rows) == 1:  # one statement in autocommit mode: its own transaction
+            return int(self._insert_row(table, head, *rows[0]))
+        with self._transaction():
+            return sum(self._insert_row(table, head, columns, values)
+                       for columns, values in rows)
+
+    def _event_rows(self, run_id: int, stream: str, step: StepLike,
+                    keys: Mapping[str, dict[str, Any]], events: Sequence[Event],
+                    measured_at: datetime | None, setting: Any
+                    ) -> tuple[str, tuple, list[tuple[list[str], tuple]]]:
+        """(table, event head, (columns, values) per event) of one step's events, every
+        event checked before any is written."""
+        where = f"{self.path}: run {run_id} {stream} event"
+        head = self._event_head(run_id, step)
+        text = _step_setting(step, setting, f"{where} at step {step.index}")
+        if isinstance(events, Mapping) or not events:
+            raise StoreError(f"{where}s at step {step.index}: expected a non-empty list of "
+                             "(head, data)")
+        heads = [event[0] if isinstance(event, tuple | list) and len(event) == 2 else None
+                 for event in events]
+        for name in heads:
+            if not isinstance(name, str):
+                raise StoreError(f"{where}s at step {step.index}: each event is (head, "
+                                 f"data) with head a string; got head {name!r}")
+        if stream not in HEADED_STREAMS and any(heads):
+            raise StoreError(f"{where}: head {next(h for h in heads if h)!r}: only the "
+                             f"{', '.join(HEADED_STREAMS)} stream has heads; give ''")
+        twice = sorted({h for h in heads if heads.count(h) > 1})
+        if twice:
+            raise StoreError(f"{where}s at step {step.index}: head(s) "
+                             f"{', '.join(map(repr, twice))} given twice; one event per head")
+        rows = []
+        for name, (_, data) in zip(heads, events, strict=True):
+            columns, values = self._event_values(run_id, stream, keys, data, measured_at)
+            extra = {"head": name} if stream in HEADED_STREAMS else {}
+            rows.append(([*columns, *extra, "setting"], (*values, *extra.values(), text)))
+        return STREAM_TABLES[stream], head, rows
 
     def _event_values(self, run_id: int, stream: str, keys: Mapping[str, dict[str, Any]],
                       data: Mapping[str, Any], measured_at: datetime | None
@@ -467,10 +542,6 @@ class Store:
             self._descriptors[(run_id, stream)] = descriptor
         return self._descriptors[(run_id, stream)]
 
-    def _insert_event(self, table: str, run_id: int, step: StepLike, columns: list[str],
-                      values: tuple) -> bool:
-        return self._insert_row(table, self._event_head(run_id, step), columns, values)
-
     @staticmethod
     def _event_head(run_id: int, step: StepLike) -> tuple:
         """(run_id, step_index, repeat, kind, level_R, level_G, level_B, level_Y)."""
@@ -482,25 +553,36 @@ class Store:
         return (run_id, int(step.index), int(step.repeat), step.kind, *levels)
 
     def _insert_row(self, table: str, head: tuple, columns: list[str], values: tuple) -> bool:
-        """Insert one event row; False (nothing written) when its step is stored already."""
+        """Insert one event row; False (nothing written) when its step (and head) is stored
+        already. ``columns`` may lack those that a spool entry written before schema 4
+        lacks (``head``, ``setting``): they take their defaults."""
         marks = ", ".join("?" * (len(head) + len(values)))
-        # One statement in autocommit mode: one transaction, committed on return.
+        key = EVENT_KEYS[table]
         inserted = self._execute(
             f"INSERT INTO {table} (run_id, step_index, repeat, kind, "
             f"{', '.join(LEVEL_COLUMNS)}, {', '.join(columns)}) VALUES ({marks}) "
-            "ON CONFLICT (run_id, step_index, repeat) DO NOTHING", head + values).rowcount
+            f"ON CONFLICT ({', '.join(key)}) DO NOTHING", head + values).rowcount
         if inserted:
             return True
         run_id, index, repeat, kind, *levels = head
+        row = dict(zip(columns, values, strict=True))
+        extra = {name: row.get(name, "") for name in key[3:]}  # the head: '' by default
+        compared = ["kind", *LEVEL_COLUMNS, *(["setting"] if "setting" in row else [])]
         stored = self._execute(
-            f"SELECT kind, {', '.join(LEVEL_COLUMNS)} FROM {table} WHERE run_id = ? "
-            "AND step_index = ? AND repeat = ?", (run_id, index, repeat)).fetchone()
-        if tuple(stored) != (kind, *levels):
+            f"SELECT {', '.join(compared)} FROM {table} WHERE run_id = ? AND step_index = ? "
+            "AND repeat = ?" + "".join(f" AND {name} = ?" for name in extra),
+            (run_id, index, repeat, *extra.values())).fetchone()
+        given = (kind, *levels, *([row["setting"]] if "setting" in row else []))
+        if tuple(stored) != given:
+            at = "".join(f" {name} {value!r}" for name, value in extra.items() if value)
+            n = 1 + len(LEVEL_COLUMNS)
+            setting = (f" (setting {stored[n]}, now {given[n]})"
+                       if len(given) > n and stored[n] != given[n] else "")
             raise StoreError(
-                f"{self.path}: run {run_id} step {index} repeat {repeat} is stored as "
-                f"{stored[0]} {tuple(stored[1:])}, now given as {kind} {tuple(levels)}: the plan "
-                "has changed since the run started; resume from the campaign text in the run "
-                "record")
+                f"{self.path}: run {run_id} step {index} repeat {repeat}{at} is stored as "
+                f"{stored[0]} {tuple(stored[1:n])}, now given as {kind} {tuple(levels)}"
+                f"{setting}: the plan has changed since the run started; resume from the "
+                "campaign text in the run record")
         return False
 
     def _require_runs(self, *run_ids: int) -> None:
@@ -509,6 +591,19 @@ class Store:
             if run_id not in ids:
                 raise UnknownRunError(f"{self.path}: no run {run_id} (runs here: "
                                       f"{', '.join(map(str, ids)) or 'none'})")
+
+
+def _step_setting(step: StepLike, setting: Any, where: str) -> str | None:
+    """The stored text of a step's setting: ``setting`` when given, else the step's own
+    when it is a text or a mapping; None (NULL) when neither has one."""
+    if setting is None:
+        setting = getattr(step, "setting", None)
+        if setting is not None and not isinstance(setting, str | Mapping):
+            luminaires = ", ".join(str(item[0]) for item in setting)
+            raise StoreError(f"{where}: the step's setting ({luminaires}) holds levels "
+                             "without their channel names; pass setting=setting_json("
+                             "step.setting, channels_of) (rig.store.settings)")
+    return setting_text(setting, f"{where}: setting")
 
 
 # -- checking and encoding an event against its descriptor ------------------------------

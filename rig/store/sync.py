@@ -8,8 +8,10 @@ was):
 
 - the run's record: status, stop time and reason follow the source (a run resumed and
   finished on the rig after a sync shows so after the next);
-- its events (meter readings, spectra): those whose (step index, repeat) the target
-  lacks; a second sync copies nothing, a run resumed on the rig adds only its new rows;
+- its events (meter readings, spectra, tune steps), every column (a meter reading's
+  head, every event's setting): those whose key (step index, repeat, and head for a
+  meter reading) the target lacks; a second sync copies nothing, a run resumed on the
+  rig adds only its new rows;
 - its failures and log lines: those past the ones already copied (both only grow).
 
 Simulated XYZ are not copied: they follow from the measurements; run ``rig simulate``
@@ -20,7 +22,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from rig.store.schema import STREAM_TABLES, TABLES_BY_NAME, Table
+from rig.store.schema import EVENT_KEYS, STREAM_TABLES, TABLES_BY_NAME, Table
 from rig.store.store import Store
 
 
@@ -98,13 +100,15 @@ def _copy_run(source: Store, target: Store, run_id: int) -> SyncedRun:
 
 def _copy_events(source: Store, target: Store, table: Table, run_id: int,
                  target_id: int) -> int:
+    key = EVENT_KEYS[table.name][1:]  # an event's key in its run
     have = {tuple(r) for r in target._execute(
-        f"SELECT step_index, repeat FROM {table.name} WHERE run_id = ?", (target_id,))}
+        f"SELECT {', '.join(key)} FROM {table.name} WHERE run_id = ?", (target_id,))}
     columns = _columns(table, without=("run_id",))
+    at = [columns.index(name) for name in key]
     _, rows = source.rows(f"SELECT {', '.join(columns)} FROM {table.name} WHERE run_id = ? "
-                          "ORDER BY step_index, repeat", (run_id,))
+                          f"ORDER BY {', '.join(key)}", (run_id,))
     new = [(target_id, *_as_stored(table, columns, row)) for row in rows
-           if (row[0], row[1]) not in have]
+           if tuple(row[i] for i in at) not in have]
     _insert_rows(target, table.name, columns, new)
     return len(new)
 

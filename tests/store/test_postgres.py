@@ -148,13 +148,17 @@ def test_the_run_lock_is_the_server_s_and_goes_with_the_connection(pg_url):
 
 
 def test_a_store_of_schema_1_is_refused_until_upgraded(pg_url, rig, tmp_path):
-    # schema 1 on the server: the v1 fixture, upgraded and synced, then what 2 and 3 added
-    # taken away again
+    # schema 1 on the server: the v1 fixture, upgraded and synced, then what 2, 3 and 4
+    # added taken away again
     v1 = tmp_path / "v1.sqlite"
     shutil.copy(ROOT / "fixtures" / "stores" / "schema-v1.sqlite", v1)
     assert rig("store", "upgrade", "--db", v1)[0] == 0
     assert rig("sync", "--from", v1, "--to", pg_url)[0] == 0
-    for statement in ("ALTER TABLE meter_readings DROP COLUMN battery_low",
+    for statement in (*(f"ALTER TABLE {table} DROP COLUMN setting"
+                        for table in ("meter_readings", "spectra", "tune_steps")),
+                      "ALTER TABLE meter_readings DROP COLUMN head",  # and the key with it
+                      "ALTER TABLE meter_readings ADD UNIQUE (run_id, step_index, repeat)",
+                      "ALTER TABLE meter_readings DROP COLUMN battery_low",
                       "ALTER TABLE spectra DROP COLUMN averages",
                       "ALTER TABLE spectra DROP COLUMN saturated", "DROP TABLE migrations",
                       "ALTER TABLE runs DROP COLUMN run_kind", "DROP TABLE tune_steps",
@@ -163,14 +167,14 @@ def test_a_store_of_schema_1_is_refused_until_upgraded(pg_url, rig, tmp_path):
     status, _, err = rig("runs", "--db", pg_url)
     assert status == 2 and f"rig store upgrade --db {pg_url}" in err
     status, out, err = rig("store", "upgrade", "--db", pg_url)
-    assert status == 0 and "from schema version 1 to 3 in one transaction" in out, err
+    assert status == 0 and "from schema version 1 to 4 in one transaction" in out, err
     with Store(pg_url) as store, Store(v1) as local:
         assert meter_frame(store, 2).drop(columns="battery_low").equals(
             meter_frame(local, 2).drop(columns="battery_low"))
         assert meter_frame(store, 2)["battery_low"].isna().all()
         assert store.descriptors(2)["meter"]["battery_low"]["nullable"] is True
-        assert store.rows("SELECT from_version, to_version FROM migrations")[1] == [(1, 2),
-                                                                                 (2, 3)]
+        assert store.rows("SELECT from_version, to_version FROM migrations")[1] == [
+            (1, 2), (2, 3), (3, 4)]
         assert {r.run_kind for r in store.runs()} == {"campaign"}
         run_id = new_run(store)
         assert store.record_event(run_id, "meter", Step(0, "pattern", (1, 1, 1, 1), 0),
@@ -248,3 +252,45 @@ def test_a_locked_run_stopped_by_its_holder_takes_no_more_readings(pg_url):
             assert store.record_event(run_id, "meter", Step(1, "pattern", (1, 1, 1, 1), 0),
                                       meter_data())
         assert store.done_steps(run_id) == {(0, 0), (1, 0)}
+
+
+def test_a_store_of_schema_3_upgrades_in_place_keeping_rows_and_grants(pg_server, pg_url,
+                                                                       rig, tmp_path):
+    # schema 3 on the server: the v3 fixture, upgraded and synced, then what 4 added taken
+    # away again, as the tables' owner grants a rig's role on them
+    from rig.store.readers import heads_frame, stream_frame
+
+    v3 = tmp_path / "v3.sqlite"
+    shutil.copy(ROOT / "fixtures" / "stores" / "schema-v3.sqlite", v3)
+    assert rig("store", "upgrade", "--db", v3)[0] == 0
+    assert rig("sync", "--from", v3, "--to", pg_url)[0] == 0
+    for statement in (*(f"ALTER TABLE {table} DROP COLUMN setting"
+                        for table in ("meter_readings", "spectra", "tune_steps")),
+                      "ALTER TABLE meter_readings DROP COLUMN head",
+                      "ALTER TABLE meter_readings ADD UNIQUE (run_id, step_index, repeat)",
+                      "UPDATE schema_version SET version = 3"):
+        execute(pg_url, statement)
+    role = f"writer_{re.search(r'/(test_[0-9]+)[?]', pg_url)[1]}"
+    pg_server.execute(f"CREATE ROLE {role} NOLOGIN")
+    execute(pg_url, f"GRANT INSERT, SELECT ON meter_readings, spectra TO {role}")
+    status, out, err = rig("store", "upgrade", "--db", pg_url)
+    assert status == 0 and "from schema version 3 to 4 in one transaction" in out, err
+    with Store(pg_url) as store, Store(v3) as local:
+        for run in (1, 2, 3):
+            for stream in store.run(run).streams:
+                pd.testing.assert_frame_equal(stream_frame(store, run, stream),
+                                              stream_frame(local, run, stream))
+        assert store.rows("SELECT from_version, to_version FROM migrations")[1][-1] == (3, 4)
+        run_id = new_run(store)
+        step = Step(0, "pattern", (1, 1, 1, 1), 0)
+        assert store.record_events(run_id, "meter", step, [("a", meter_data()),
+                                                           ("b", meter_data())],
+                                   setting={"L1": {"W": 3}}) == 2
+        assert heads_frame(store, run_id)["L1.W"].tolist() == [3, 3]
+    assert execute(pg_url, f"SELECT has_table_privilege('{role}', 'meter_readings', 'INSERT'),"
+                           f" has_table_privilege('{role}', 'spectra', 'INSERT')") == [
+        (True, True)]
+    key = execute(pg_url, "SELECT pg_get_constraintdef(oid) FROM pg_constraint WHERE conrelid "
+                          "= 'meter_readings'::regclass AND contype = 'u'")
+    assert key == [("UNIQUE (run_id, step_index, repeat, head)",)]
+    assert "nothing to do" in rig("store", "upgrade", "--db", pg_url)[1]

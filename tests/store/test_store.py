@@ -101,13 +101,15 @@ def test_meter_export_round_trips_through_csv_and_parquet(db, tmp_path):
         csv_path = export_run(store, run_id, tmp_path / "m.csv", "csv")
         parquet_path = export_run(store, run_id, tmp_path / "m.parquet")
     expected.insert(0, "virtual", True)
-    text = {"kind": object, "error_code": object, "raw_frames": object}  # pandas 3 reads str
+    text = {"kind": object, "error_code": object, "raw_frames": object,  # pandas 3 reads str
+            "head": object, "setting": object}
     back = pd.read_parquet(parquet_path).astype(text)
     pd.testing.assert_frame_equal(back, expected)
     assert b"CL-200A" in pq.read_schema(parquet_path).metadata[b"spectral_rig.run"]
     back = pd.read_csv(csv_path, dtype=text)
     back["measured_at"] = pd.to_datetime(back["measured_at"], utc=True)
-    expected["raw_frames"] = expected["raw_frames"].replace("", np.nan)
+    for column in ("raw_frames", "head", "setting"):  # CSV has no empty string nor None
+        expected[column] = expected[column].replace({"": np.nan, None: np.nan})
     for flag in ("low_luminance", "battery_low"):
         expected[flag] = expected[flag].astype(bool)
     pd.testing.assert_frame_equal(back, expected, check_dtype=False, check_exact=True)
