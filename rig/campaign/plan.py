@@ -43,8 +43,9 @@ class Step:
     repeat: int
     """Which reading of this pattern, 0..repeats-1; the repeats of a pattern are consecutive."""
     setting: tuple[tuple[str, tuple[int, ...]], ...] | None = None
-    """Every luminaire's levels (name, levels in its channel order) on a rig of several;
-    None on a one-luminaire rig, where ``levels`` is the whole truth."""
+    """The levels of every luminaire at this step (luminaire name, its levels in its
+    channel order); None for a one-luminaire rig, whose ``levels`` are the whole truth.
+    The store keeps it as JSON with the channels named (:func:`rig.store.settings.setting_json`)."""
 
 
 @dataclass(frozen=True)
