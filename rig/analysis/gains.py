@@ -177,17 +177,19 @@ def compare_gains(db, run_id: int, characterization: int, scene_path=None,
     (``scene_path`` or the rig's ``scene``) from characterisation run ``characterization``."""
     from pathlib import Path
 
+    from sim.render.fixtures import FixtureSynthesis
+
     from rig.analysis.rendering import (
         luminaire_channels_from_store,
         scene_fixture_models,
         solved_transport,
     )
+    from rig.config.rig_scene import check_rig_scene
+    from rig.config.rig_scene import scene_path as rig_scene_path
     from rig.config.rigs import rig_from_toml
     from rig.config.scenes import load_scene
-    from rig.config.rig_scene import check_rig_scene, scene_path as rig_scene_path
     from rig.store.store import Store
     from sim.render import transport_settings
-    from sim.render.fixtures import FixtureSynthesis
 
     with Store.existing(db, read_only=True) as store:
         record = store.run(run_id)

@@ -6,7 +6,7 @@ import numpy as np
 import pandas as pd
 
 from rig.analysis.comparison import compare_run
-from rig.commands import DB_HELP, RUN_ID, add_command
+from rig.commands import DB_HELP, RUN_ID, add_command, whole_number
 from rig.errors import InputError
 from rig.io.json_output import print_json
 from rig.io.output import check_output_path
@@ -41,6 +41,17 @@ def register(subparsers) -> None:
         help="use XYZ as given against a white of luminance YN (same unit): brightness counts",
     )
     parser.add_argument("--out", metavar="PER_PATTERN.csv", help="write per-pattern ΔE here")
+    gains = parser.add_argument_group(
+        "gains", "--gains: a gains run's measured illumination-gain matrix against the one "
+        "simulated in the rig's room (docs/intelligent-lighting.md)")
+    gains.add_argument("--gains", action="store_true",
+                       help="compare the gains run --run with the simulated gains")
+    gains.add_argument("--scene", metavar="SCENE.toml",
+                       help="the room (default: the scene the run's rig names)")
+    gains.add_argument("--quality", choices=("draft", "normal", "high"), default="normal",
+                       help="the room's transport quality (default normal)")
+    gains.add_argument("--worst", type=whole_number(1, 10000), default=10, metavar="N",
+                       help="entries listed as the worst (default 10)")
     parser.set_defaults(func=run)
 
 
@@ -72,7 +83,47 @@ def compared(args):
     return names, found.comparison, extra
 
 
+def run_gains(args) -> int:
+    from rig.analysis.gains import compare_gains
+
+    if args.db is None or args.run is None or args.characterization is None or args.a:
+        raise InputError("--gains: give --db DB --run GAINS_RUN --characterization CHAR_RUN "
+                         "(and no CSV files)")
+    found = compare_gains(args.db, args.run, args.characterization, args.scene, args.quality)
+    if args.out:
+        check_output_path(args.out)
+        write_csv(pd.DataFrame([e.as_json() for e in found.entries]), args.out)
+    if args.json:
+        print_json(found.as_json())
+        return 0
+    print(format_gains(found, args.worst))
+    return 0
+
+
+def format_gains(found, worst: int) -> str:
+    s = found.summary()
+    label = " (VIRTUAL: simulated instruments)" if found.measured.virtual else ""
+    lines = [f"gains run {found.measured.run_id} ({found.measured.measured_by}){label} against "
+             f"the room {found.scene_name} simulated from {found.channels_label}",
+             f"{s['entries']} entries (luminaire x channel x level x sensor, the dark's light "
+             f"subtracted): |error| mean {100 * s['error_abs_mean']:.2f} %, max "
+             f"{100 * s['error_abs_max']:.2f} %, {s['within_1_percent']} within 1 %; Δu'v' mean "
+             f"{s['delta_uv_mean']:.4f}, max {s['delta_uv_max']:.4f}", "",
+             "worst entries (simulated against measured):",
+             "  luminaire channel level  sensor        measured lx  simulated lx    error  "
+             "Δu'v'   interreflected"]
+    for e in found.worst(worst):
+        lines.append(f"  {e.luminaire:<9} {e.channel:<7} {e.level:>5}  {e.sensor:<12} "
+                     f"{e.measured_lx:>11.3f}  {e.simulated_lx:>12.3f} {100 * e.error:>+7.2f} % "
+                     f"{e.delta_uv:.4f}   {100 * e.indirect_share:5.1f} %")
+    if found.findings:
+        lines += ["", "what the errors point to:"] + [f"  - {f}" for f in found.findings]
+    return "\n".join(lines)
+
+
 def run(args) -> int:
+    if args.gains:
+        return run_gains(args)
     if args.absolute_white is not None and not 0 < args.absolute_white < float("inf"):
         raise InputError(f"--absolute-white {args.absolute_white}: must be a positive, "
                          "finite luminance")

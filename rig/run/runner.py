@@ -25,7 +25,7 @@ from drivers.errors import DriverError, ReplayMismatch
 from rig.campaign.plan import Campaign, Step
 from rig.run.devices import Devices
 from rig.run.events import EVENT_DATA
-from rig.store.settings import encode_setting
+from rig.store.settings import setting_json
 from rig.store.store import Store
 
 log = logging.getLogger(__name__)
@@ -176,7 +176,7 @@ class Runner:
             return
         self._set_setting(step.setting, "set levels")
         self.sleep(self.campaign.settle_s)
-        setting = setting_text(self.campaign.lights, step.setting)
+        setting = setting_json(step.setting, dict(self.campaign.lights))
         for instrument in self.campaign.instruments:
             if instrument == "meter":
                 readings = self._call("meter", "measure", self.devices.read_heads)
@@ -203,13 +203,6 @@ class Runner:
             raise StepFailed(device, command, error) from error
         finally:
             self._device_s += time.perf_counter() - start
-
-
-def setting_text(lights, setting) -> str:
-    """A step's setting as the store keeps it: ``{"L1": {"R": 100, ...}, ...}``."""
-    channels = dict(lights)
-    return encode_setting({name: dict(zip(channels[name], levels, strict=True))
-                           for name, levels in setting})
 
 
 class stop_on_sigint:

@@ -37,7 +37,7 @@ from rig.config.rigs import RigConfig
 from rig.errors import InputError
 from rig.run.events import meter_event
 from rig.run.runner import stop_on_sigint
-from rig.store.settings import decode_setting, encode_setting
+from rig.store.settings import decode_setting, setting_json
 from rig.store.store import Store
 from rig.tune.targets import LIGHTING_OBJECTIVES, TargetsRequest, check_sensors
 from sim.instruments.lighting_control import (
@@ -112,15 +112,16 @@ def _power(rig: RigConfig, request: TargetsRequest, channels) -> PowerModel:
 
 
 def lighting_model(db, request: TargetsRequest, rig: RigConfig) -> LightingModel:
+    from sim.render.fixtures import FixtureSynthesis
+
     from rig.analysis.rendering import (
         luminaire_channels_from_store,
         scene_fixture_models,
         solved_transport,
     )
-    from rig.config.scenes import load_scene
     from rig.config.rig_scene import check_rig_scene, scene_path
+    from rig.config.scenes import load_scene
     from sim.render import transport_settings
-    from sim.render.fixtures import FixtureSynthesis
 
     path = Path(request.scene) if request.scene else scene_path(rig)
     scene = load_scene(path)
@@ -198,6 +199,15 @@ def _whole(fractions, model, G, D, tolerances) -> np.ndarray:
     return check.levels
 
 
+def _mean_and_sem(readings: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(heads, 3) mean and standard error of the mean of (heads, n, 3) readings (NaN with
+    one reading)."""
+    mean = readings.mean(axis=1)
+    n = readings.shape[1]
+    sem = readings.std(axis=1, ddof=1) / np.sqrt(n) if n > 1 else np.full_like(mean, np.nan)
+    return mean, sem
+
+
 class _StepFailed(Exception):
     def __init__(self, device: str, command: str, error: DriverError):
         super().__init__(f"{device}: {command}: {error}")
@@ -241,33 +251,32 @@ class LightingLoop:
 
     # -- the stored state --------------------------------------------------------------
     def _setting_text(self, levels) -> str:
-        channels = dict(self.model.lights)
-        return encode_setting({n: dict(zip(channels[n], v, strict=True))
-                               for n, v in self.model.setting(levels)})
+        return setting_json(self.model.setting(levels), dict(self.model.lights))
 
     def _levels_of(self, text: str) -> np.ndarray:
         setting = decode_setting(text)
         return np.array([setting[n][c] for n, c in self.model.columns])
 
     def history(self) -> list[LightingStep]:
-        _, rows = self.store.rows(
-            "SELECT step_index, head, setting, predicted_X, predicted_Y, predicted_Z, "
-            "measured_X, measured_Y, measured_Z, phase FROM tune_steps WHERE run_id = ? "
-            "ORDER BY step_index", (self.run_id,))
+        """The steps stored: each one's ``tune`` event marks it whole; its heads' readings
+        (the ``meter`` stream, one row per head and reading) give each head's mean. A step
+        killed before its tune event is measured again."""
+        _, done = self.store.rows("SELECT step_index, phase FROM tune_steps WHERE run_id = ? "
+                                  "ORDER BY step_index", (self.run_id,))
+        _, rows = self.store.rows("SELECT step_index, head, setting, X, Y, Z FROM "
+                                  "meter_readings WHERE run_id = ? ORDER BY step_index, "
+                                  "repeat", (self.run_id,))
         heads = {h: i for i, h in enumerate(self.model.heads)}
-        by_step: dict[int, list] = {}
-        for row in rows:
-            by_step.setdefault(row[0], []).append(row)
         steps = []
-        for index in sorted(by_step):
-            got = by_step[index]
-            if len(got) != len(heads):
-                break  # a step killed while writing its events: measured again
-            predicted, measured = np.zeros((len(heads), 3)), np.zeros((len(heads), 3))
-            for r in got:
-                predicted[heads[r[1]]], measured[heads[r[1]]] = r[3:6], r[6:9]
-            steps.append(self._scored(index, self._levels_of(got[0][2]), predicted, measured,
-                                      np.full((len(heads), 3), np.nan), got[0][9]))
+        for index, phase in done:
+            mine = [r for r in rows if r[0] == index]
+            readings: list[list] = [[] for _ in heads]
+            for r in mine:
+                readings[heads[r[1]]].append(r[3:6])
+            levels = self._levels_of(mine[0][2])
+            measured, sem = _mean_and_sem(np.array(readings, dtype=np.float64))
+            steps.append(self._scored(index, levels, self.model.predict(levels), measured,
+                                      sem, phase))
         return steps
 
     def _scored(self, index, levels, predicted, measured, sem, phase) -> LightingStep:
@@ -313,19 +322,19 @@ class LightingLoop:
                                      [(h, meter_event(r)) for h, r in got], setting=text)
             for h, r in got:
                 readings[repeat, heads[h]] = (r.X, r.Y, r.Z)
-        measured = readings.mean(axis=0)
-        n = self.request.readings
-        sem = readings.std(axis=0, ddof=1) / np.sqrt(n) if n > 1 else np.full_like(measured,
-                                                                                     np.nan)
+        measured, sem = _mean_and_sem(readings.transpose(1, 0, 2))
         predicted = self.model.predict(levels)
         result = self._scored(index, levels, predicted, measured, sem, phase)
-        events = [(h, {**{f"predicted_{c}": float(predicted[i, k]) for k, c in enumerate("XYZ")},
-                       **{f"measured_{c}": float(measured[i, k]) for k, c in enumerate("XYZ")},
-                       "delta_e": float(np.nan_to_num(result.delta_e[i], nan=0.0)),
-                       "e_error": float(np.nan_to_num(result.e_error[i], nan=0.0)),
-                       "phase": phase}) for h, i in heads.items()]
-        self.store.record_events(self.run_id, "tune", Step(index, "pattern", pattern, 0),
-                                 events, setting=text)
+        # the step's tune event is its summary, at its worst head (every head's readings are
+        # in the meter stream): stored last, it marks the step whole
+        aimed = [i for i, t in enumerate(self.model.targets) if t is not None]
+        worst = max(aimed, key=lambda i: result.fit[i])
+        event = {**{f"predicted_{c}": float(predicted[worst, k]) for k, c in enumerate("XYZ")},
+                 **{f"measured_{c}": float(measured[worst, k]) for k, c in enumerate("XYZ")},
+                 "delta_e": float(np.nan_to_num(result.delta_e[worst], nan=0.0)),
+                 "e_error": float(result.e_error[worst]), "phase": phase}
+        self.store.record_event(self.run_id, "tune", Step(index, "pattern", pattern, 0), event,
+                                setting=text)
         return result
 
     def _say(self, step: LightingStep) -> None:
