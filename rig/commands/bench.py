@@ -106,6 +106,11 @@ def register(subparsers) -> None:
                              help="random reachable targets to tune (default 100)")
     tune_parser.add_argument("--seed", type=whole_number(0, 2**32 - 1), default=19,
                              help="of the targets' random levels (default 19)")
+    tune_parser.add_argument("--luminaires", type=whole_number(1, 1000), default=1,
+                             help="1: the one-luminaire lab (default); 12 with --sensors 6: "
+                                  "target sets of every head on the virtual office")
+    tune_parser.add_argument("--sensors", type=whole_number(1, 1000), default=1,
+                             help="heads with a target (with --luminaires)")
     tune_parser.add_argument("--json", action="store_true")
     tune_parser.set_defaults(func=run_tune)
 
@@ -146,6 +151,16 @@ def run_tune(args) -> int:
 
     if args.targets < 1:
         raise InputError(f"--targets {args.targets}: expected 1 or more")
+    if (args.luminaires, args.sensors) != (1, 1):
+        from rig.bench import lighting
+
+        result = lighting.run_benchmark(args.targets, luminaires=args.luminaires,
+                                        sensors=args.sensors,
+                                        progress=lambda text: print(f"rig bench tune: {text}",
+                                                                    file=sys.stderr,
+                                                                    flush=True))
+        return show(args, result, "virtual office: simulated instruments",
+                    lighting.format_result)
     result = run_benchmark(args.targets, args.seed,
                            progress=lambda text: print(f"rig bench tune: {text}",
                                                        file=sys.stderr, flush=True))

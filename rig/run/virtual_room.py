@@ -84,6 +84,7 @@ class VirtualRoomLab(VirtualLab):
                         for k, lum in enumerate(rig.luminaires)}
         self.lit = {lum.name: np.zeros(4, np.int64) for lum in rig.luminaires}
         self._observer = config.meter.observer()
+        self._heads_cache: tuple | None = None
         if config.distance_m is None:
             raise InputError(f"{config.source}: no instruments.distance_m: the lab's luminaires "
                              "cannot be placed in a room without it")
@@ -105,8 +106,15 @@ class VirtualRoomLab(VirtualLab):
         return sum(self.luminaire_spectrum(name) for name in self.physics)
 
     def heads_XYZ(self) -> np.ndarray:
-        """(H, 3) filtered XYZ (lx) at every head, noise-free: each luminaire's spectral
-        intensity ``E d^2`` through the room's transport and the meter's filters."""
+        """(S, 3) filtered XYZ (lx) at every sensor of the room, noise-free: each luminaire's
+        spectral intensity ``E d^2`` through the room's transport and the meter's filters.
+        Kept while the levels and the virtual time stay (a trigger asks once per head)."""
+        key = (tuple(int(v) for levels in self.lit.values() for v in levels), self.time_on_s())
+        if self._heads_cache is None or self._heads_cache[0] != key:
+            self._heads_cache = (key, self._heads_XYZ())
+        return self._heads_cache[1]
+
+    def _heads_XYZ(self) -> np.ndarray:
         from sim.photometry import axis_irradiance_to_intensity
 
         solved = self.room.transport

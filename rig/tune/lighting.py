@@ -39,6 +39,7 @@ from rig.run.events import meter_event
 from rig.run.runner import stop_on_sigint
 from rig.store.settings import decode_setting, setting_json
 from rig.store.store import Store
+from rig.tune.session import start_tune_run
 from rig.tune.targets import LIGHTING_OBJECTIVES, TargetsRequest, check_sensors
 from sim.instruments.lighting_control import (
     PowerModel,
@@ -421,30 +422,56 @@ def outcome_json(model: LightingModel, outcome: LightingOutcome, request: Target
 
 def start(db, request: TargetsRequest, rig: RigConfig, *, lab_path=None, record_dir=None,
           faults=None, progress=sys.stderr):
-    """A new tune of every luminaire to ``request``'s targets: the model step (refusing
-    infeasible targets) before any device opens."""
+    """A new tune of every luminaire to ``request``'s targets: (model, outcome). The model
+    step (refusing infeasible targets) comes before any device opens."""
+    return start_many(db, [request], rig, lab_path=lab_path, record_dir=record_dir,
+                      faults=faults, progress=progress)[0]
+
+
+def start_many(db, requests: list[TargetsRequest], rig: RigConfig, *, lab_path=None,
+               record_dir=None, faults=None, progress=None, model=None):
+    """One tune run per request, one after another on the same devices and virtual lab
+    (``rig bench tune --luminaires``); every request's model step is made, and infeasible
+    targets refused, before any device opens. ``model``: a :func:`lighting_model` of the
+    same room and characterisation to reuse (its targets replaced by each request's)."""
     from rig.run.session import lab_config_for
-    from rig.tune.session import _opened_lab, start_tune_run
+    from rig.tune.session import _opened_lab
 
     if not rig.meters:
         raise InputError(f"{rig.source}: the rig has no [meter]; rig tune measures with it")
     with Store.existing(db) as store:
-        store.require_runs(request.characterization)
-    model = lighting_model(db, request, rig)
-    tolerances = Tolerances(request.tolerance_de, request.tolerance_e)
-    started = time.perf_counter()
-    first = model_step(model, tolerances)
-    elapsed = time.perf_counter() - started
+        store.require_runs(*{r.characterization for r in requests})
+    planned = []
+    for request in requests:
+        mine = lighting_model(db, request, rig) if model is None else \
+            with_targets(model, request, rig)
+        tolerances = Tolerances(request.tolerance_de, request.tolerance_e)
+        started = time.perf_counter()
+        first = model_step(mine, tolerances)
+        planned.append((request, mine, first, time.perf_counter() - started))
     lab_config = lab_config_for(rig, lab_path)
+    out = []
     with Store(db) as store, _opened_lab(rig, lab_config, record_dir, faults) as opened:
         devices, lab, state = opened
-        run_id = start_tune_run(store, devices, rig, request, lab_config if lab else None,
-                                f"tune {request.label}")
-        with store.lock_run(run_id):
-            outcome = _run(store, run_id, request, model, devices, lab, first, elapsed,
-                           progress, rig)
-        state["ok"] = outcome.status == "completed"
-    return model, outcome
+        for request, mine, first, elapsed in planned:
+            run_id = start_tune_run(store, devices, rig, request, lab_config if lab else None,
+                                    f"tune {request.label}")
+            with store.lock_run(run_id):
+                outcome = _run(store, run_id, request, mine, devices, lab, first, elapsed,
+                               progress, rig)
+            out.append((mine, outcome))
+        state["ok"] = all(o.status == "completed" for _, o in out)
+    return out
+
+
+def with_targets(model: LightingModel, request: TargetsRequest, rig: RigConfig) -> LightingModel:
+    """``model`` with ``request``'s targets (the same room, characterisation and power)."""
+    from dataclasses import replace
+
+    by_sensor = {g.sensor: g for g in request.goals}
+    check_sensors(request.goals, tuple(dict.fromkeys(model.sensors)), f"rig {rig.name}'s heads",
+                  request.source)
+    return replace(model, targets=tuple(by_sensor.get(s) for s in model.sensors))
 
 
 def _run(store, run_id, request, model, devices, lab, first, elapsed, progress, rig):
