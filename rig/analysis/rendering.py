@@ -9,6 +9,9 @@
   :func:`scene_channel_model` turns it into the axis spectral intensity
   ``I(lambda) = E(lambda) d^2`` in W/(sr nm), which a scene's absolute ``"channels"``
   luminaire spreads by its photometric file's shape, with no free factor;
+- :func:`scene_fixture_models` gives each fixture of a scene (``fixture = "L3"`` on its
+  ``"channels"`` luminaires) its model, and :func:`parse_setting` each its levels
+  (``--levels L3=100,200,300,400``);
 - :func:`table_notes` says, for each scene table coarser than 10 nm (or clipped), how far
   the other interpolation rules would move its colour under the scene's light;
 - :func:`solved_transport` solves a scene's transport once and keeps it in
@@ -25,6 +28,7 @@ import os
 import re
 import sys
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -73,6 +77,50 @@ def parse_pattern(text: str) -> np.ndarray:
                              "whole levels)")
         levels[name] = int(value)
     return np.array([levels[c] for c in CHANNELS])
+
+
+def parse_setting(texts, models: Mapping, pattern=None, scene_path="SCENE") -> dict:
+    """``{fixture: (C,) levels}`` for every fixture of ``models`` (see
+    :func:`scene_fixture_models`) from ``--levels FIXTURE=L,L,..`` texts, each fixture's levels
+    in its model's channel order; a fixture no text names takes ``pattern`` (if given) or is
+    dark (every channel at 0)."""
+    from sim.errors import SimError
+
+    setting = {}
+    for text in texts:
+        name, equals, values = text.partition("=")
+        name = name.strip()
+        if not equals or not name:
+            raise InputError(f"--levels {text!r}: expected FIXTURE=L,L,.. such as "
+                             "L3=100,200,300,400 (the fixture's levels in its channels' order)")
+        if name not in models:
+            raise InputError(f"--levels {text!r}: fixture {name!r} is not in {scene_path}; "
+                             f"its fixtures: {fixtures_text(models)}")
+        if name in setting:
+            raise InputError(f"--levels {text!r}: fixture {name!r} is given twice")
+        model = models[name]
+        parts = [p.strip() for p in values.split(",")]
+        if len(parts) != len(model.channels) or not all(p.isdigit() for p in parts):
+            raise InputError(f"--levels {text!r}: expected {len(model.channels)} whole levels "
+                             f"for fixture {name!r}, in its channels' order "
+                             f"{', '.join(model.channels)}")
+        try:
+            setting[name] = model.check_levels(np.array([int(p) for p in parts]))[0]
+        except SimError as error:
+            raise InputError(f"--levels {text!r}: {error}") from None
+    out = {}
+    for fixture, model in models.items():
+        if fixture in setting:
+            out[fixture] = setting[fixture]
+        elif pattern is not None:
+            try:
+                out[fixture] = model.check_levels(pattern)[0]
+            except SimError as error:
+                raise InputError(f"--pattern for fixture {fixtures_text([fixture])}: "
+                                 f"{error}") from None
+        else:
+            out[fixture] = np.zeros(len(model.channels), np.int64)
+    return out
 
 
 def channels_from_csv(path, distance_m: float | None = None) -> Channels:
@@ -142,45 +190,101 @@ def channels_from_store(db, run_id: int) -> Channels:
     return Channels(model, label, record.virtual, distance_m, how)
 
 
-def absolute_channel_luminaires(scene) -> list[str]:
-    """Names of the scene's ``"channels"`` luminaires without a scale key (absolute)."""
+ALL_FIXTURES = object()
+"""``fixture`` of :func:`absolute_channel_luminaires` and :func:`scene_channel_model`: every
+``"channels"`` luminaire, whatever fixture it names."""
+
+
+def absolute_channel_luminaires(scene, fixture=ALL_FIXTURES) -> list[str]:
+    """Names of the scene's ``"channels"`` luminaires without a scale key (absolute), of
+    ``fixture`` only when one is given (None: those naming no fixture)."""
     return [lum.name for lum in scene.luminaires
-            if lum.emission.is_channels and lum.emission.scale is None]
+            if lum.emission.is_channels and lum.emission.scale is None
+            and (fixture is ALL_FIXTURES or lum.emission.fixture == fixture)]
 
 
-def scene_channel_model(scene, channels: Channels, scene_path="SCENE") -> ChannelModel:
+def scene_channel_model(scene, channels: Channels, scene_path="SCENE",
+                        fixture=ALL_FIXTURES) -> ChannelModel:
     """The channel model a render of ``scene`` takes: the characterised spectral irradiance
     at ``d`` times ``d^2``, the luminaire's spectral intensity on its axis in W/(sr nm)
     (:func:`sim.photometry.axis_irradiance_to_intensity`). A scene whose ``"channels"``
-    luminaires all have a scale key needs no distance (the scale cancels it); one with an
-    absolute luminaire needs it, and is refused without."""
+    luminaires (of ``fixture``, when one is given) all have a scale key needs no distance
+    (the scale cancels it); one with an absolute luminaire needs it, and is refused
+    without."""
+    _check_distance(scene, channels, scene_path, fixture)
+    return _intensity_model(channels)
+
+
+def _check_distance(scene, channels: Channels, scene_path, fixture=ALL_FIXTURES) -> None:
+    if channels.distance_m is not None:
+        return
+    absolute = absolute_channel_luminaires(scene, fixture)
+    if absolute:
+        raise InputError(
+            f"{scene_path}: luminaire {absolute[0]!r} has spectrum = \"channels\" and no "
+            "scale key, so its brightness comes from the characterisation, but "
+            f"{channels.source} records no spectroradiometer distance; state it "
+            "(campaign key spectrometer_distance_m, or --distance-m for a CSV) or give "
+            "the luminaire one of luminance_cd_m2, intensity_cd, flux_lm")
+
+
+def _intensity_model(channels: Channels) -> ChannelModel:
     from sim.photometry import axis_irradiance_to_intensity
 
     model = channels.model
     if channels.distance_m is None:
-        absolute = absolute_channel_luminaires(scene)
-        if absolute:
-            raise InputError(
-                f"{scene_path}: luminaire {absolute[0]!r} has spectrum = \"channels\" and no "
-                "scale key, so its brightness comes from the characterisation, but "
-                f"{channels.source} records no spectroradiometer distance; state it "
-                "(campaign key spectrometer_distance_m, or --distance-m for a CSV) or give "
-                "the luminaire one of luminance_cd_m2, intensity_cd, flux_lm")
         return model
     table = axis_irradiance_to_intensity(model.table, channels.distance_m)
     return ChannelModel(table, model.channels, model.grid)
 
 
-def scene_light(scene, model: ChannelModel | None = None, pattern=None) -> np.ndarray | None:
+def fixtures_text(fixtures) -> str:
+    """A scene's fixtures as a message lists them (None: the luminaires naming none)."""
+    return ", ".join("(no fixture)" if f is None else str(f) for f in fixtures) or "none"
+
+
+def scene_fixture_models(scene, channels_by_fixture: Mapping[str, Channels],
+                         default: Channels | None = None, scene_path="SCENE"
+                         ) -> dict[str | None, ChannelModel]:
+    """``{fixture: ChannelModel}`` for every fixture of ``scene`` (its
+    :meth:`~sim.render.scene.Scene.fixtures`, None for the ``"channels"`` luminaires that
+    name none), as :func:`scene_channel_model` makes each: ``channels_by_fixture[fixture]``,
+    else ``default``. Fixtures of one :class:`Channels` share one model object (so a
+    :class:`~sim.render.synthesis.FixtureSynthesis` takes its SVD once). A fixture the
+    scene does not have, or one with neither, is refused with one line."""
+    fixtures = scene.fixtures()
+    unknown = [f for f in channels_by_fixture if f not in fixtures]
+    if unknown:
+        raise InputError(f"{scene_path}: fixture {unknown[0]!r} is not in the scene; its "
+                         f"fixtures: {fixtures_text(fixtures)}")
+    models, made = {}, {}
+    for fixture in fixtures:
+        channels = channels_by_fixture.get(fixture, default)
+        if channels is None:
+            raise InputError(f"{scene_path}: fixture {fixtures_text([fixture])}: no "
+                             "characterisation for it; give its channels (or a default for "
+                             "every fixture)")
+        _check_distance(scene, channels, scene_path, fixture)
+        if id(channels) not in made:
+            made[id(channels)] = (channels, _intensity_model(channels))
+        models[fixture] = made[id(channels)][1]
+    return models
+
+
+def scene_light(scene, model: ChannelModel | None = None, pattern=None,
+                fixture_spectra: Mapping | None = None) -> np.ndarray | None:
     """The (W,) light of the scene for colour notes: each luminaire's spectrum (a
-    ``"channels"`` one at ``pattern``) scaled to the same luminous value, summed; None when a
-    ``"channels"`` luminaire has no pattern to take."""
+    ``"channels"`` one at ``pattern``, or its fixture's spectrum in ``fixture_spectra``)
+    scaled to the same luminous value, summed; None when a ``"channels"`` luminaire has no
+    pattern to take."""
     from sim.colour.datasets import cmfs_on
 
     ybar = cmfs_on()[:, 1]
     light = np.zeros(ybar.size)
     for lum in scene.luminaires:
-        if lum.emission.is_channels:
+        if lum.emission.is_channels and fixture_spectra is not None:
+            S = np.asarray(fixture_spectra[lum.emission.fixture])
+        elif lum.emission.is_channels:
             if model is None or pattern is None:
                 return None
             S = model.pattern_spectra(pattern)[0]

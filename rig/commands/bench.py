@@ -1,4 +1,5 @@
-"""``rig bench colour|campaign|render|patterns|peers|startup|view|tune``: the project's benchmarks
+"""``rig bench colour|campaign|render|patterns|fixtures|peers|startup|view|tune``: the project's
+benchmarks
 (see docs/benchmarks.md)."""
 
 from __future__ import annotations
@@ -63,6 +64,19 @@ def register(subparsers) -> None:
                                       + DB_HELP)
     patterns_parser.add_argument("--characterization", metavar="RUN", type=RUN_ID)
     patterns_parser.set_defaults(func=run_patterns)
+    fixtures_parser = which.add_parser(
+        "fixtures", help="the lab room with 16 ceiling luminaires: solve time and memory with "
+                         "16 fixtures against 16 sharing one pattern and one luminaire, and "
+                         "a further combination of levels (sensors and a 256 x 192 image)")
+    fixtures_parser.add_argument("--json", action="store_true")
+    fixtures_parser.add_argument("--repeats", type=whole_number(1, 100), default=3,
+                                 help="solves per case, the best kept (default 3)")
+    fixtures_parser.add_argument("--combinations", type=whole_number(2, 10**6), default=200,
+                                 help="combinations of levels timed, the median kept "
+                                      "(default 200)")
+    fixtures_parser.add_argument("--quick", action="store_true",
+                                 help="draft quality, one solve per case (a smoke test)")
+    fixtures_parser.set_defaults(func=run_fixtures)
     peers_parser = which.add_parser(
         "peers", help="Mitsuba 3 and Radiance on the same scenes, timed in the same run "
                       "(make bench-peers installs them)")
@@ -138,6 +152,16 @@ def run_peers(args) -> int:
                        progress=lambda text: print(f"rig bench peers: {text}",
                                                    file=sys.stderr, flush=True))
     return show(args, result, "synthetic RGBY channels", format_peers)
+
+
+def run_fixtures(args) -> int:
+    from rig.bench.fixtures import format_result, run_benchmark
+
+    result = run_benchmark(1 if args.quick else args.repeats, args.combinations,
+                           "draft" if args.quick else "normal",
+                           progress=lambda text: print(f"rig bench fixtures: {text}",
+                                                       file=sys.stderr, flush=True))
+    return show(args, result, "synthetic RGBY channels for every fixture", format_result)
 
 
 def run_tune(args) -> int:

@@ -5,6 +5,7 @@ luminaire, as an image or as sensor readings (see docs/scenes.md, docs/rendering
 from __future__ import annotations
 
 import sys
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -18,8 +19,14 @@ QUALITIES = ("draft", "normal", "high")
 def _common(parser) -> None:
     parser.add_argument("scene", metavar="SCENE.toml")
     parser.add_argument("--pattern", metavar="R=..,G=..,B=..,Y=..",
-                        help="channel levels (missing channels are 0); needed when the scene "
-                             "uses spectrum = \"channels\"")
+                        help="channel levels (missing channels are 0) of every \"channels\" "
+                             "luminaire (every fixture); needed when the scene uses spectrum "
+                             "= \"channels\", unless --levels gives each fixture its own")
+    parser.add_argument("--levels", metavar="FIXTURE=L,L,..", action="append",
+                        help="a fixture's own levels, in its channels' order (e.g. "
+                             "L3=100,200,300,400; repeatable): the scene's luminaires that "
+                             "name it (fixture = \"L3\") take them; a fixture not given "
+                             "takes --pattern, or is dark without it")
     add_transport_options(parser)
     parser.add_argument("--db", metavar="DB",
                         help=DB_HELP + "; it holds the characterisation run")
@@ -88,7 +95,9 @@ def _prepare(args, image: bool):
         channels_from_csv,
         channels_from_store,
         parse_pattern,
+        parse_setting,
         scene_channel_model,
+        scene_fixture_models,
         scene_light,
         solved_transport,
         table_notes,
@@ -118,9 +127,14 @@ def _prepare(args, image: bool):
         raise InputError(f"{args.scene}: the scene uses spectrum = \"channels\"; give the "
                          "channels' spectra with --db PATH --characterization RUN or "
                          "--channels CSV")
-    if scene.uses_channels and args.pattern is None:
+    levels_given = getattr(args, "levels", None) or []
+    if levels_given and not scene.uses_channels:
+        raise InputError(f"--levels: {args.scene} has no luminaire with spectrum = "
+                         "\"channels\", so no fixture takes levels")
+    if scene.uses_channels and args.pattern is None and not levels_given:
         raise InputError(f"{args.scene}: the scene uses spectrum = \"channels\"; give "
-                         "--pattern R=..,G=..,B=..,Y=..")
+                         "--pattern R=..,G=..,B=..,Y=.. (or each fixture's --levels "
+                         "FIXTURE=L,L,..)")
     if image and scene.camera is None:
         raise InputError(f"{args.scene}: no [camera]; an image needs one")
     if not image and not scene.sensors:
@@ -131,27 +145,75 @@ def _prepare(args, image: bool):
     pattern = parse_pattern(args.pattern) if args.pattern is not None else None
     if pattern is not None and channels is not None:
         pattern = channels.model.check_levels(pattern)[0]
+    setting = models = None
+    if levels_given:
+        models = scene_fixture_models(scene, {}, channels, args.scene)
+        setting = parse_setting(levels_given, models, pattern, args.scene)
     command = f"rig {'render' if image else 'illuminance'}"
-    for line in table_notes(scene, scene_light(scene, model, pattern),
-                            _pattern_text(pattern) if pattern is not None else ""):
+    if setting is None:
+        light, light_text = scene_light(scene, model, pattern), \
+            _pattern_text(pattern) if pattern is not None else ""
+    else:
+        light = scene_light(scene, fixture_spectra={
+            f: models[f].pattern_spectra(levels)[0] for f, levels in setting.items()})
+        light_text = "the fixtures' levels"
+    for line in table_notes(scene, light, light_text):
         print(f"{command}: {line}", file=sys.stderr)
     settings = transport_settings(args.quality, method=args.method, image=image)
     progress = Progress(command)
     solved, cached = solved_transport(scene, settings, args.cache, not args.no_cache, progress)
-    if model is not None and pattern is not None:
+    if setting is not None:
+        from sim.render.synthesis import FixtureSynthesis
+
+        spectra = FixtureSynthesis(solved, models).spectra(setting)
+    elif model is not None and pattern is not None:
         from sim.render.solved import ChannelSynthesis
 
         synthesis = ChannelSynthesis(solved, model)
         spectra = synthesis.spectra(pattern)
     else:
         spectra = solved.component_spectra()
-    return scene, channels, pattern, solved, cached, spectra
+    return Prepared(scene, channels, pattern, solved, cached, spectra, setting, models)
 
 
-def _pattern_text(pattern) -> str:
+@dataclass(frozen=True)
+class Prepared:
+    """What ``rig render`` and ``rig illuminance`` render: the scene, the channels and levels
+    (``pattern`` for every fixture, or ``setting`` {fixture: levels} with each fixture's
+    ``models``), the solved transport and each component's spectrum."""
+
+    scene: object
+    channels: object
+    pattern: object
+    solved: object
+    cached: bool
+    spectra: list
+    setting: dict | None = None
+    models: dict | None = None
+
+    @property
+    def levels_text(self) -> str:
+        """The pattern, or each fixture's levels: ``L1 R=..,G=..; L2 ...``."""
+        if self.setting is None:
+            return _pattern_text(self.pattern)
+        return "; ".join(f"{'(no fixture)' if f is None else f} "
+                         f"{_pattern_text(levels, self.models[f].channels)}"
+                         for f, levels in self.setting.items())
+
+    def setting_json(self) -> dict | None:
+        """``{fixture: {channel: level}}`` of the named fixtures, or None for one pattern."""
+        if self.setting is None:
+            return None
+        return {f: {c: int(v) for c, v in zip(self.models[f].channels, levels, strict=True)}
+                for f, levels in self.setting.items() if f is not None}
+
+
+def _pattern_text(pattern, names=None) -> str:
     from rig.analysis.pattern_images import pattern_text
 
-    return "none" if pattern is None else pattern_text(pattern)
+    if pattern is None:
+        return "none"
+    return pattern_text(pattern) if names is None else pattern_text(pattern, names)
 
 
 def run_render(args) -> int:
@@ -167,28 +229,32 @@ def run_render(args) -> int:
         check_output_path(args.xyz, "--xyz")
     if args.exposure is not None and not args.exposure > 0:
         raise InputError(f"--exposure {args.exposure}: expected a luminance > 0 (cd/m^2)")
-    scene, channels, pattern, solved, cached, spectra = _prepare(args, image=True)
+    prepared = _prepare(args, image=True)
     white = None
     if args.white == "pattern":
         from sim.colour.datasets import cmfs_on
 
-        white = sum(np.asarray(S) for S in spectra) @ cmfs_on()
-    write_render(args.out, args.xyz, scene, solved, cached, spectra, pattern, channels,
-                 args.exposure, white)
+        white = sum(np.asarray(S) for S in prepared.spectra) @ cmfs_on()
+    write_render(args.out, args.xyz, prepared.scene, prepared.solved, prepared.cached,
+                 prepared.spectra, prepared.pattern, prepared.channels, args.exposure, white,
+                 prepared.levels_text if prepared.setting is not None else None)
     return 0
 
 
 def write_render(out, xyz_out, scene, solved, cached: bool, spectra, pattern, channels,
-                 exposure: float | None = None, white=None) -> float:
+                 exposure: float | None = None, white=None, setting_text: str | None = None
+                 ) -> float:
     """Write the image of ``spectra`` (the sRGB PNG ``out``, the OpenEXR XYZ ``xyz_out`` if
     given) from a solved transport, each with its metadata, and say so on stderr. The
     exposure defaults to the 99th percentile of the pixels that see no luminaire; ``white``
-    (XYZ) is shown neutral (None: D65). Returns the exposure (cd/m^2)."""
+    (XYZ) is shown neutral (None: D65); ``setting_text``: each fixture's levels, when they
+    have their own. Returns the exposure (cd/m^2)."""
     from rig.io.images import XYZ_to_display, default_exposure, write_exr, write_png
 
     XYZ = solved.image_XYZ(spectra)
     exposure = exposure or default_exposure(XYZ, solved.luminaire_pixels())
     source = channels.label if channels is not None else "fixed spectra in the scene"
+    shown = _pattern_text(pattern) if setting_text is None else setting_text
     metadata = {"scene": scene.name, "pattern": _pattern_text(pattern), "spectra": source,
                 "exposure_cd_m2": f"{exposure:.6g}",
                 "exposure": f"{exposure:.6g} cd/m^2 is shown as sRGB 1.0",
@@ -196,6 +262,8 @@ def write_render(out, xyz_out, scene, solved, cached: bool, spectra, pattern, ch
                 "the pattern's white, Bradford-adapted to D65",
                 "transport": f"{solved.method}, {solved.band_count} bands, key {solved.key[:16]}",
                 "software": "spectral-rig rig render"}
+    if setting_text is not None:
+        metadata["setting"] = setting_text
     if channels is not None and channels.virtual:
         metadata["simulated"] = "VIRTUAL lab characterisation (simulated instruments)"
     write_png(out, XYZ_to_display(XYZ, exposure, white), metadata)
@@ -203,7 +271,8 @@ def write_render(out, xyz_out, scene, solved, cached: bool, spectra, pattern, ch
         write_exr(xyz_out, XYZ, {**metadata, "units": "Y in cd/m^2 (XYZ, CIE 1931 2 degree)"})
     label = " (VIRTUAL characterisation)" if channels is not None and channels.virtual else ""
     how = "transport from the cache" if cached else f"solved in {solved.stats['seconds']:.1f} s"
-    print(f"rig render: {scene.name}, pattern {_pattern_text(pattern)}{label}: {how}; "
+    what = f"pattern {shown}" if setting_text is None else f"fixtures {shown}"
+    print(f"rig render: {scene.name}, {what}{label}: {how}; "
           f"exposure {exposure:.4g} cd/m^2 -> {out}"
           + (f", XYZ -> {xyz_out}" if xyz_out else ""), file=sys.stderr)
     return exposure
@@ -212,7 +281,9 @@ def write_render(out, xyz_out, scene, solved, cached: bool, spectra, pattern, ch
 def run_illuminance(args) -> int:
     from sim.colour.tristimulus import XYZ_to_xy
 
-    scene, channels, pattern, solved, cached, spectra = _prepare(args, image=False)
+    prepared = _prepare(args, image=False)
+    scene, channels, solved, spectra = (prepared.scene, prepared.channels, prepared.solved,
+                                        prepared.spectra)
     total = solved.sensor_XYZ(spectra)
     direct = solved.sensor_XYZ(spectra, direct_only=True)
     xy = XYZ_to_xy(total)
@@ -226,15 +297,19 @@ def run_illuminance(args) -> int:
                      "direct": {"X": float(direct[i, 0]), "Y": float(direct[i, 1]),
                                 "Z": float(direct[i, 2])}})
     source = channels.label if channels is not None else "fixed spectra in the scene"
-    result = {"scene": scene.name, "pattern": _pattern_text(pattern), "spectra": source,
-              "simulated": bool(channels is not None and channels.virtual),
-              "method": solved.method, "transport_key": solved.key, "from_cache": cached,
-              "sensors": rows}
+    result = {"scene": scene.name, "pattern": _pattern_text(prepared.pattern),
+              "spectra": source, "simulated": bool(channels is not None and channels.virtual),
+              "method": solved.method, "transport_key": solved.key,
+              "from_cache": prepared.cached, "sensors": rows}
+    if prepared.setting is not None:
+        result["setting"] = prepared.setting_json()
     if args.json:
         print_json(result)
         return 0
     label = "  (VIRTUAL characterisation: simulated instruments)" if result["simulated"] else ""
-    print(f"{scene.name}, pattern {result['pattern']}: {source}{label}")
+    what = f"pattern {result['pattern']}" if prepared.setting is None \
+        else f"fixtures {prepared.levels_text}"
+    print(f"{scene.name}, {what}: {source}{label}")
     print(f"{'sensor':<16}{'total lx':>11}{'direct lx':>11}{'X':>10}{'Y':>10}{'Z':>10}"
           f"{'x':>8}{'y':>8}")
     for r in rows:
@@ -265,7 +340,8 @@ def run_render_patterns(args) -> int:
 
     if args.db is None:
         raise InputError("--run needs --db PATH: the store holding the grid run")
-    for option, value in (("--pattern", args.pattern), ("--xyz", args.xyz),
+    for option, value in (("--pattern", args.pattern), ("--levels", args.levels),
+                          ("--xyz", args.xyz),
                           ("--channels", args.channels), ("--distance-m", args.distance_m)):
         if value is not None:
             raise InputError(f"{option} does not go with --run: the patterns come from the run "

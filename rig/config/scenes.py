@@ -42,6 +42,8 @@ from sim.render.scene import (
 )
 
 INTERPOLATION_KEY = "interpolation"
+FIXTURE_KEY = "fixture"
+"""Beside ``spectrum = "channels"``: the rig luminaire (its name) whose levels it takes."""
 """Beside a tabulated ``reflectance`` or ``spectrum``: how its points are joined."""
 SHAPES = ("box", "cube", "quad", "sphere", "mesh")
 LUMINAIRE_KINDS = ("area", "point")
@@ -256,7 +258,7 @@ def load_scene(path: str | Path) -> Scene:
         kind = s.choice("kind", LUMINAIRE_KINDS)
         geometry_keys = ("corners", "normal") if kind == "area" else ("position", "axis", "aim")
         s.only(("name", "kind", "spectrum", INTERPOLATION_KEY, "photometry", "rotate_deg")
-               + geometry_keys + SCALE_KINDS)
+               + geometry_keys + SCALE_KINDS + (FIXTURE_KEY,))
         lum_name = s.string("name", f"luminaire{i}")
         spectrum, table = reader.spectrum(s, "spectrum", reflectance=False,
                                           allow_channels=True)
@@ -265,9 +267,10 @@ def load_scene(path: str | Path) -> Scene:
             raise s.error(scales[1], f"give one of {', '.join(SCALE_KINDS)}, not "
                                      f"{' and '.join(scales)}")
         scale = (scales[0], s.number(scales[0], 0.0)) if scales else None
+        fixture = _fixture(s, spectrum)
         photometric = reader.photometry(s, kind)
         try:
-            emission = Emission(spectrum, scale, table)
+            emission = Emission(spectrum, scale, table, fixture)
             if kind == "area":
                 normal = reader.vector(s, "normal")
                 extra = {}
@@ -317,6 +320,22 @@ def load_scene(path: str | Path) -> Scene:
                      tuple(sensors))
     except SimError as error:
         raise InputError(f"{path}: {error}") from None
+
+
+def _fixture(section: TomlSection, spectrum) -> str | None:
+    """A ``"channels"`` luminaire's ``fixture``: the rig luminaire it is (None without)."""
+    if not section.has(FIXTURE_KEY):
+        return None
+    if not isinstance(spectrum, str):
+        raise section.error(FIXTURE_KEY, "only allowed with spectrum = \"channels\" (a "
+                                         "fixture's levels choose a characterised luminaire's "
+                                         "spectrum; this luminaire's spectrum is fixed)")
+    value = section.data[FIXTURE_KEY]
+    if not isinstance(value, str) or not value.strip() or value != value.strip():
+        raise section.error(FIXTURE_KEY, f"{value!r} is not allowed; expected the name of a "
+                                         "rig luminaire, such as \"L3\" (a non-empty string "
+                                         "without surrounding spaces)")
+    return value
 
 
 def _array_of_tables(root: TomlSection, key: str) -> list:

@@ -6,7 +6,8 @@
 - :mod:`sim.render.bands`: spectral bands with exact colour weights;
 - :mod:`sim.render.light_transport`: the methods' registry and dispatcher
   (:func:`solve_transport`), their settings and named qualities;
-- :mod:`sim.render.solved`: the solved transport, patterns as weighted sums;
+- :mod:`sim.render.solved`: the solved transport;
+- :mod:`sim.render.synthesis`: patterns and fixtures' settings as weighted sums of it;
 - :mod:`sim.render.radiance`: the scene as Radiance input, for cross-checks.
 
 Every ray query goes through Embree (:mod:`sim.render.raytrace`).
@@ -20,6 +21,8 @@ from __future__ import annotations
 import importlib
 
 _EXPORTS = {"SolvedTransport": "sim.render.solved", "QUALITY": "sim.render.light_transport",
+            "ChannelSynthesis": "sim.render.synthesis",
+            "FixtureSynthesis": "sim.render.synthesis",
             "TRANSPORT_METHODS": "sim.render.light_transport",
             "TransportSettings": "sim.render.light_transport",
             "solve_transport": "sim.render.light_transport",

@@ -136,7 +136,8 @@ def code_digest() -> str:
 def transport_key(scene: Scene, settings: TransportSettings, band_keep) -> str:
     """The hash of everything a solved transport depends on: the renderer's code
     (:func:`code_digest`), geometry, materials (with the rule that joined a scene table's
-    points), luminaires and their distributions, camera, sensors, settings and bands kept."""
+    points), luminaires (their distributions and fixtures), camera, sensors, settings and
+    bands kept."""
     parts = [scene.name, f"code {code_digest()}"]
     for m in scene.materials:
         parts += [m.name, m.reflectance, _interpolation(m.table)]
@@ -146,7 +147,7 @@ def transport_key(scene: Scene, settings: TransportSettings, band_keep) -> str:
         e = lum.emission
         parts += [type(lum).__name__, lum.name, lum.distribution.key(),
                   e.spectrum if isinstance(e.spectrum, str) else np.asarray(e.spectrum), e.scale,
-                  _interpolation(e.table)]
+                  _interpolation(e.table), e.fixture]
         if isinstance(lum, AreaLuminaire):
             parts += [lum.corners, lum.normal]
         else:
@@ -366,10 +367,12 @@ def solve_transport(scene: Scene, settings: TransportSettings | None = None, *,
     for k, comp in enumerate(components):
         if order is not None:
             fc = np.concatenate([f[1] for f in frags[k]])[order]
+            frags[k] = None  # its chunks are in fc now: at most one component held twice
         else:
             fc = np.zeros((0, columns.size), np.float32)
         solved_components.append(ComponentTransport(
-            comp.key, comp.spectrum, comp.photometric, fp, fm, fc, emission[k], sensor_coef[k]))
+            comp.key, comp.spectrum, comp.photometric, fp, fm, fc, emission[k], sensor_coef[k],
+            comp.fixture))
     elapsed = time.perf_counter() - started
     stats = {"seconds": elapsed, "seconds_patches": t_patches, "seconds_sensors": t_sensors,
              "rays": int(geometry.tracer.rays_traced - rays_before),

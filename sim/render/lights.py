@@ -1,11 +1,12 @@
 """Luminaires in the transport: emission components and direct light with shadow rays.
 
 The transport is linear in the emitted spectrum, so it is solved per
-*component*: the luminaires that share one spectrum (all ``"channels"``
-luminaires share the pattern's) and one kind of level (photometric or
-absolute). Within a component each luminaire has a geometric weight ``w``:
-its emission per unit of the component's spectrum is ``w f(omega)``. For a
-photometrically scaled component the spectrum is taken per photometric unit
+*component*: the luminaires that share one spectrum (the ``"channels"``
+luminaires of one fixture share its pattern; those naming no fixture share the
+one pattern, fixture None) and one kind of level (photometric or absolute).
+Within a component each luminaire has a geometric weight ``w``: its emission
+per unit of the component's spectrum is ``w f(omega)``. For a photometrically
+scaled component the spectrum is taken per photometric unit
 (``S / (K_m sum S ybar dl)``) and ``w = value / G`` with ``G`` the quantity
 for ``f``: ``f(normal)`` (luminance), ``f(axis)`` (intensity), ``A integral
 f cos domega`` (area flux) or ``integral f domega`` (point flux). An absolute
@@ -31,13 +32,16 @@ from sim.render.scene import AreaLuminaire, PointLuminaire, Scene
 
 @dataclass(frozen=True)
 class Component:
-    """Luminaires sharing one spectrum: ``spectrum`` is ``"channels"`` or (W,)."""
+    """Luminaires sharing one spectrum: ``spectrum`` is ``"channels"`` or (W,); ``fixture``
+    the rig luminaire whose levels a ``"channels"`` component takes (None: the shared
+    pattern, and always for a fixed spectrum)."""
 
     key: str
     spectrum: object
     photometric: bool
     luminaires: tuple[int, ...]
     weights: tuple[float, ...]
+    fixture: str | None = None
 
     def factor(self, full_spectrum=None) -> float:
         """The scalar the spectrum is multiplied by: 1 when absolute, else one over the
@@ -89,12 +93,14 @@ def _geometric_quantity(lum, kind: str) -> float:
 
 
 def components_of(scene: Scene) -> list[Component]:
-    """Group the scene's luminaires into emission components (see the module docstring)."""
+    """Group the scene's luminaires into emission components (see the module docstring):
+    one per fixture and kind of level for ``"channels"``, in the order they first appear."""
     groups: dict[str, list] = {}
     for index, lum in enumerate(scene.luminaires):
         emission = lum.emission
         if emission.is_channels:
-            spectrum_key = "channels"
+            spectrum_key = "channels" if emission.fixture is None \
+                else f"channels[{emission.fixture}]"
         else:
             spectrum_key = hashlib.sha256(emission.spectrum.tobytes()).hexdigest()[:16]
         photometric = emission.scale is not None
@@ -110,11 +116,11 @@ def components_of(scene: Scene) -> list[Component]:
             weight = 1.0 / lum.area_m2  # the axis intensity spread over the quad
         else:
             weight = 1.0
-        groups.setdefault(key, [emission.spectrum, photometric, [], []])
+        groups.setdefault(key, [emission.spectrum, photometric, [], [], emission.fixture])
         groups[key][2].append(index)
         groups[key][3].append(weight)
-    return [Component(key, spec, photo, tuple(idx), tuple(w))
-            for key, (spec, photo, idx, w) in groups.items()]
+    return [Component(key, spec, photo, tuple(idx), tuple(w), fixture)
+            for key, (spec, photo, idx, w, fixture) in groups.items()]
 
 
 def quad_samples(corners: np.ndarray, uv: np.ndarray):

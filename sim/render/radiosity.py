@@ -29,7 +29,7 @@ Synthesis. Academic Press.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import sparse
@@ -47,9 +47,14 @@ class RadiosityField:
 
     B: np.ndarray  # (P, nb) reflected exitance per unit spectrum
     E_direct: np.ndarray  # (P,) direct irradiance per unit spectrum
-    E_total: np.ndarray  # (P, nb) direct + interreflected irradiance
     iterations: int
     tail_fraction: float
+    gather: object = field(default=None, repr=False)  # X -> F @ X
+
+    @property
+    def E_total(self) -> np.ndarray:
+        """(P, nb) direct + interreflected irradiance, ``E + F B`` (formed when asked)."""
+        return self.E_direct[:, None] + self.gather(self.B)
 
 
 DIRECT_POINTS = 32
@@ -145,44 +150,73 @@ def _csr_rows(hit: np.ndarray, P: int):
 
 def solve_field(F, E_direct: np.ndarray, rho: np.ndarray, areas: np.ndarray,
                 tolerance: float, max_iterations: int = 2000, matmul=None) -> RadiosityField:
-    """Jacobi iteration of ``B = rho (E + F B)`` for every band at once (see step 3).
+    """Jacobi iteration of ``B = rho (E + F B)`` for every band at once (see step 3): the
+    one-component case of :func:`solve_fields`."""
+    return solve_fields(F, np.asarray(E_direct)[:, None], rho, areas, tolerance,
+                        max_iterations, matmul)[0]
+
+
+def solve_fields(F, E_direct: np.ndarray, rho: np.ndarray, areas: np.ndarray,
+                 tolerance: float, max_iterations: int = 2000, matmul=None
+                 ) -> list[RadiosityField]:
+    """Jacobi iteration of ``B_k = rho (E_k + F B_k)`` for every component ``k`` (the
+    columns of ``E_direct`` (P, K)) and band at once: the components are right-hand sides
+    of one solve, each bounce one product ``F @ X`` with X (P, active components x bands).
 
     ``matmul(X)`` computes ``F @ X`` (default: the sparse product itself). Each bounce
     is carried in float32 (relative rounding ~1e-7 per bounce, far below any tolerance
     used) and summed in float64; the sums over patches that stop the iteration use
-    ``weight @ step``, one product per bounce.
+    ``weight @ step``, one product per component and bounce. A component leaves the
+    iteration at its own stop (the last bounce under ``tolerance`` of its light in every
+    band), so it is what solving it alone gives, bit for bit: the product's columns do
+    not depend on one another, and the others iterate on without it.
     """
     matmul = matmul or (lambda X: F @ X)
+    E_direct = np.asarray(E_direct, np.float64)
+    P, K = E_direct.shape
     rho32 = np.asarray(rho, np.float32)
-    E = E_direct[:, None]
-    B = (rho * E).astype(np.float32)
-    total = B.astype(np.float64)
-    previous = None
-    tail = 0.0
-    iterations = 0
+    nb = rho32.shape[1]
     weight = np.asarray(areas, np.float64)
-    reference = weight @ total
-    for iterations in range(1, max_iterations + 1):  # noqa: B007 (kept after the loop)
-        step = matmul(B)  # the next bounce
-        step *= rho32
-        total += step
-        size = weight @ step
-        reference = reference + size
-        done = np.all(size <= tolerance * np.where(reference > 0, reference, 1.0))
-        if done:
-            if previous is not None:
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    ratio = np.where(previous > 0, size / previous, 0.0)
-                ratio = np.clip(ratio, 0.0, 0.999)
-                extra = step * (ratio / (1.0 - ratio))
-                total += extra
-                tail = float((weight @ extra).sum() / max((weight @ total).sum(), 1e-300))
+    first = [(rho * E_direct[:, k:k + 1]).astype(np.float32) for k in range(K)]
+    totals = [b.astype(np.float64) for b in first]  # each component's own, (P, nb)
+    references = [weight @ t for t in totals]
+    previous: list = [None] * K
+    tails, stopped = [0.0] * K, [0] * K
+    active = list(range(K))
+    X = np.ascontiguousarray(np.stack(first, axis=1)).reshape(P, K * nb)
+    for iteration in range(1, max_iterations + 1):
+        steps = matmul(X).reshape(P, len(active), nb)  # the next bounce of each
+        steps *= rho32[:, None, :]
+        going = []
+        for j, k in enumerate(active):
+            step = steps[:, j]
+            totals[k] += step
+            size = weight @ step
+            references[k] = references[k] + size
+            if np.all(size <= tolerance * np.where(references[k] > 0, references[k], 1.0)):
+                stopped[k] = iteration
+                if previous[k] is not None:
+                    with np.errstate(divide="ignore", invalid="ignore"):
+                        ratio = np.where(previous[k] > 0, size / previous[k], 0.0)
+                    ratio = np.clip(ratio, 0.0, 0.999)
+                    extra = step * (ratio / (1.0 - ratio))
+                    totals[k] += extra
+                    tails[k] = float((weight @ extra).sum()
+                                     / max((weight @ totals[k]).sum(), 1e-300))
+                continue
+            previous[k] = size
+            going.append(j)
+        if not going:
             break
-        previous = size
-        B = step
-    B_total = total
-    E_total = E + matmul(B_total)
-    return RadiosityField(B_total, E_direct, E_total, iterations, tail)
+        if len(going) == len(active):
+            X = steps.reshape(P, -1)
+        else:
+            X = np.ascontiguousarray(steps[:, going]).reshape(P, -1)
+            active = [active[j] for j in going]
+    for k in active:  # max_iterations reached
+        stopped[k] = stopped[k] or max_iterations
+    return [RadiosityField(totals[k], E_direct[:, k], stopped[k], tails[k], matmul)
+            for k in range(K)]
 
 
 class RadiosityIndirect:
@@ -197,8 +231,9 @@ class RadiosityIndirect:
         P = geometry.patch_count
         nb = int(keep.sum())
         self.fields = []
+        self.bands = nb
         if P == 0:
-            self.B_ext = [np.zeros((1, nb), np.float32) for _ in components]
+            self.B_ext = np.zeros((1, len(components) * nb), np.float32)
             return
         rays = settings.form_factor_rays
         seed = int(rng.integers(1 << 62))
@@ -208,7 +243,6 @@ class RadiosityIndirect:
         rho = bands.average(geometry.reflectances[geometry.material[geometry.patch_triangle]])
         rho = rho[:, keep]
         areas = geometry.patch_area
-        self.B_ext = []
         bounds = np.linspace(0, P, max(1, geometry.tracer.threads) + 1).astype(int)
         blocks = [F[a:b] for a, b in zip(bounds[:-1], bounds[1:], strict=True) if b > a]
         F32 = [block.astype(np.float32) for block in blocks]
@@ -237,13 +271,18 @@ class RadiosityIndirect:
             return direct_irradiance(geometry, scene, comp, flat[part], flat_normals[part],
                                      shadow, None, light_samples=samples)
 
-        for comp in components:
-            E = np.concatenate(geometry.tracer.map_parallel(
-                lambda part, comp=comp: direct(part, comp),
-                _parts(flat.shape[0], 1 << 15))).reshape(P, spots).mean(axis=1)
-            field = solve_field(F, E, rho, areas, settings.bounce_tolerance, matmul=matmul)
-            self.fields.append(field)
-            self.B_ext.append(np.vstack([field.B, np.zeros((1, nb))]).astype(np.float32))
+        # every component's direct light (the shadow rays are per luminaire), then all of
+        # them as right-hand sides of one solve
+        E = np.stack([np.concatenate(geometry.tracer.map_parallel(
+            lambda part, comp=comp: direct(part, comp),
+            _parts(flat.shape[0], 1 << 15))).reshape(P, spots).mean(axis=1)
+            for comp in components], axis=1)
+        self.fields = solve_fields(F, E, rho, areas, settings.bounce_tolerance, matmul=matmul)
+        # the gather's table: each component's B and a zero row (a ray that hits no patch),
+        # side by side, so that one product per gather serves every component
+        self.B_ext = np.zeros((P + 1, len(components) * nb), np.float32)
+        for k, f in enumerate(self.fields):
+            self.B_ext[:P, k * nb:(k + 1) * nb] = f.B
         self.stats["iterations"] = [f.iterations for f in self.fields]
         self.stats["tail_fraction"] = [f.tail_fraction for f in self.fields]
 
@@ -255,14 +294,16 @@ class RadiosityIndirect:
         directions about +z, set ``pick[i]`` for point ``i`` (a
         :class:`~sim.render.sampling.SampleSets` draw); else stratified ones.
 
-        The mean of ``B`` over each point's rays is one sparse product: a row per point
-        (or owner) with ``1 / rays`` at each patch hit, times ``B``, never a
-        (rays, bands) array per point.
+        The mean of ``B`` over each point's rays is one sparse product for every component
+        at once: a row per point (or owner) with ``1 / rays`` at each patch hit, times the
+        components' ``B`` side by side, never a (rays, bands) array per point.
         """
         n = points.shape[0]
         rows = n if owner is None else int(owners)
+        nb = self.bands
+        K = self.B_ext.shape[1] // max(nb, 1)
         if n == 0 or self.geometry.patch_count == 0:
-            return [np.zeros((rows, B.shape[1])) for B in self.B_ext]
+            return [np.zeros((rows, nb)) for _ in range(K)]
         if local is None:
             local, pick = cosine_hemisphere(stratified(n, rays, rng)).astype(np.float32), None
         rays = local.shape[1]
@@ -279,4 +320,5 @@ class RadiosityIndirect:
             indptr = np.concatenate([[0], np.cumsum(np.bincount(owner, minlength=rows) * rays)])
         hits = sparse.csr_matrix((np.full(n * rays, 1.0 / rays, np.float32), patch, indptr),
                                  shape=(rows, self.geometry.patch_count + 1))
-        return [csr_times_dense(hits, B) for B in self.B_ext]  # float32, as the bands' B
+        out = csr_times_dense(hits, self.B_ext)  # float32, as the bands' B
+        return [out[:, k * nb:(k + 1) * nb] for k in range(K)]

@@ -125,12 +125,15 @@ class Emission:
 
     ``spectrum``: ``"channels"`` or (W,) non-negative; ``scale``: ``None``
     (absolute) or ``(kind, value)`` with ``kind`` in :data:`SCALE_KINDS`; ``table``: the
-    scene's table the spectrum was joined from, if any.
+    scene's table the spectrum was joined from, if any; ``fixture`` (``"channels"`` only):
+    the name of the rig luminaire it is, whose levels it takes (None: the one pattern every
+    ``"channels"`` luminaire without a fixture shares).
     """
 
     spectrum: object
     scale: tuple | None = None
     table: SpectralTable | None = None
+    fixture: str | None = None
 
     def __post_init__(self):
         if isinstance(self.spectrum, str):
@@ -153,6 +156,13 @@ class Emission:
             if not (np.isfinite(value) and value >= 0):
                 raise SceneError(f"emission {kind} = {value!r}: expected a number >= 0")
             object.__setattr__(self, "scale", (kind, float(value)))
+        if self.fixture is not None:
+            if not isinstance(self.spectrum, str):
+                raise SceneError(f"emission fixture {self.fixture!r}: only a \"channels\" "
+                                 "luminaire names a fixture (a fixed spectrum has no levels)")
+            if not isinstance(self.fixture, str) or not self.fixture.strip():
+                raise SceneError(f"emission fixture {self.fixture!r}: expected a non-empty "
+                                 "name (the rig luminaire's)")
 
     @property
     def is_channels(self) -> bool:
@@ -333,6 +343,12 @@ class Scene:
     @property
     def uses_channels(self) -> bool:
         return any(lum.emission.is_channels for lum in self.luminaires)
+
+    def fixtures(self) -> tuple:
+        """The fixtures of the ``"channels"`` luminaires (str, or None for those that name
+        none and share one pattern), each once, in the order they first appear."""
+        return tuple(dict.fromkeys(lum.emission.fixture for lum in self.luminaires
+                                   if lum.emission.is_channels))
 
     def material_index(self, name: str) -> int:
         for i, material in enumerate(self.materials):

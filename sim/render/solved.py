@@ -13,7 +13,9 @@ gives, with the band weights of :func:`sim.render.bands.spectrum_to_weights`
 - a sensor's ``XYZ = K_m (c_0 A + sum_b c_b W_b)`` with unit reflectance (lx);
 - an emitter pixel's ``K_m e sum_l S cmf dl``.
 
-No ray is traced for a new pattern: an image is a few small matrix products.
+No ray is traced for a new pattern: an image is a few small matrix products
+(:mod:`sim.render.synthesis`: :class:`~sim.render.synthesis.ChannelSynthesis` for one
+pattern everywhere, :class:`~sim.render.synthesis.FixtureSynthesis` for each fixture's own).
 
 Images take an ``observer`` (:class:`sim.camera.sensor.Observer`): None is the CIE 1931
 observer (XYZ, Y in cd/m^2); a camera's observer puts its sensitivities where the
@@ -29,7 +31,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from sim.colour.datasets import K_M_LM_PER_W
 from sim.errors import RenderError
 from sim.render.bands import (
     SpectralBands,
@@ -37,7 +38,8 @@ from sim.render.bands import (
     spectrum_to_weights,
 )
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+"""The ``.npz`` layout: 2 added each component's ``fixture`` (issue 23)."""
 
 
 @dataclass
@@ -52,6 +54,7 @@ class ComponentTransport:
     fragment_coef: np.ndarray  # (F, 1 + kept bands) float32
     emission: np.ndarray  # (H * W,) float32 radiance per unit spectrum
     sensor_coef: np.ndarray  # (S, 1 + kept bands) float64
+    fixture: str | None = None  # the rig luminaire a "channels" component is (None: shared)
 
 
 @dataclass
@@ -79,6 +82,14 @@ class SolvedTransport:
         return any(isinstance(c.spectrum, str) for c in self.components)
 
     @property
+    def fixtures(self) -> tuple:
+        """The fixtures of the ``"channels"`` components (str, or None for the shared
+        pattern), each once, in component order: the scene's
+        :meth:`~sim.render.scene.Scene.fixtures`."""
+        return tuple(dict.fromkeys(c.fixture for c in self.components
+                                   if isinstance(c.spectrum, str)))
+
+    @property
     def has_image(self) -> bool:
         return self.width > 0 and self.height > 0
 
@@ -98,7 +109,7 @@ class SolvedTransport:
     def _component(self, c):
         from sim.render.lights import Component
 
-        return Component(c.key, c.spectrum, c.photometric, (), ())
+        return Component(c.key, c.spectrum, c.photometric, (), (), c.fixture)
 
     def component_spectra(self, pattern_spectrum=None, full_spectrum=None) -> list:
         """Each component's (W,) spectrum per unit weight (see ``Component.spectrum_for``)."""
@@ -173,7 +184,7 @@ class SolvedTransport:
                 "width": self.width, "height": self.height,
                 "sensor_names": list(self.sensor_names), "stats": self.stats,
                 "components": [{"key": c.key, "photometric": c.photometric,
-                                "channels": isinstance(c.spectrum, str)}
+                                "channels": isinstance(c.spectrum, str), "fixture": c.fixture}
                                for c in self.components]}
         arrays = {"meta": np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8),
                   "band_keep": self.band_keep, "reflectances": self.reflectances}
@@ -206,7 +217,7 @@ class SolvedTransport:
                 components.append(ComponentTransport(
                     c["key"], spectrum, c["photometric"], data[f"c{i}_pixel"],
                     data[f"c{i}_material"], data[f"c{i}_coef"], data[f"c{i}_emission"],
-                    data[f"c{i}_sensor"]))
+                    data[f"c{i}_sensor"], c["fixture"]))
             return cls(meta["key"], meta["method"], meta["band_count"], data["band_keep"],
                        data["reflectances"], tuple(meta["material_names"]), meta["width"],
                        meta["height"], tuple(meta["sensor_names"]), components, meta["stats"])
@@ -225,179 +236,11 @@ def digest(*parts) -> str:
     return h.hexdigest()
 
 
-class ChannelSynthesis:
-    """Images and sensor readings of patterns of a characterised luminaire, no ray traced.
+def __getattr__(name: str):
+    """``ChannelSynthesis`` lives in :mod:`sim.render.synthesis` (with FixtureSynthesis);
+    importing it from here keeps working (PEP 562)."""
+    if name in ("ChannelSynthesis", "FixtureSynthesis"):
+        from sim.render import synthesis
 
-    Parameters
-    ----------
-    solved : a transport of a scene whose luminaires use ``"channels"`` (or not:
-        then patterns change nothing).
-    model : a :class:`sim.instruments.channel_model.ChannelModel`; "full" is every channel
-        at its highest characterised level (the level photometric scales name).
-    observer : the observer of the images (:meth:`image`): None for the CIE 1931
-        observer (XYZ, cd/m^2), or a camera's (its signal, W/(m^2 sr)); sensor
-        readings are always CIE (lx).
-
-    Sensor readings of many patterns use per-level weight tables, as
-    :meth:`ChannelModel.pattern_XYZ` does for colour: a pattern's weights are
-    the dark's plus each channel's net weights at its level.
-    """
-
-    IMAGE_TOLERANCE = 1e-6
-    """Largest relative residual of any level's net spectrum outside the image basis."""
-
-    def __init__(self, solved: SolvedTransport, model, observer=None):
-        self.solved, self.model, self.observer = solved, model, observer
-        self.full_spectrum = model.pattern_spectra(model.highest_level)[0]
-        self._sensor_tables = None
-        self._image_basis = None
-
-    def spectra(self, levels) -> list:
-        """Each component's (W,) spectrum for one pattern (C,)."""
-        S = self.model.pattern_spectra(levels)[0]
-        return self.solved.component_spectra(S, self.full_spectrum)
-
-    def image(self, levels) -> np.ndarray:
-        """(H, W, 3) float32 image of one pattern (C,) in the observer's space (XYZ with Y
-        in cd/m^2 for the CIE observer; a camera's signal): one small product of the
-        basis images (see :meth:`image_basis`), no ray traced."""
-        return self.images(np.asarray(levels)[np.newaxis])[0]
-
-    def image_XYZ(self, levels) -> np.ndarray:
-        """(H, W, 3) float32 XYZ, Y in cd/m^2, of one pattern (C,) (with a camera observer:
-        its signal); see :meth:`image`."""
-        return self.image(levels)
-
-    def pattern_weights(self, levels) -> np.ndarray:
-        """(N, K) float32 weights of the basis images of patterns (N, C)."""
-        basis = self.image_basis()
-        levels = self.model.check_levels(levels)
-        parts = [np.ones((levels.shape[0], 1), np.float32)]
-        for c, table in enumerate(basis["coefficients"]):
-            parts.append(table[levels[:, c]])
-        return np.concatenate(parts, axis=1)
-
-    def images(self, levels) -> np.ndarray:
-        """(N, H, W, 3) float32 images of patterns (N, C): one (N, K) by (K, H * W * 3)
-        product, so a batch of patterns reuses the basis from the cache (keep N to what
-        memory allows: each image is H * W * 12 bytes)."""
-        out = self.pattern_weights(levels) @ self.image_basis()["images"]
-        return out.reshape(-1, self.solved.height, self.solved.width, 3)
-
-    def image_XYZ_exact(self, levels) -> np.ndarray:
-        """(H, W, 3) XYZ of one pattern (C,) formed from its spectrum at 1 nm (the
-        reference of :meth:`image_XYZ`)."""
-        return self.solved.image_XYZ(self.spectra(levels), self.observer)
-
-    def image_basis(self) -> dict:
-        """Per-channel images that any pattern's image is a weighted sum of.
-
-        A pattern's spectrum is the dark's plus each channel's net spectrum at its
-        level, ``N_c(L) = S_c(L) - D``, and the image depends on a spectrum linearly
-        and only through its colour weights ``w(S)`` (:meth:`SolvedTransport.weights`:
-        per material, band and observer function, some hundreds of numbers; the image
-        is :meth:`SolvedTransport.weights_image` of them). The net weights of each
-        channel over all its levels span few dimensions: a truncated SVD
-        ``w(N_c(L)) ~ sum_j a_cj(L) v_cj``, its rank the smallest whose residual is
-        below :attr:`IMAGE_TOLERANCE` of each level's weights, gives images ``I(v_cj)``
-        once; a pattern is then ``I(w(D)) + sum_cj a_cj(L_c) I(v_cj)``: a (K,) by
-        (K, H * W * 3) float32 product.
-
-        In weight space, not in the spectra: a measured characterisation's spectra
-        carry noise in every nanometre and span all 401 dimensions at any useful
-        tolerance (a virtual-lab characterisation: rank 401 per channel at 1e-4),
-        while their weights, sums over bands, need 51-64 at 1e-6; the synthetic
-        luminaire of the benchmarks needs 6, 4, 4 and 3.
-
-        Returns a dict: ``images`` (K, H * W * 3) float32 contiguous, ``coefficients``
-        one (levels, rank_c) float32 table per channel, ``ranks``, ``residual`` (the
-        largest relative residual kept).
-        """
-        if self._image_basis is not None:
-            return self._image_basis
-        solved = self.solved
-        if not solved.has_image:
-            raise RenderError("this transport was solved for the sensors only: no image")
-        n = solved.width * solved.height
-        table = np.where(np.isfinite(self.model.table), self.model.table, 0.0)
-        dark = self.model.dark
-        channel_components = [k for k, c in enumerate(solved.components)
-                              if isinstance(c.spectrum, str)]
-        factors = [solved.component_factor(k, self.full_spectrum)
-                   for k in range(len(solved.components))]
-
-        def channel_image(weights):
-            image = np.zeros((n, 3))
-            for k in channel_components:
-                image += solved.weights_image(k, weights * factors[k], self.observer)
-            return image
-
-        dark_weights = solved.weights(dark, observer=self.observer)
-        constant = channel_image(dark_weights)
-        for k, comp in enumerate(solved.components):
-            if k not in channel_components:
-                constant += solved.component_image(k, comp.spectrum * factors[k],
-                                                   self.observer)
-        shape = dark_weights.shape
-        vectors, coefficients, ranks, residual = [], [], [], 0.0
-        for c in range(table.shape[0]):
-            net = solved.weights(table[c] - dark, observer=self.observer).reshape(
-                table.shape[1], -1)
-            _, _, vt = np.linalg.svd(net, full_matrices=False)
-            coef = net @ vt.T
-            norms2 = np.einsum("ij,ij->i", net, net)
-            live = norms2 > 0
-            # the residual of each level at each rank, from the coefficients' squares
-            left2 = np.clip(norms2[:, None] - np.cumsum(coef * coef, axis=1), 0.0, None)
-            worst = np.sqrt((left2[live] / norms2[live, None]).max(axis=0)) if live.any() \
-                else np.zeros(vt.shape[0])
-            good = np.flatnonzero(worst <= self.IMAGE_TOLERANCE)
-            rank = int(good[0]) + 1 if good.size else vt.shape[0]
-            residual = max(residual, float(worst[rank - 1]))
-            ranks.append(rank)
-            coefficients.append(np.ascontiguousarray(coef[:, :rank], np.float32))
-            vectors.append(vt[:rank])
-        images = np.empty((1 + sum(ranks), n * 3), np.float32)  # filled row by row
-        images[0] = constant.reshape(-1)
-        row = 1
-        for vt in vectors:
-            for v in vt:
-                images[row] = channel_image(v.reshape(shape)).reshape(-1)
-                row += 1
-        self._image_basis = {"images": images, "coefficients": coefficients, "ranks": ranks,
-                             "residual": residual}
-        return self._image_basis
-
-    def _tables(self):
-        if self._sensor_tables is None:
-            unit = [len(self.solved.material_names) + 1]
-            tables = []
-            for k, comp in enumerate(self.solved.components):
-                factor = self.solved.component_factor(k, self.full_spectrum)
-                if isinstance(comp.spectrum, str):
-                    table = self.model.table * factor  # (C, L + 1, W)
-                    dark = self.model.dark * factor
-                    w_levels = self.solved.weights(table, unit)[..., 0, :, :]  # (C, L+1, K, 3)
-                    w_dark = self.solved.weights(dark, unit)[0]
-                    net = np.where(np.isfinite(w_levels), w_levels - w_dark, 0.0)
-                    tables.append((w_dark, net))
-                else:
-                    w = self.solved.weights(comp.spectrum * factor, unit)[0]
-                    tables.append((w, None))
-            self._sensor_tables = tables
-        return self._sensor_tables
-
-    def sensor_XYZ(self, levels, direct_only: bool = False) -> np.ndarray:
-        """(N, S, 3) sensor XYZ in lx of patterns (N, C) (or (C,) for one)."""
-        levels = self.model.check_levels(levels)
-        channel = np.arange(levels.shape[1])
-        total = 0.0
-        for comp, (w_dark, net) in zip(self.solved.components, self._tables(), strict=True):
-            W = w_dark if net is None else w_dark + net[channel, levels].sum(axis=1)
-            coef = comp.sensor_coef
-            if direct_only:
-                coef = coef[:, :1]
-                W = W[..., :1, :]
-            total = total + np.einsum("sk,...kc->...sc", coef, W)
-        out = K_M_LM_PER_W * np.asarray(total)
-        return np.broadcast_to(out, (levels.shape[0],) + out.shape[-2:])
+        return getattr(synthesis, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -69,3 +69,26 @@ def lab_room(width=64, height=48, emission=None) -> Scene:
     if emission is not None:
         luminaires = tuple(replace(lum, emission=emission) for lum in luminaires)
     return replace(scene, camera=camera, luminaires=luminaires)
+
+
+FIXTURE_ROOM_LAMPS = ([0.3, 2.6, -0.6], [-1.0, 2.6, 1.2], [1.2, 2.6, 1.5])
+"""Where :func:`fixture_room` hangs its downlights (the first is the lab room's own)."""
+
+
+def fixture_room(fixtures=("A", "B"), width=32, height=24, extra=(), places=None) -> Scene:
+    """The virtual lab's room (``fixtures/scenes/virtual-lab-room.toml``: its photometric
+    downlight, absolute ``"channels"``) with a downlight per entry of ``fixtures`` (the
+    fixture it names, None for none) at :data:`FIXTURE_ROOM_LAMPS` (``places``: which of
+    them; default the first ones), and the luminaires ``extra`` besides."""
+    from dataclasses import replace
+
+    from rig.config.scenes import load_scene
+
+    scene = load_scene(FIXTURES / "virtual-lab-room.toml")
+    (lamp,) = scene.luminaires
+    places = range(len(fixtures)) if places is None else places
+    lamps = tuple(replace(lamp, name=f"lamp-{i}", position=np.array(FIXTURE_ROOM_LAMPS[i]),
+                          emission=replace(lamp.emission, fixture=fixture))
+                  for i, fixture in zip(places, fixtures, strict=True))
+    return replace(scene, camera=replace(scene.camera, width=width, height=height),
+                   luminaires=lamps + tuple(extra))
