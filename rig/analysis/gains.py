@@ -6,7 +6,7 @@ XYZ minus the dark's (the dark step, every light off, read by the same heads), s
 room gives without the luminaires (daylight, a meter's offset) cancels.
 
 **Simulated** (:func:`simulated_gains`): the rig's room solved once for every luminaire
-(:class:`sim.render.fixtures.FixtureSynthesis`), each luminaire's characterised channel at
+(:class:`sim.render.synthesis.FixtureSynthesis`), each luminaire's characterised channel at
 the entry's level at each head's sensor, net of the dark.
 
 **Compared** (:func:`compare_gains`): per (luminaire, channel, level, sensor) the
@@ -126,19 +126,49 @@ def measured_gains(store, run_id: int) -> MeasuredGains:
                          record.virtual)
 
 
-def simulated_gains(synthesis, models, columns, sensor_rows) -> tuple[np.ndarray, np.ndarray]:
+def simulated_gains(synthesis, models, columns, sensor_rows, observer=None
+                    ) -> tuple[np.ndarray, np.ndarray]:
     """((entries, sensors, 3) simulated net XYZ, (entries, sensors) its direct share) of
-    each (luminaire, channel, level) at the transport's sensors ``sensor_rows``."""
+    each (luminaire, channel, level) at the transport's sensors ``sensor_rows``: the
+    channel's net spectrum (its level's minus the dark's) through the room; with an
+    ``observer`` (a meter's filters) what that meter reads there instead of CIE XYZ."""
+    solved = synthesis.solved
+    dark = synthesis.spectra({})
     XYZ = np.zeros((len(columns), len(sensor_rows), 3))
     direct = np.zeros((len(columns), len(sensor_rows)))
     for i, (name, channel, level) in enumerate(columns):
-        c = models[name].channels.index(channel)
-        total = synthesis.channel_sensor_XYZ(name, c, np.array([level]))[0]
-        only = synthesis.channel_sensor_XYZ(name, c, np.array([level]), direct_only=True)[0]
-        XYZ[i] = total[sensor_rows]
+        alone = np.zeros(len(models[name].channels), np.int64)
+        alone[models[name].channels.index(channel)] = level
+        net = [a - b for a, b in zip(synthesis.spectra({name: alone}), dark, strict=True)]
+        total = solved.sensor_XYZ(net, observer=observer)[sensor_rows]
+        only = solved.sensor_XYZ(net, direct_only=True, observer=observer)[sensor_rows]
+        XYZ[i] = total
         with np.errstate(invalid="ignore", divide="ignore"):
-            direct[i] = only[sensor_rows, 1] / total[sensor_rows, 1]
+            direct[i] = only[:, 1] / total[:, 1]
     return XYZ, direct
+
+
+def meter_observer(record, meter_model: str | None):
+    """The meter's filters to simulate through (None: CIE XYZ): ``"lab"`` the virtual lab's
+    meter model kept in a virtual run, or a TOML file with a ``[meter]`` table in the
+    virtual lab's form (filter_shift_nm, filter_tilt_per_100nm: a head's calibrated
+    spectral mismatch)."""
+    from rig.config.toml import TomlSection, read_toml
+    from rig.config.virtual_lab import meter_from_section, virtual_lab_from_toml
+
+    if meter_model is None:
+        return None, "CIE 1931 (the meter's own spectral mismatch not simulated)"
+    if meter_model == "lab":
+        if not record.virtual or not record.lab_toml:
+            raise InputError(f"--meter-model lab: run {record.run_id} was not measured on the "
+                             "virtual lab; give a TOML file with the head's [meter] filters")
+        lab = virtual_lab_from_toml(record.lab_toml, f"run {record.run_id} virtual lab")
+        return lab.meter.observer(), "the virtual lab's meter filters (its spectral mismatch)"
+    text, data = read_toml(meter_model)
+    top = TomlSection(meter_model, data)
+    top.only(("meter",))
+    return meter_from_section(top.table("meter")).observer(), \
+        f"the meter filters of {meter_model}"
 
 
 @dataclass(frozen=True)
@@ -148,6 +178,8 @@ class GainComparison:
     scene_name: str
     channels_label: str
     findings: tuple[str, ...]
+    observed: str = "CIE 1931"
+    """Through what the simulated gains are read: CIE XYZ, or a meter's filters."""
 
     def worst(self, n: int = 10) -> list[GainEntry]:
         finite = [e for e in self.entries if np.isfinite(e.error)]
@@ -166,18 +198,17 @@ class GainComparison:
     def as_json(self) -> dict:
         return {"run": self.measured.run_id, "scene": self.scene_name,
                 "measured_by": self.measured.measured_by, "virtual": self.measured.virtual,
-                "channels": self.channels_label, "summary": self.summary(),
+                "channels": self.channels_label, "simulated_as_read_by": self.observed,
+                "summary": self.summary(),
                 "findings": list(self.findings),
                 "entries": [e.as_json() for e in self.entries]}
 
 
 def compare_gains(db, run_id: int, characterization: int, scene_path=None,
-                  quality: str = "normal") -> GainComparison:
+                  quality: str = "normal", meter_model: str | None = None) -> GainComparison:
     """The measured gains of run ``run_id`` against those simulated in the rig's room
     (``scene_path`` or the rig's ``scene``) from characterisation run ``characterization``."""
     from pathlib import Path
-
-    from sim.render.fixtures import FixtureSynthesis
 
     from rig.analysis.rendering import (
         luminaire_channels_from_store,
@@ -190,6 +221,7 @@ def compare_gains(db, run_id: int, characterization: int, scene_path=None,
     from rig.config.scenes import load_scene
     from rig.store.store import Store
     from sim.render import transport_settings
+    from sim.render.synthesis import FixtureSynthesis
 
     with Store.existing(db, read_only=True) as store:
         record = store.run(run_id)
@@ -207,7 +239,8 @@ def compare_gains(db, run_id: int, characterization: int, scene_path=None,
     head_sensor = {h.name: h.sensor for _, h in rig.heads()}
     index = {name: i for i, name in enumerate(solved.sensor_names)}
     rows = [index[head_sensor[h]] for h in measured.heads]
-    simulated, direct = simulated_gains(synthesis, models, measured.columns, rows)
+    observer, observed = meter_observer(record, meter_model)
+    simulated, direct = simulated_gains(synthesis, models, measured.columns, rows, observer)
     entries = tuple(
         GainEntry(lum, channel, level, head_sensor[head], head, measured.XYZ[i, k],
                   simulated[i, k], float(measured.sem[i, k]), float(1.0 - direct[i, k]))
@@ -215,7 +248,7 @@ def compare_gains(db, run_id: int, characterization: int, scene_path=None,
         for k, head in enumerate(measured.heads))
     first = next(iter(channels.values()))
     return GainComparison(entries, measured, scene.name, first.source,
-                          diagnose(entries, scene))
+                          diagnose(entries, scene), observed)
 
 
 def diagnose(entries, scene=None, threshold: float = 0.01) -> tuple[str, ...]:

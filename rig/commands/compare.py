@@ -50,6 +50,11 @@ def register(subparsers) -> None:
                        help="the room (default: the scene the run's rig names)")
     gains.add_argument("--quality", choices=("draft", "normal", "high"), default="normal",
                        help="the room's transport quality (default normal)")
+    gains.add_argument("--meter-model", metavar="lab|METER.toml",
+                       help="simulate what the meter reads through its filters instead of CIE "
+                            "XYZ: 'lab' (a virtual run: the virtual lab's meter model) or a "
+                            "TOML file with a [meter] table of the head's calibrated spectral "
+                            "mismatch (filter_shift_nm, filter_tilt_per_100nm)")
     gains.add_argument("--worst", type=whole_number(1, 10000), default=10, metavar="N",
                        help="entries listed as the worst (default 10)")
     parser.set_defaults(func=run)
@@ -89,7 +94,8 @@ def run_gains(args) -> int:
     if args.db is None or args.run is None or args.characterization is None or args.a:
         raise InputError("--gains: give --db DB --run GAINS_RUN --characterization CHAR_RUN "
                          "(and no CSV files)")
-    found = compare_gains(args.db, args.run, args.characterization, args.scene, args.quality)
+    found = compare_gains(args.db, args.run, args.characterization, args.scene, args.quality,
+                          args.meter_model)
     if args.out:
         check_output_path(args.out)
         write_csv(pd.DataFrame([e.as_json() for e in found.entries]), args.out)
@@ -104,7 +110,8 @@ def format_gains(found, worst: int) -> str:
     s = found.summary()
     label = " (VIRTUAL: simulated instruments)" if found.measured.virtual else ""
     lines = [f"gains run {found.measured.run_id} ({found.measured.measured_by}){label} against "
-             f"the room {found.scene_name} simulated from {found.channels_label}",
+             f"the room {found.scene_name} simulated from {found.channels_label}, read as by "
+             f"{found.observed}",
              f"{s['entries']} entries (luminaire x channel x level x sensor, the dark's light "
              f"subtracted): |error| mean {100 * s['error_abs_mean']:.2f} %, max "
              f"{100 * s['error_abs_max']:.2f} %, {s['within_1_percent']} within 1 %; Δu'v' mean "

@@ -37,7 +37,7 @@ def scene_path(rig: RigConfig) -> Path:
 def check_rig_scene(rig: RigConfig, scene, where: str) -> None:
     """The scene's fixtures are the rig's luminaires and the heads' sensors are its sensors;
     every mismatch listed in one line."""
-    fixtures = {lum.fixture for lum in scene.luminaires if lum.emission.is_channels}
+    fixtures = {lum.emission.fixture for lum in scene.luminaires if lum.emission.is_channels}
     names = set(rig.luminaire_names())
     problems = []
     without = sorted(f for f in fixtures if f is not None and f not in names)

@@ -173,17 +173,21 @@ def virtual_lab_from_toml(text: str, source, data: dict | None = None,
         for k in SPECTROMETER_KEYS if spec.has(k)
     })
 
-    met = top.table("meter")
-    met.only(METER_KEYS)
-    meter = TristimulusMeter(
-        FilterMismatch(_triple(met, "filter_shift_nm"), _triple(met, "filter_tilt_per_100nm")),
-        # the CL-200A protocol carries four significant digits: more cannot reach the driver
-        digits=met.integer("digits", 1, 4),
-        noise_floor_lx=float(met.number("noise_floor_lx", 0.0)),
-        relative_noise=float(met.number("relative_noise", 0.0)),
-    )
+    meter = meter_from_section(top.table("meter"))
     return VirtualLabConfig(seed, step_duration_s, luminaire, spectrometer, meter, text,
                             distance_m, photometry, folder, str(source), spread)
+
+
+def meter_from_section(met: TomlSection) -> TristimulusMeter:
+    """A ``[meter]`` table: the filters' mismatch, digits and noise."""
+    met.only(METER_KEYS)
+    return TristimulusMeter(
+        FilterMismatch(_triple(met, "filter_shift_nm"), _triple(met, "filter_tilt_per_100nm")),
+        # the CL-200A protocol carries four significant digits: more cannot reach the driver
+        digits=met.integer("digits", 1, 4, default=4),
+        noise_floor_lx=float(met.number("noise_floor_lx", 0.0, default=0.0)),
+        relative_noise=float(met.number("relative_noise", 0.0, default=0.0)),
+    )
 
 
 def check_campaign_lab(campaign, config: VirtualLabConfig) -> None:

@@ -88,6 +88,8 @@ class Runner:
         self.begin_step = begin_step or (lambda step: None)
         self.progress_out = progress
         self._stop_requested = threading.Event()
+        self._shown: dict[str, tuple[int, ...]] = {}
+        """Luminaire -> the levels this runner set and read back (a rig of several)."""
         self._device_s = 0.0
         self._started = time.perf_counter()
 
@@ -190,10 +192,17 @@ class Runner:
                                         EVENT_DATA[instrument](reading), setting=setting)
 
     def _set_setting(self, setting, command: str) -> None:
-        """Every luminaire at its levels; a failure names the luminaire's dimmer."""
+        """Every luminaire at its levels, each verified by reading it back; a failure names
+        the luminaire's dimmer. A luminaire this runner has already set to the same levels
+        (and verified) is left as it is: on a bus of many dimmers a step changes one or
+        two, and the others' requests would only cost bus time."""
         for name, levels in setting:
+            if self._shown.get(name) == tuple(levels):
+                continue
+            self._shown.pop(name, None)
             dimmer = self.devices.dimmers[name]
             self._call(f"dimmer {name}", command, lambda d=dimmer, v=levels: d.set_levels(*v))
+            self._shown[name] = tuple(levels)
 
     def _call(self, device: str, command: str, action):
         start = time.perf_counter()
