@@ -6,7 +6,7 @@ XYZ minus the dark's (the dark step, every light off, read by the same heads), s
 room gives without the luminaires (daylight, a meter's offset) cancels.
 
 **Simulated** (:func:`simulated_gains`): the rig's room solved once for every luminaire
-(:class:`sim.render.fixtures.FixtureSynthesis`), each luminaire's characterised channel at
+(:class:`sim.render.synthesis.FixtureSynthesis`), each luminaire's characterised channel at
 the entry's level at each head's sensor, net of the dark.
 
 **Compared** (:func:`compare_gains`): per (luminaire, channel, level, sensor) the
@@ -89,8 +89,14 @@ class MeasuredGains:
     virtual: bool
 
 
-def measured_gains(store, run_id: int) -> MeasuredGains:
-    """The gain matrix of a stored ``gains`` run (its meter readings per head)."""
+def measured_gains(store, run_id: int, heads: tuple[str, ...] | None = None) -> MeasuredGains:
+    """The gain matrix of a stored ``gains`` run (its meter readings per head).
+
+    ``heads``: the rig's head names, in its order (default: as the store sorts them);
+    heads the run did not read are left out. Reference readings (a reference pattern lights
+    several channels at once) and readings without a value are no gains: left out. An
+    entry's standard error is that of its mean less the dark's (both taken over their
+    repeats: NaN where either was read once)."""
     from rig.campaign.luminaires import active_column
     from rig.store.settings import decode_setting
 
@@ -102,42 +108,74 @@ def measured_gains(store, run_id: int) -> MeasuredGains:
     if any(r[2] is None for r in rows):
         raise InputError(f"{store.path}: run {run_id} was measured on a rig of one luminaire; "
                          "a gain matrix needs a gains run of a rig of several")
-    heads = tuple(dict.fromkeys(r[3] for r in rows))
+    stored = tuple(dict.fromkeys(r[3] for r in rows))
+    order = {h: i for i, h in enumerate(heads or ())}
+    heads = tuple(sorted(stored, key=lambda h: (order.get(h, len(order)), stored.index(h))))
     groups: dict[object, dict[str, list]] = {}
-    for _, kind, setting, head, X, Y, Z in rows:
-        key = "dark" if kind == "dark" else active_column(decode_setting(setting))
-        if kind == "reference" or key is None:
-            key = "dark" if key is None else key
+    for index, kind, setting, head, X, Y, Z in rows:
+        if kind == "reference" or None in (X, Y, Z):
+            continue
+        try:
+            key = "dark" if kind == "dark" else active_column(decode_setting(setting)) or "dark"
+        except ValueError:
+            raise InputError(f"{store.path}: run {run_id} step {index} lights more than one "
+                             "channel: not a gains run (measure with the gains campaign)"
+                             ) from None
         groups.setdefault(key, {}).setdefault(head, []).append((X, Y, Z))
-    if "dark" not in groups:
-        raise InputError(f"{store.path}: run {run_id} has no dark step (every light off): its "
-                         "light cannot be subtracted; measure gains with dark = true")
-    dark = np.array([np.mean(groups["dark"][h], axis=0) for h in heads])
+    unread = [h for h in heads if h not in groups.get("dark", {})]
+    if unread:
+        raise InputError(f"{store.path}: run {run_id} has no dark step (every light off) read "
+                         f"by head(s) {', '.join(map(repr, unread))}: its light cannot be "
+                         "subtracted; measure gains with dark = true")
+    dark_readings = [np.array(groups["dark"][h], dtype=np.float64) for h in heads]
+    dark = np.array([r.mean(axis=0) for r in dark_readings])
+    dark_sem = np.array([_sem_Y(r) for r in dark_readings])
     columns = tuple(k for k in groups if k != "dark")
-    XYZ = np.zeros((len(columns), len(heads), 3))
+    XYZ = np.full((len(columns), len(heads), 3), np.nan)
     sem = np.full((len(columns), len(heads)), np.nan)
     for i, column in enumerate(columns):
         for k, head in enumerate(heads):
-            readings = np.array(groups[column][head])
+            if head not in groups[column]:  # a head that did not read this entry
+                continue
+            readings = np.array(groups[column][head], dtype=np.float64)
             XYZ[i, k] = readings.mean(axis=0) - dark[k]
-            if len(readings) > 1:
-                sem[i, k] = readings[:, 1].std(ddof=1) / np.sqrt(len(readings))
+            sem[i, k] = np.hypot(_sem_Y(readings), dark_sem[k])
     return MeasuredGains(run_id, heads, columns, XYZ, sem, dark, record.measured_by,
                          record.virtual)
 
 
+def _sem_Y(readings: np.ndarray) -> float:
+    """The standard error of the mean Y of (n, 3) readings (NaN for one reading)."""
+    n = len(readings)
+    return float(readings[:, 1].std(ddof=1) / np.sqrt(n)) if n > 1 else float("nan")
+
+
 def simulated_gains(synthesis, models, columns, sensor_rows) -> tuple[np.ndarray, np.ndarray]:
     """((entries, sensors, 3) simulated net XYZ, (entries, sensors) its direct share) of
-    each (luminaire, channel, level) at the transport's sensors ``sensor_rows``."""
-    XYZ = np.zeros((len(columns), len(sensor_rows), 3))
-    direct = np.zeros((len(columns), len(sensor_rows)))
-    for i, (name, channel, level) in enumerate(columns):
-        c = models[name].channels.index(channel)
-        total = synthesis.channel_sensor_XYZ(name, c, np.array([level]))[0]
-        only = synthesis.channel_sensor_XYZ(name, c, np.array([level]), direct_only=True)[0]
-        XYZ[i] = total[sensor_rows]
+    each (luminaire, channel, level) at the transport's sensors ``sensor_rows``: the
+    setting with that channel alone lit, less the dark, every entry of a luminaire in one
+    :meth:`~sim.render.synthesis.FixtureSynthesis.sensor_XYZ` (and its direct light,
+    ``direct_only``, less the dark's)."""
+    rows = list(sensor_rows)
+    XYZ = np.zeros((len(columns), len(rows), 3))
+    direct = np.zeros((len(columns), len(rows)))
+    dark = synthesis.dark_sensor_XYZ()[rows]
+    dark_direct = synthesis.sensor_XYZ({}, direct_only=True)[0][rows]
+    by_name: dict[str, list[int]] = {}
+    for i, (name, _, _) in enumerate(columns):
+        by_name.setdefault(name, []).append(i)
+    for name, entries in by_name.items():
+        channels = tuple(models[name].channels)
+        levels = np.zeros((len(entries), len(channels)), dtype=np.int64)
+        for r, i in enumerate(entries):
+            _, channel, level = columns[i]
+            levels[r, channels.index(channel)] = level
+        total = synthesis.sensor_XYZ({name: levels})[:, rows] - dark
+        only = synthesis.sensor_XYZ({name: levels}, direct_only=True)[:, rows, 1] \
+            - dark_direct[:, 1]
+        XYZ[entries] = total
         with np.errstate(invalid="ignore", divide="ignore"):
-            direct[i] = only[sensor_rows, 1] / total[sensor_rows, 1]
+            direct[entries] = only / total[..., 1]
     return XYZ, direct
 
 
@@ -177,7 +215,7 @@ def compare_gains(db, run_id: int, characterization: int, scene_path=None,
     (``scene_path`` or the rig's ``scene``) from characterisation run ``characterization``."""
     from pathlib import Path
 
-    from sim.render.fixtures import FixtureSynthesis
+    from sim.render.synthesis import FixtureSynthesis
 
     from rig.analysis.rendering import (
         luminaire_channels_from_store,
@@ -193,8 +231,8 @@ def compare_gains(db, run_id: int, characterization: int, scene_path=None,
 
     with Store.existing(db, read_only=True) as store:
         record = store.run(run_id)
-        measured = measured_gains(store, run_id)
-    rig = rig_from_toml(record.rig_toml, f"run {run_id} rig")
+        rig = rig_from_toml(record.rig_toml, f"run {run_id} rig")
+        measured = measured_gains(store, run_id, tuple(h.name for _, h in rig.heads()))
     path = Path(scene_path) if scene_path is not None else rig_scene_path(rig)
     scene = load_scene(path)
     check_rig_scene(rig, scene, str(path))

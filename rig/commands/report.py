@@ -1,4 +1,5 @@
-"""``rig report --db PATH --run GRID_RUN --out DIR``: the tolerance report of a grid run."""
+"""``rig report --db PATH --run RUN --out DIR``: the tolerance report of a grid run; of a
+tune run, its convergence; of a gains run, its gains against the simulated room."""
 
 from __future__ import annotations
 
@@ -11,14 +12,18 @@ def register(subparsers) -> None:
         subparsers, "report",
         description="Compare a grid run's meter readings with their simulation and write "
         "summary.json (schema: docs/report.md), one PNG per figure and a self-contained "
-        "report.html into DIR.",
+        "report.html into DIR. Of a tune run: its convergence (every head's, for rig tune "
+        "--targets). Of a gains run: its measured gain matrix against the one simulated in "
+        "the rig's room, as rig compare --gains.",
     )
     parser.add_argument("--db", required=True, metavar="DB", help=DB_HELP)
     parser.add_argument("--run", required=True, type=RUN_ID, metavar="GRID_RUN",
-                        help="a grid run; or a tune run: its convergence and final pattern")
+                        help="a grid run; a tune run: its convergence and final pattern; a "
+                        "gains run: its gains against the simulated room")
     parser.add_argument("--characterization", type=RUN_ID, metavar="CHAR_RUN",
                         help="the characterisation run of the simulation (default: the only "
-                        "one the grid run was simulated from)")
+                        "one the grid run was simulated from; for a gains run, the store's "
+                        "only characterisation run)")
     parser.add_argument("--out", required=True, metavar="DIR", help="folder to write into")
     parser.add_argument("--renders", metavar="DIR",
                         help="a rig render --run folder: a section of its patterns' renders, "
@@ -30,6 +35,11 @@ def register(subparsers) -> None:
                         help="the photographs' camera: nikon-5100 (default) or sigma-sdmerill")
     parser.add_argument("--view", metavar="view.html",
                         help="a rig view page to link from the report")
+    parser.add_argument("--scene", metavar="SCENE.toml",
+                        help="a gains run: the room to simulate (default: the scene its rig "
+                        "names)")
+    parser.add_argument("--quality", choices=("draft", "normal", "high"), default=None,
+                        help="a gains run: the room's transport quality (default normal)")
     parser.set_defaults(func=run)
 
 
@@ -43,6 +53,10 @@ def run(args) -> int:
             kind = {r.run_id: r.run_kind for r in store.runs()}.get(args.run)
     except RigError:  # no store, or not one: the grid report says so in its words
         kind = None
+    if kind == "campaign" and _is_gains(args.db, args.run):
+        return _gains_report(args)
+    if args.scene is not None or args.quality is not None:
+        raise InputError(f"run {args.run}: --scene and --quality go with a gains run's report")
     if kind == "tune":  # its convergence and final pattern (docs/tune.md)
         from rig.report.tune import write_tune_report
 
@@ -66,4 +80,26 @@ def run(args) -> int:
         for warning in summary["image_comparisons"]["warnings"]:
             print(f"rig report: warning: {warning}", file=sys.stderr)
     print(f"run {args.run}: report written to {page}")
+    return 0
+
+
+def _is_gains(db, run_id: int) -> bool:
+    from rig.report.gains import is_gains_run
+    from rig.store.store import Store
+
+    with Store.existing(db, read_only=True) as store:
+        return is_gains_run(store.run(run_id))
+
+
+def _gains_report(args) -> int:
+    """A gains run's report (docs/report.md, "A gains run")."""
+    from rig.errors import InputError
+    from rig.report.gains import write_gains_report
+
+    if args.renders or args.photos or args.view:
+        raise InputError(f"run {args.run} is a gains run: its report takes no --renders, "
+                         "--photos or --view")
+    page = write_gains_report(args.db, args.run, args.characterization, args.out, args.scene,
+                              args.quality or "normal")
+    print(f"run {args.run}: gains report written to {page}")
     return 0

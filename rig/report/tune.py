@@ -75,7 +75,16 @@ def spectrum_figure(summary: dict, model):
 
 
 def write_tune_report(db, run_id: int, out_dir) -> Path:
-    """Write the tune run's report into ``out_dir``; return the path of ``report.html``."""
+    """Write the tune run's report into ``out_dir``; return the path of ``report.html``.
+    A tune of several luminaires (``rig tune --targets``) has its own
+    (:func:`rig.report.lighting_tune.write_lighting_tune_report`)."""
+    from rig.report.lighting_tune import is_lighting_tune, write_lighting_tune_report
+    from rig.store.store import Store
+
+    with Store.existing(db, read_only=True) as store:
+        store.require_runs(run_id)
+        if is_lighting_tune(store.run(run_id)):
+            return write_lighting_tune_report(db, run_id, out_dir)
     out_dir = prepare_output_dir(out_dir)
     summary = tune_summary(db, run_id)
     write_output(out_dir / "summary.json", summary_json(summary))

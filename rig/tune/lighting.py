@@ -5,7 +5,7 @@ solved once for every luminaire (one transport component per fixture), each lumi
 characterised channels (its own from a characterisation of the rig, or one luminaire's
 for all), and so, at every meter head's sensor, each (luminaire, channel)'s XYZ per unit
 level fraction at full, ``G (S, J, 3)``, and the dark's, ``D (S, 3)``
-(:class:`sim.render.fixtures.FixtureSynthesis`). Every sensor's XYZ is linear in the
+(:class:`sim.render.synthesis.FixtureSynthesis`). Every sensor's XYZ is linear in the
 fractions to the tables' curvature, so least power under the targets is a linear
 programme (:mod:`sim.instruments.lighting_control`, HiGHS); the fractions are rounded to
 whole levels and checked. Before any hardware step the model step is refined on the
@@ -112,7 +112,7 @@ def _power(rig: RigConfig, request: TargetsRequest, channels) -> PowerModel:
 
 
 def lighting_model(db, request: TargetsRequest, rig: RigConfig) -> LightingModel:
-    from sim.render.fixtures import FixtureSynthesis
+    from sim.render.synthesis import FixtureSynthesis
 
     from rig.analysis.rendering import (
         luminaire_channels_from_store,
@@ -200,12 +200,63 @@ def _whole(fractions, model, G, D, tolerances) -> np.ndarray:
 
 
 def _mean_and_sem(readings: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(heads, 3) mean and standard error of the mean of (heads, n, 3) readings (NaN with
-    one reading)."""
-    mean = readings.mean(axis=1)
-    n = readings.shape[1]
-    sem = readings.std(axis=1, ddof=1) / np.sqrt(n) if n > 1 else np.full_like(mean, np.nan)
-    return mean, sem
+    """(heads, 3) mean and standard error of the mean of (heads, n, 3) readings, NaN
+    entries (a reading a head lacks) left out: NaN sem where a head has one reading."""
+    readings = np.asarray(readings, dtype=np.float64)
+    ok = np.isfinite(readings)
+    n = ok.sum(axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = np.where(ok, readings, 0.0).sum(axis=1) / n
+        square = np.where(ok, (readings - mean[:, None, :]) ** 2, 0.0).sum(axis=1)
+        sem = np.where(n > 1, np.sqrt(square / (n - 1)) / np.sqrt(n), np.nan)
+    return np.where(n > 0, mean, np.nan), sem
+
+
+@dataclass(frozen=True)
+class StoredLightingStep:
+    """A whole step of a tune of several luminaires, as the store holds it."""
+
+    index: int
+    phase: str
+    setting: str
+    """Every luminaire's levels (the stored setting text)."""
+    readings: np.ndarray
+    """(heads, n, 3) XYZ (lx) of each head's readings in repeat order; NaN where a head
+    has fewer readings than another."""
+
+    @property
+    def mean_and_sem(self) -> tuple[np.ndarray, np.ndarray]:
+        return _mean_and_sem(self.readings)
+
+
+def stored_lighting_steps(store: Store, run_id: int, heads: tuple[str, ...]
+                          ) -> list[StoredLightingStep]:
+    """The whole steps of tune run ``run_id``, in order: each one's ``tune`` event (its
+    summary, stored last) marks it whole and gives its setting and phase; its readings
+    are the ``meter`` rows of that step, one per head and repeat, arranged by ``heads``
+    (the rig's head names; a reading of a head not among them is refused, one line)."""
+    _, done = store.rows("SELECT step_index, phase, setting FROM tune_steps WHERE run_id = ? "
+                         "ORDER BY step_index", (run_id,))
+    _, rows = store.rows("SELECT step_index, repeat, head, X, Y, Z FROM meter_readings "
+                         "WHERE run_id = ? ORDER BY step_index, repeat", (run_id,))
+    order = {h: i for i, h in enumerate(heads)}
+    by_step: dict[int, list[tuple]] = {}
+    for index, repeat, head, X, Y, Z in rows:
+        if head not in order:
+            raise InputError(f"{store.path}: run {run_id} step {index}: a reading of head "
+                             f"{head!r}, which the run's rig does not have (its heads: "
+                             f"{', '.join(map(repr, heads))})")
+        by_step.setdefault(index, []).append((order[head], repeat, (X, Y, Z)))
+    steps = []
+    for index, phase, setting in done:
+        mine = by_step.get(index, [])
+        repeats = sorted({r for _, r, _ in mine})
+        at = {r: k for k, r in enumerate(repeats)}
+        readings = np.full((len(heads), max(len(repeats), 1), 3), np.nan)
+        for h, r, XYZ in mine:
+            readings[h, at[r]] = [np.nan if v is None else v for v in XYZ]
+        steps.append(StoredLightingStep(int(index), phase, setting, readings))
+    return steps
 
 
 class _StepFailed(Exception):
@@ -258,26 +309,31 @@ class LightingLoop:
         return np.array([setting[n][c] for n, c in self.model.columns])
 
     def history(self) -> list[LightingStep]:
-        """The steps stored: each one's ``tune`` event marks it whole; its heads' readings
-        (the ``meter`` stream, one row per head and reading) give each head's mean. A step
-        killed before its tune event is measured again."""
-        _, done = self.store.rows("SELECT step_index, phase FROM tune_steps WHERE run_id = ? "
-                                  "ORDER BY step_index", (self.run_id,))
-        _, rows = self.store.rows("SELECT step_index, head, setting, X, Y, Z FROM "
-                                  "meter_readings WHERE run_id = ? ORDER BY step_index, "
-                                  "repeat", (self.run_id,))
-        heads = {h: i for i, h in enumerate(self.model.heads)}
+        """The steps stored (:func:`stored_lighting_steps`): each one's ``tune`` event marks
+        it whole; its heads' readings give each head's mean. A step killed before its tune
+        event is measured again."""
         steps = []
-        for index, phase in done:
-            mine = [r for r in rows if r[0] == index]
-            readings: list[list] = [[] for _ in heads]
-            for r in mine:
-                readings[heads[r[1]]].append(r[3:6])
-            levels = self._levels_of(mine[0][2])
-            measured, sem = _mean_and_sem(np.array(readings, dtype=np.float64))
-            steps.append(self._scored(index, levels, self.model.predict(levels), measured,
-                                      sem, phase))
+        for stored in stored_lighting_steps(self.store, self.run_id, self.model.heads):
+            levels = self._levels_of(stored.setting)
+            measured, sem = stored.mean_and_sem
+            steps.append(self._scored(stored.index, levels, self.model.predict(levels),
+                                      measured, sem, stored.phase))
         return steps
+
+    def _stored_repeats(self, index: int, text: str) -> dict[int, np.ndarray]:
+        """The repeats of step ``index`` stored before a restart at this setting, each
+        (heads, 3) XYZ (NaN for a head it lacks): a resumed step reads only the rest, so
+        its mean is that of the readings the store holds."""
+        _, rows = self.store.rows("SELECT repeat, head, X, Y, Z FROM meter_readings WHERE "
+                                  "run_id = ? AND step_index = ? AND setting = ?",
+                                  (self.run_id, index, text))
+        heads = {h: i for i, h in enumerate(self.model.heads)}
+        out: dict[int, np.ndarray] = {}
+        for repeat, head, *XYZ in rows:
+            if head in heads:
+                row = out.setdefault(repeat, np.full((len(heads), 3), np.nan))
+                row[heads[head]] = [np.nan if v is None else v for v in XYZ]
+        return out
 
     def _scored(self, index, levels, predicted, measured, sem, phase) -> LightingStep:
         delta_e, e_error, fit = score(measured, self.model.targets, self.tolerances)
@@ -312,9 +368,13 @@ class LightingLoop:
             self._call(f"dimmer {name}", "set levels", lambda d=dimmer, v=values: d.set_levels(*v))
         self.sleep((self.request.warmup_s if warm else 0.0) + self.request.settle_s)
         heads = {h: i for i, h in enumerate(self.model.heads)}
-        readings = np.zeros((self.request.readings, len(heads), 3))
+        readings = np.full((self.request.readings, len(heads), 3), np.nan)
+        stored = self._stored_repeats(index, text)
         pattern = tuple(0 for _ in range(4))
         for repeat in range(self.request.readings):
+            if repeat in stored:  # read before a restart: kept, as the store keeps it
+                readings[repeat] = stored[repeat]
+                continue
             step = Step(index, "pattern", pattern, repeat, setting)
             self.begin_step(step)
             got = self._call("meter", "measure", self.devices.read_heads)

@@ -118,7 +118,14 @@ class TuneRequest:
 
 
 def _quoted(text: str) -> str:
-    return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    """``text`` as a TOML basic string: backslash, quote and every control character
+    (a targets file's newlines) escaped, so the request reads back as written."""
+    escaped = text.replace("\\", "\\\\").replace('"', '\\"')
+    return '"' + "".join(_CONTROL.get(c, c) for c in escaped) + '"'
+
+
+_CONTROL = {"\b": "\\b", "\t": "\\t", "\n": "\\n", "\f": "\\f", "\r": "\\r"}
+_CONTROL.update({chr(i): f"\\u{i:04X}" for i in [*range(0x20), 0x7F] if chr(i) not in _CONTROL})
 
 
 def request_from_toml(text: str, source: str) -> TuneRequest:
