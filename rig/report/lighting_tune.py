@@ -26,6 +26,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
+from matplotlib.ticker import FuncFormatter  # noqa: E402
 
 from rig import __version__  # noqa: E402
 from rig.errors import InputError  # noqa: E402
@@ -194,6 +195,14 @@ def lighting_tune_summary(data: LightingTuneData) -> dict:
 
 # -- the figure -----------------------------------------------------------------------------
 
+def _two_five(value: float, _) -> str:
+    """A log axis' minor tick label at 2 and 5 times a power of ten only."""
+    if value <= 0:
+        return ""
+    lead = value / 10 ** np.floor(np.log10(value))
+    return f"{value:g}" if round(lead) in (2, 5) else ""
+
+
 def convergence_figure(data: LightingTuneData) -> Figure:
     """Per step: each head's E error (%) and ΔE*ab against the tolerances, and the power."""
     request = data.request
@@ -218,13 +227,23 @@ def convergence_figure(data: LightingTuneData) -> Figure:
         if i in coloured:
             de_axis.semilogy(index, np.maximum(data.delta_e[:, i], 1e-3), lw=1.5, label=name,
                              **style)
-    e_axis.set(xlabel="step", ylabel="illuminance error E / target − 1 (%)", xticks=index,
-               title="Illuminance at each head")
+    # symlog: linear within a few tolerances, so the band reads, a floor met far above its
+    # target (or a first step far off) compressed beyond
+    e_axis.set_yscale("symlog", linthresh=max(3 * tolerance, 0.1), linscale=2)
+    low, high = e_axis.get_ylim()
+    e_axis.set_yticks(sorted({*(t for t in e_axis.get_yticks() if low <= t <= high),
+                              -tolerance, tolerance}))
+    e_axis.set_ylim(low, high)
+    e_axis.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    e_axis.set(xlabel="step", ylabel="illuminance error E / target − 1 (%; symlog)",
+               xticks=index, title="Illuminance at each head")
     e_axis.legend(fontsize=7, ncol=2)
     if coloured:
         de_axis.axhline(request.tolerance_de, ls="--", color="0.4",
                         label=f"tolerance {request.tolerance_de:g}")
         de_axis.set(ylabel="ΔE*ab to the target (Y = 100, D65)")
+        de_axis.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+        de_axis.yaxis.set_minor_formatter(FuncFormatter(_two_five))
         de_axis.legend(fontsize=7, ncol=2)
     else:
         de_axis.text(0.5, 0.5, "no target has a colour:\nilluminance alone",

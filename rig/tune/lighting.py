@@ -113,8 +113,6 @@ def _power(rig: RigConfig, request: TargetsRequest, channels) -> PowerModel:
 
 
 def lighting_model(db, request: TargetsRequest, rig: RigConfig) -> LightingModel:
-    from sim.render.synthesis import FixtureSynthesis
-
     from rig.analysis.rendering import (
         luminaire_channels_from_store,
         scene_fixture_models,
@@ -123,6 +121,7 @@ def lighting_model(db, request: TargetsRequest, rig: RigConfig) -> LightingModel
     from rig.config.rig_scene import check_rig_scene, scene_path
     from rig.config.scenes import load_scene
     from sim.render import transport_settings
+    from sim.render.synthesis import FixtureSynthesis
 
     path = Path(request.scene) if request.scene else scene_path(rig)
     scene = load_scene(path)
