@@ -25,6 +25,11 @@ import numpy as np
 
 from rig.errors import InputError
 
+RESOLVED_SEM = 0.0025
+"""An entry counts in the statistics when its standard error is at most this share of its
+value: a quarter of the 1 % a room model is validated to (a run with one reading per
+step has no standard error: none of its entries count)."""
+
 
 @dataclass(frozen=True)
 class GainEntry:
@@ -38,6 +43,14 @@ class GainEntry:
     measured_sem_lx: float
     indirect_share: float = float("nan")
     """Of the simulated illuminance, the share that came by interreflection."""
+
+    @property
+    def resolved(self) -> bool:
+        """The meter resolves this entry: its standard error (over its repeats, with the
+        dark's) is at most :data:`RESOLVED_SEM` of its value. Far luminaires' blue channels
+        give a desk a few tenths of a lux: their errors are the meter's noise, not the room's."""
+        return bool(np.isfinite(self.error) and self.measured_lx > 0
+                    and self.measured_sem_lx <= RESOLVED_SEM * self.measured_lx)
 
     @property
     def measured_lx(self) -> float:
@@ -60,7 +73,8 @@ class GainEntry:
     def as_json(self) -> dict:
         return {"luminaire": self.luminaire, "channel": self.channel, "level": self.level,
                 "sensor": self.sensor, "head": self.head, "measured_lx": self.measured_lx,
-                "measured_sem_lx": self.measured_sem_lx, "simulated_lx": self.simulated_lx,
+                "measured_sem_lx": self.measured_sem_lx, "resolved": self.resolved,
+                "simulated_lx": self.simulated_lx,
                 "error": self.error, "delta_uv": self.delta_uv,
                 "indirect_share": self.indirect_share}
 
@@ -205,14 +219,22 @@ class GainComparison:
     observed: str = "CIE 1931"
     """Through what the simulated gains are read: CIE XYZ, or a meter's filters."""
 
+    def resolved(self) -> list[GainEntry]:
+        """The entries the meter resolves (:meth:`GainEntry.resolved`)."""
+        return [e for e in self.entries if e.resolved]
+
     def worst(self, n: int = 10) -> list[GainEntry]:
-        finite = [e for e in self.entries if np.isfinite(e.error)]
-        return sorted(finite, key=lambda e: -abs(e.error))[:n]
+        """The ``n`` resolved entries of the largest |error|."""
+        return sorted(self.resolved(), key=lambda e: -abs(e.error))[:n]
 
     def summary(self) -> dict:
-        errors = np.array([e.error for e in self.entries if np.isfinite(e.error)])
-        duv = np.array([e.delta_uv for e in self.entries if np.isfinite(e.delta_uv)])
-        return {"entries": len(self.entries),
+        """Error statistics over the resolved entries (see :data:`RESOLVED_SEM`), and the
+        count of those the meter did not resolve at their light."""
+        resolved = self.resolved()
+        errors = np.array([e.error for e in resolved])
+        duv = np.array([e.delta_uv for e in resolved if np.isfinite(e.delta_uv)])
+        return {"entries": len(self.entries), "resolved": len(resolved),
+                "resolved_sem": RESOLVED_SEM,
                 "error_abs_mean": float(np.abs(errors).mean()) if errors.size else None,
                 "error_abs_max": float(np.abs(errors).max()) if errors.size else None,
                 "within_1_percent": int((np.abs(errors) <= 0.01).sum()),
@@ -271,7 +293,8 @@ def compare_gains(db, run_id: int, characterization: int, scene_path=None,
         for i, (lum, channel, level) in enumerate(measured.columns)
         for k, head in enumerate(measured.heads))
     first = next(iter(channels.values()))
-    return GainComparison(entries, measured, scene.name, first.source,
+    source = first.source.rsplit(", luminaire ", 1)[0] if len(channels) > 1 else first.source
+    return GainComparison(entries, measured, scene.name, source,
                           diagnose(entries, scene), observed)
 
 
@@ -286,7 +309,7 @@ def diagnose(entries, scene=None, threshold: float = 0.01) -> tuple[str, ...]:
     - errors that grow with the interreflected share (correlation > 0.8 over the entries):
       a reflectance, with the surfaces the worst sensors face named.
     """
-    entries = [e for e in entries if np.isfinite(e.error)]
+    entries = [e for e in entries if e.resolved]
     if not entries:
         return ()
     top = max(e.level for e in entries)
@@ -305,32 +328,33 @@ def diagnose(entries, scene=None, threshold: float = 0.01) -> tuple[str, ...]:
             if len(errors) > 1 and abs(mean) > threshold and spread < abs(mean) / 2:
                 found.append((abs(mean), f"{what} {name}: every entry {100 * mean:+.1f} % "
                               f"(spread {100 * spread:.1f} %): {cause}"))
-    errors = np.array([e.error for e in at_top])
-    indirect = np.array([e.indirect_share for e in at_top])
-    ok = np.isfinite(indirect)
-    if ok.sum() > 3 and errors[ok].std() > threshold / 2 and indirect[ok].std() > 0:
-        r = float(np.corrcoef(indirect[ok], errors[ok])[0, 1])
-        if abs(r) > 0.8:
-            worst = sorted(at_top, key=lambda e: -abs(e.error))[:3]
-            sensors = ", ".join(dict.fromkeys(e.sensor for e in worst))
-            faced = ""
-            if scene is not None:
-                faced = "; the worst sensors face most " + ", ".join(
-                    nearest_surfaces(scene, sorted({e.sensor for e in worst})))
-            found.append((float(np.abs(errors).max()),
-                          f"errors grow with the interreflected share (r = {r:+.2f}; worst at "
-                          f"{sensors}): a reflectance is {'high' if r > 0 else 'low'} in the "
-                          f"model{faced}"))
+    found += _reflectance_finding(at_top, scene, threshold)
     return tuple(text for _, text in sorted(found, key=lambda t: -t[0]))
 
 
-def nearest_surfaces(scene, sensors, count: int = 2) -> list[str]:
-    """The scene surfaces nearest to the named sensors (the distance from each sensor to
-    each surface's nearest vertex-centroid, a coarse but honest neighbourhood)."""
-    points = np.array([s.position for s in scene.sensors if s.name in sensors])
-    scores = []
-    for surface in scene.surfaces:
-        centres = surface.triangles.mean(axis=1)
-        d = np.linalg.norm(points[:, None, :] - centres[None, :, :], axis=-1).min(axis=1)
-        scores.append((float(d.mean()), surface.name))
-    return [f"{name} ({d:.1f} m)" for d, name in sorted(scores)[:count]]
+def _reflectance_finding(entries, scene, threshold: float) -> list[tuple[float, str]]:
+    """Errors that grow with the interreflected share point to a reflectance; the region of
+    the room the worst of them crowd towards (:mod:`rig.analysis.neighbourhood`) is named."""
+    errors = np.array([e.error for e in entries])
+    indirect = np.array([e.indirect_share for e in entries])
+    ok = np.isfinite(indirect)
+    if ok.sum() <= 3 or errors[ok].std() <= threshold / 2 or indirect[ok].std() == 0:
+        return []
+    r = float(np.corrcoef(indirect[ok], errors[ok])[0, 1])
+    if abs(r) <= 0.5:
+        return []
+    worst = sorted(entries, key=lambda e: -abs(e.error))[:max(3, len(entries) // 10)]
+    sensors = ", ".join(sorted({e.sensor for e in worst}))
+    lights = ", ".join(sorted({e.luminaire for e in worst}, key=lambda n: (len(n), n)))
+    where = ""
+    if scene is not None:
+        from rig.analysis.neighbourhood import closest_region
+
+        best = closest_region(scene, worst, entries)
+        if best is not None:
+            where = (f"; they crowd towards {best[0].label()} ({100 * best[1]:.0f} % nearer to "
+                     "them than to all the entries): check its reflectance")
+    return [(float(np.abs(errors).max()),
+             f"errors grow with the interreflected share (r = {r:+.2f}): a reflectance is "
+             f"{'higher' if r > 0 else 'lower'} in the model than in the room; the worst "
+             f"entries are at {sensors} under {lights}{where}")]

@@ -108,15 +108,18 @@ def run_gains(args) -> int:
 
 def format_gains(found, worst: int) -> str:
     s = found.summary()
-    label = " (VIRTUAL: simulated instruments)" if found.measured.virtual else ""
-    lines = [f"gains run {found.measured.run_id} ({found.measured.measured_by}){label} against "
+    lines = [f"gains run {found.measured.run_id} ({found.measured.measured_by}) against "
              f"the room {found.scene_name} simulated from {found.channels_label}, read as by "
              f"{found.observed}",
              f"{s['entries']} entries (luminaire x channel x level x sensor, the dark's light "
-             f"subtracted): |error| mean {100 * s['error_abs_mean']:.2f} %, max "
-             f"{100 * s['error_abs_max']:.2f} %, {s['within_1_percent']} within 1 %; Δu'v' mean "
-             f"{s['delta_uv_mean']:.4f}, max {s['delta_uv_max']:.4f}", "",
-             "worst entries (simulated against measured):",
+             f"subtracted), {s['resolved']} resolved by the meter (standard error <= "
+             f"{100 * s['resolved_sem']:g} % of the entry)"]
+    if s["resolved"]:
+        lines.append(f"resolved: |error| mean {100 * s['error_abs_mean']:.2f} %, max "
+                     f"{100 * s['error_abs_max']:.2f} %, {s['within_1_percent']} of "
+                     f"{s['resolved']} within 1 %; Δu'v' mean {s['delta_uv_mean']:.4f}, max "
+                     f"{s['delta_uv_max']:.4f}")
+    lines += ["", "worst resolved entries (simulated against measured):",
              "  luminaire channel level  sensor        measured lx  simulated lx    error  "
              "Δu'v'   interreflected"]
     for e in found.worst(worst):
