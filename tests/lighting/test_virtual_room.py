@@ -1,0 +1,172 @@
+"""A rig of several luminaires and heads on the virtual lab, end to end: the characterisation
+of each luminaire, the gain matrix measured per head, the gains against the simulated room,
+and least-power tunes to per-sensor targets.
+
+Outside truth: the virtual lab's own physics (each luminaire's true spectrum through the
+room's transport and the meter's filters, noise-free) for what the heads measure; the linear
+programme's optimum on the simulated gains for the tune's power."""
+
+import json
+
+import numpy as np
+import pytest
+
+from rig.analysis.gains import RESOLVED_SEM, compare_gains
+from rig.config.rigs import load_rig
+from rig.store.store import Store
+
+from .room import write_room
+
+
+@pytest.fixture(scope="module")
+def room(tmp_path_factory):
+    """The small room characterised (each luminaire alone at four levels) and its gains
+    measured (each channel alone at 500 and 1000, three readings), once for the module."""
+    from rig.cli import main
+
+    folder = tmp_path_factory.mktemp("room")
+    paths = write_room(folder)
+    db = folder / "room.sqlite"
+    for campaign in ("characterize", "gains"):
+        assert main(["run", str(paths[campaign]), "--rig", str(paths["rig"]), "--db",
+                     str(db)]) == 0
+    return paths, db
+
+
+def test_every_head_is_stored_with_the_step_s_setting(room):
+    paths, db = room
+    with Store.existing(db) as store:
+        _, rows = store.rows("SELECT step_index, repeat, head, setting FROM meter_readings "
+                             "WHERE run_id = 2 ORDER BY step_index, repeat, head")
+    assert len(rows) == (1 + 3 * 4 * 2) * 3 * 2  # steps x repeats x heads
+    assert {r[2] for r in rows} == {"head-desk", "head-wall"}
+    dark = json.loads(rows[0][3])
+    assert dark == {n: {"R": 0, "G": 0, "B": 0, "Y": 0} for n in "ABC"}
+    lit = json.loads(rows[6][3])  # step 1: luminaire A's red at 500
+    assert lit["A"] == {"R": 500, "G": 0, "B": 0, "Y": 0} and lit["B"]["R"] == 0
+
+
+def test_the_measured_gains_are_the_lab_s_physics(room):
+    """Each entry's mean reading minus the dark's against the virtual lab's noise-free
+    heads at that setting (its physics computed apart from the pipeline): equal within four
+    standard errors and the meter's four digits."""
+    from rig.analysis.gains import measured_gains
+    from rig.config.virtual_lab import load_virtual_lab
+    from rig.run.virtual_room import VirtualRoomLab, solve_room
+
+    paths, db = room
+    rig = load_rig(paths["rig"])
+    with Store.existing(db) as store:
+        gains = measured_gains(store, 2)
+    lab = VirtualRoomLab(load_virtual_lab(), rig, solve_room(rig))
+    lab.warmup_s, lab.settle_s = 1800.0, 0.0
+    sensor_of = lab.room.sensor_of_head
+    checked = 0
+    for i, (name, channel, level) in enumerate(gains.columns):
+        index = 1 + 3 * i + 1  # the step of this entry (the dark is step 0), its middle repeat
+        lab._step = (index, 1)
+        for other in lab.lit:
+            lab.lit[other][:] = 0
+        dark = lab.heads_XYZ().copy()
+        lab.lit[name]["RGBY".index(channel)] = level
+        true = lab.heads_XYZ() - dark
+        for k, head in enumerate(gains.heads):
+            want = true[sensor_of[head], 1]
+            got = gains.XYZ[i, k, 1]
+            allowed = 4 * gains.sem[i, k] + 2e-3 * abs(want) + 0.02
+            assert abs(got - want) <= allowed, (name, channel, level, head, got, want)
+            checked += 1
+    assert checked == 48
+
+
+def test_the_gains_agree_with_the_simulated_room_where_the_meter_resolves_them(room):
+    """Simulated through the meter's filters (--meter-model lab), so that only the room and
+    the characterisation are compared: every resolved entry within 2 % (the virtual
+    spectroradiometer's 0.3 nm wavelength offset moves the red channel's simulated light by
+    about 1-2 %) and most within 1 %."""
+    paths, db = room
+    found = compare_gains(db, 2, 1, meter_model="lab")
+    s = found.summary()
+    resolved = found.resolved()
+    assert s["resolved"] == len(resolved) >= 10
+    assert all(e.measured_sem_lx <= RESOLVED_SEM * e.measured_lx for e in resolved)
+    errors = np.array([e.error for e in resolved])
+    assert np.abs(errors).max() <= 0.02
+    assert (np.abs(errors) <= 0.01).mean() >= 0.8
+    assert found.findings == ()
+    cie = compare_gains(db, 2, 1)  # the meter's own mismatch left in: the blue reads ~10 % low
+    assert cie.summary()["error_abs_mean"] > s["error_abs_mean"]
+
+
+def test_a_wall_darker_than_the_model_is_named(tmp_path, room):
+    """The lab's room with its x = 6 m wall 0.1 darker than the model's: the entries near it
+    are worst, and the finding names that wall."""
+    from rig.cli import main
+
+    paths, db = room
+    wrong = write_room(tmp_path / "wrong", wall=', right = "dark-paint"')
+    store = tmp_path / "wrong.sqlite"
+    store.write_bytes(db.read_bytes())  # the same characterisation
+    assert main(["run", str(wrong["gains"]), "--rig", str(wrong["rig"]), "--db",
+                 str(store)]) == 0
+    found = compare_gains(store, 3, 1, scene_path=paths["scene"], meter_model="lab")
+    assert any("face at x = 6.00 m" in f for f in found.findings), found.findings
+    assert found.worst(1)[0].sensor == "by-the-wall"
+
+
+def test_a_tune_to_per_sensor_targets_meets_them_at_the_lp_s_least_power(room, rig,
+                                                                           tmp_path):
+    paths, db = room
+    targets = tmp_path / "targets.toml"
+    targets.write_text('[[targets]]\nsensor = "desk"\nE = 300\ncct = 4000\n\n'
+                       '[[targets]]\nsensor = "by-the-wall"\nE = 150\nE_min = true\n')
+    status, out, err = rig("tune", "--rig", paths["rig"], "--db", db, "--characterization", 1,
+                           "--targets", targets, "--json")
+    assert status == 0, err
+    result = json.loads(out)
+    assert result["converged"] and len(result["steps"]) <= 5
+    assert set(result["levels"]) == {"A", "B", "C"}
+    desk = result["sensors"]["desk"]
+    assert abs(desk["measured"]["Y"] / 300 - 1) <= 0.01 and desk["delta_e"] <= 0.5
+    assert result["sensors"]["by-the-wall"]["measured"]["Y"] >= 150 * 0.99
+    assert set(desk["measured_sem"]) == {"X", "Y", "Z"} and desk["measured_sem"]["Y"] > 0
+    # the power against the programme's optimum on the model's gains at full level, for the
+    # same targets: within 2 % (the loop meets the targets as the meter reads them, through
+    # the LEDs' dimming curves, which the linear gains do not have)
+    from rig.tune.lighting import lighting_model
+    from rig.tune.targets import TargetsRequest
+    from sim.instruments.lighting_control import least_power
+
+    model = lighting_model(db, TargetsRequest(targets.read_text(), 1), load_rig(paths["rig"]))
+    optimum = least_power(model.G, model.D, model.targets, model.power).power_w
+    assert result["power_w"] == pytest.approx(optimum, rel=0.02)
+
+
+def test_infeasible_targets_are_refused_before_any_device(room, rig, tmp_path):
+    paths, db = room
+    targets = tmp_path / "bad.toml"
+    targets.write_text('[[targets]]\nsensor = "desk"\nE = 300\ncct = 2700\n\n'
+                       '[[targets]]\nsensor = "by-the-wall"\nE = 300\ncct = 6500\n')
+    with Store.existing(db) as store:
+        before = len(store.runs())
+    status, out, err = rig("tune", "--rig", paths["rig"], "--db", db, "--characterization", 1,
+                           "--targets", targets)
+    assert status == 2
+    assert "targets infeasible: desk (E 300 lx" in err and "conflicts with by-the-wall" in err
+    assert "nearest feasible:" in err and err.count("\n") == 1
+    with Store.existing(db) as store:
+        assert len(store.runs()) == before
+
+
+def test_an_unknown_sensor_and_mismatched_fixtures_are_one_line(room, rig, tmp_path):
+    paths, db = room
+    targets = tmp_path / "t.toml"
+    targets.write_text('[[targets]]\nsensor = "window"\nE = 300\n')
+    status, _, err = rig("tune", "--rig", paths["rig"], "--db", db, "--characterization", 1,
+                         "--targets", targets)
+    assert status == 2 and "target sensor(s) 'window' not in" in err
+    assert "its sensors with a head: desk, by-the-wall" in err
+    fewer = write_room(tmp_path / "fewer", names=("A", "B"))
+    status, _, err = rig("compare", "--gains", "--db", db, "--run", 2, "--characterization", 1,
+                         "--scene", fewer["scene"])
+    assert status == 2 and "rig luminaires with no scene fixture: C" in err
