@@ -96,7 +96,7 @@ def _tolerances(request):
 
 
 def _summary(results, requests, times, wall_s, seed) -> dict:
-    converged, steps, worst_de, worst_e, power_excess = 0, [], [], [], []
+    converged, steps, worst_de, worst_e, power_excess, plan_excess = 0, [], [], [], [], []
     for mine, outcome in results:
         last = outcome.steps[-1]
         converged += outcome.converged
@@ -104,8 +104,15 @@ def _summary(results, requests, times, wall_s, seed) -> dict:
             steps.append(len(outcome.steps))
         worst_de.append(float(np.nanmax(last.delta_e)))
         worst_e.append(float(np.nanmax(np.abs(last.e_error))))
+        # against the programme's optimum on the simulated gains at full level: a lower bound
+        # (a channel gives less than its full-level share below full: its dimming curve)
         optimum = least_power(mine.G, mine.D, mine.targets, mine.power).power_w
         power_excess.append(outcome.power_w / optimum - 1.0)
+        # and against the model step's plan (that programme refined on the tables): what
+        # the loop's corrections cost on top of the model's least power
+        plan = outcome.steps[0]
+        plan_excess.append(outcome.power_w / float(mine.power.power_w(
+            plan.levels / mine.max_level)) - 1.0)
     first = requests[0]
     return {
         "sets": len(results), "seed": seed, "levels": list(LEVELS), "warmup_s": WARM_S,
@@ -116,6 +123,7 @@ def _summary(results, requests, times, wall_s, seed) -> dict:
         "final_worst_head_delta_e": _stats(worst_de),
         "final_worst_head_e_error": _stats(worst_e),
         "power_above_lp_optimum": _stats(power_excess),
+        "power_above_model_step": _stats(plan_excess),
         "model_step_ms": _stats(times), "wall_s": wall_s,
     }
 
@@ -135,8 +143,11 @@ def format_result(result: dict) -> str:
         f"max {result['final_worst_head_delta_e']['max']:.3f}; E error median "
         f"{100 * result['final_worst_head_e_error']['median']:.2f} %, max "
         f"{100 * result['final_worst_head_e_error']['max']:.2f} %",
-        f"power against the LP optimum on the simulated gains: median {100 * p['median']:+.2f} "
-        f"%, max {100 * p['max']:+.2f} %",
+        f"power against the LP optimum on the simulated gains at full level (a lower bound): "
+        f"median {100 * p['median']:+.2f} %, max {100 * p['max']:+.2f} %",
+        f"power against the model step's plan (that LP refined on the tables): median "
+        f"{100 * result['power_above_model_step']['median']:+.2f} %, max "
+        f"{100 * result['power_above_model_step']['max']:+.2f} %",
         f"model step (LP, whole levels, refinement on the tables): median "
         f"{result['model_step_ms']['median']:.1f} ms, max {result['model_step_ms']['max']:.1f} ms",
         f"wall time of the tunes: {result['wall_s']:.1f} s",

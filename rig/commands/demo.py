@@ -15,7 +15,13 @@
 8. end by rendering the room for one pattern, the study's R=600,G=1000,B=1000,Y=1000
    (as ``rig render --pattern``: ``lab-room.png`` and ``lab-room.exr``, Y in cd/m^2);
 9. write the live page of the room under any pattern (as ``rig view``: ``view.html``,
-   which the report links, from the same solved transport), and print where everything is.
+   which the report links, from the same solved transport);
+10. the intelligent-lighting office (docs/intelligent-lighting.md): the gain matrix of the
+    built-in ``virtual-office`` (12 luminaires, 6 heads) measured (``gains``), set against
+    the simulated room (as ``rig compare --gains --meter-model lab``, from the study's
+    characterisation standing for every luminaire) with its report, a least-power tune to
+    the built-in targets (as ``rig tune --targets``) and the office rendered at the tuned
+    levels (``office.png``); then print where everything is.
 
 Each step calls the functions its command calls, not the command's line: the
 room's transport is solved once for the renders of steps 5 and 8 (the closing image
@@ -119,9 +125,12 @@ def run(args) -> int:
                           view_page=out / "view.html")
     image, xyz = _render_one(room, out)
     view = _view_page(room, db, grid_run, found, photos, out)
+    office = _office(db, out, char_run, args.lab)
     print(f"\nreport: {report}  (with renders set against VIRTUAL photographs)")
     print(f"view: {view}  (open it in a browser: the room under any pattern, live)")
     print(f"render: {image}, XYZ {xyz}  (pattern {ONE_PATTERN})")
+    print(f"office: {office['report']}  (its gains against the simulated room), "
+          f"{office['image']}  (at the tuned levels)")
     print(f"store: {db}  (rig runs --db {db})")
     print(f"compare again: rig compare --db {db} --run {grid_run} --characterization {char_run}")
     return 0
@@ -255,3 +264,59 @@ def _view_page(room: _Room, db: Path, grid_run: int, found, photos: Path, out: P
                            quality=RENDER_QUALITY, grid=grid, photos=shots)
     write_output(page, view_html(content))
     return page
+
+
+OFFICE_RIG, OFFICE_TARGETS = "virtual-office", ("targets", "virtual-office.toml")
+"""The built-in rig of several luminaires and its example targets."""
+
+
+def _office(db: Path, out: Path, char_run: int, lab: str | None) -> dict:
+    """The office: its gains measured and compared, a report of them, a tune, a render."""
+    from rig.analysis.gains import compare_gains
+    from rig.commands.compare import format_gains
+    from rig.report.gains import write_gains_report
+    from rig.tune import lighting
+    from rig.tune.targets import TargetsRequest
+
+    rig = load_rig(OFFICE_RIG)
+    print(f"\nthe intelligent-lighting office: rig {OFFICE_RIG} (12 luminaires, 6 heads)",
+          flush=True)
+    started = time.perf_counter()
+    outcome = session.start(db, load_campaign("gains"), rig, lab_path=lab, progress=sys.stderr)
+    if outcome.status != "completed":
+        raise RigError(f"gains run {outcome.run_id} {outcome.status}: {outcome.reason}")
+    gains_run = outcome.run_id
+    print(f"  gains run {gains_run}: {outcome.measured} steps in "
+          f"{time.perf_counter() - started:.1f} s")
+    found = compare_gains(db, gains_run, char_run, meter_model="lab")
+    print("  " + format_gains(found, 5).replace("\n", "\n  "))
+    report = write_gains_report(db, gains_run, char_run, out / "office-report", comparison=found)
+    targets = builtin_file(*OFFICE_TARGETS)
+    request = TargetsRequest(targets.read_text(encoding="utf-8"), char_run, warmup_s=1800.0,
+                             source=f"rig/builtin/{'/'.join(OFFICE_TARGETS)}")
+    print(f"\ntuning the office to {request.source} (least power)", flush=True)
+    model, tuned = lighting.start(db, request, rig, lab_path=lab, progress=sys.stderr)
+    print(f"  tune run {tuned.run_id}: {'converged' if tuned.converged else tuned.status} in "
+          f"{len(tuned.steps)} step(s), {tuned.power_w:.1f} W")
+    image = _render_office(model, tuned, out)
+    return {"report": report, "image": image, "gains_run": gains_run, "tune_run": tuned.run_id}
+
+
+def _render_office(model, tuned, out: Path) -> Path:
+    """The office at the tuned levels (as ``rig render --levels``), from its own transport."""
+    from rig.analysis.rendering import solved_transport
+    from rig.commands.render import write_render
+    from rig.config.scenes import load_scene
+    from sim.render import transport_settings
+    from sim.render.synthesis import FixtureSynthesis
+
+    image = out / "office.png"
+    scene = load_scene(Path(str(builtin_file("scenes", "virtual-office.toml"))))
+    solved, cached = solved_transport(scene, transport_settings(RENDER_QUALITY))
+    setting = {name: levels for name, levels in model.setting(tuned.steps[-1].levels)}
+    spectra = FixtureSynthesis(solved, model.synthesis.models).spectra(setting)
+    text = "; ".join(f"{n}=" + ",".join(map(str, v)) for n, v in setting.items())
+    write_render(image, out / "office.exr", scene, solved, cached, spectra, None, None,
+                 setting_text=text)
+    return image
+

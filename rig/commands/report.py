@@ -40,6 +40,9 @@ def register(subparsers) -> None:
                         "names)")
     parser.add_argument("--quality", choices=("draft", "normal", "high"), default=None,
                         help="a gains run: the room's transport quality (default normal)")
+    parser.add_argument("--meter-model", metavar="lab|METER.toml",
+                        help="a gains run: simulate what the meter reads through its filters "
+                             "(as rig compare --gains --meter-model)")
     parser.set_defaults(func=run)
 
 
@@ -55,8 +58,9 @@ def run(args) -> int:
         kind = None
     if kind == "campaign" and _is_gains(args.db, args.run):
         return _gains_report(args)
-    if args.scene is not None or args.quality is not None:
-        raise InputError(f"run {args.run}: --scene and --quality go with a gains run's report")
+    if args.scene is not None or args.quality is not None or args.meter_model is not None:
+        raise InputError(f"run {args.run}: --scene, --quality and --meter-model go with a gains "
+                         "run's report")
     if kind == "tune":  # its convergence and final pattern (docs/tune.md)
         from rig.report.tune import write_tune_report
 
@@ -100,6 +104,6 @@ def _gains_report(args) -> int:
         raise InputError(f"run {args.run} is a gains run: its report takes no --renders, "
                          "--photos or --view")
     page = write_gains_report(args.db, args.run, args.characterization, args.out, args.scene,
-                              args.quality or "normal")
+                              args.quality or "normal", meter_model=args.meter_model)
     print(f"run {args.run}: gains report written to {page}")
     return 0

@@ -339,7 +339,8 @@ def _metadata_html(summary: dict) -> str:
 
 
 def write_gains_report(store_path, gains_run: int, char_run: int | None, out_dir,
-                       scene_path=None, quality: str = "normal", comparison=None) -> Path:
+                       scene_path=None, quality: str = "normal", comparison=None,
+                       meter_model: str | None = None) -> Path:
     """Write ``summary.json``, ``gains-error.png``, ``gains-delta-uv.png`` and ``report.html``
     of gains run ``gains_run`` into ``out_dir``; return the path of ``report.html``.
 
@@ -361,7 +362,8 @@ def write_gains_report(store_path, gains_run: int, char_run: int | None, out_dir
     if comparison is None:
         from rig.analysis.gains import compare_gains
 
-        comparison = compare_gains(store_path, gains_run, char_run, scene_path, quality)
+        comparison = compare_gains(store_path, gains_run, char_run, scene_path, quality,
+                                   meter_model)
     out_dir = prepare_output_dir(out_dir)
     virtual = record.virtual or characterization.virtual
     summary = {"schema": SCHEMA, "report_software_version": __version__, "virtual": virtual,

@@ -52,7 +52,7 @@ from sim.instruments.lighting_control import (
 )
 from sim.instruments.tuning import Tolerances
 
-MODEL_REFINEMENTS = 4
+MODEL_REFINEMENTS = 2
 """Corrections of the model step on the model's exact tables before the first hardware step."""
 
 
@@ -81,6 +81,18 @@ class LightingModel:
         for (name, _), level in zip(self.columns, levels, strict=True):
             by.setdefault(name, []).append(int(level))
         return tuple((name, tuple(by[name])) for name, _ in self.lights)
+
+    def secant_G(self, levels) -> np.ndarray:
+        """(S, J, 3) each column's gain as a secant at ``levels``: its net XYZ at its level
+        per unit fraction (the full level's where it is off), so that ``D + G f`` is the
+        tables' exact prediction at ``levels``: the programme then sees each channel's
+        dimming curve where the levels are, not only at full."""
+        G = self.G.copy()
+        for j, ((name, channel), level) in enumerate(zip(self.columns, levels, strict=True)):
+            if level > 0:
+                net = self.synthesis.channel_sensor_XYZ(name, channel, np.array([level]))[0]
+                G[:, j] = net[list(self.rows)] * (self.max_level[j] / level)
+        return G
 
     def predict(self, levels) -> np.ndarray:
         """(S, 3) XYZ at the heads from the exact tables at whole ``levels`` (J,)."""
@@ -170,24 +182,34 @@ class PlannedStep:
 
 
 def model_step(model: LightingModel, tolerances: Tolerances) -> PlannedStep:
-    """The least-power levels for the targets on the model, refined on its exact tables;
-    infeasible targets are refused (:class:`InputError`, exit 2)."""
+    """The least-power levels for the targets on the model; infeasible targets are refused
+    (:class:`InputError`, exit 2). The programme on the gains at full, then again on the
+    gains as secants where its levels are (:meth:`LightingModel.secant_G`: the tables'
+    exact prediction there), at most :data:`MODEL_REFINEMENTS` times, keeping the least
+    power whose whole levels meet every target on the tables."""
     plan = plan_levels(model.G, model.D, model.targets, model.power, model.max_level,
                        tolerances=tolerances)
     if not plan.solution.feasible and not plan.solution.infeasibility.within_tolerances:
         raise InputError(plan.solution.infeasibility.text())
     levels = plan.check.levels
-    D = model.D
+    best = None
     for _ in range(MODEL_REFINEMENTS):
         exact = model.predict(levels)
-        if (score(exact, model.targets, tolerances)[2] <= 1.0).all():
-            break
-        step = correct(model.G, D, model.targets, model.power, levels / model.max_level,
+        watts = float(model.power.power_w(levels / model.max_level))
+        if (score(exact, model.targets, tolerances)[2] <= 1.0).all() and \
+                (best is None or watts < best.power_w):
+            best = PlannedStep(levels, exact, watts)
+        G = model.secant_G(levels)
+        step = correct(G, model.D, model.targets, model.power, levels / model.max_level,
                        exact, tolerances=tolerances)
-        D = step.D
-        levels = _whole(step.fractions, model, step.G, D, tolerances)
-    return PlannedStep(levels, model.predict(levels), float(model.power.power_w(
-        levels / model.max_level)))
+        following = _whole(step.fractions, model, step.G, step.D, tolerances)
+        if np.array_equal(following, levels):
+            break
+        levels = following
+    if best is None:
+        best = PlannedStep(levels, model.predict(levels),
+                           float(model.power.power_w(levels / model.max_level)))
+    return best
 
 
 def _whole(fractions, model, G, D, tolerances) -> np.ndarray:
@@ -349,8 +371,8 @@ class LightingLoop:
                 self.model_step_s = time.perf_counter() - started
             return self.first.levels
         last = steps[-1]
-        step = correct(self.model.G, self.model.D, self.model.targets, self.model.power,
-                       last.levels / self.model.max_level, last.measured,
+        step = correct(self.model.secant_G(last.levels), self.model.D, self.model.targets,
+                       self.model.power, last.levels / self.model.max_level, last.measured,
                        tolerances=self.tolerances)
         return _whole(step.fractions, self.model, step.G, step.D, self.tolerances)
 

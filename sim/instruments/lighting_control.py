@@ -106,7 +106,7 @@ E_UNIT = 0.01
 XY_UNIT = 0.001
 """One unit of a chromaticity row: 0.001 in x or y."""
 _LP_OPTIONS = {"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10}
-_MILP_GAP = 1e-9
+_MILP_GAP = 1e-4
 """The MILP's relative optimality gap: exact to the last digits that matter."""
 DEFAULT_TOLERANCES = Tolerances()
 """``rig tune``'s: ΔE*ab 0.5 (Y = 100, D65) and 1 % in E."""
