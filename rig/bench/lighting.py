@@ -66,12 +66,16 @@ def run_benchmark(sets: int = 100, seed: int = 23, luminaires: int = 12, sensors
             outcome = start(db, load_campaign("characterize-quick"), rig, progress=None)
             assert outcome.status == "completed", outcome.reason
             characterization = outcome.run_id
-        probe = TargetsRequest('[[targets]]\nsensor = "desk-1"\nE = 100\n', characterization)
-        model = lighting.lighting_model(db, probe, rig)
+        from rig.config.virtual_lab import load_virtual_lab
+
+        probe = TargetsRequest('[[targets]]\nsensor = "desk-1"\nE = 100\n', characterization,
+                               meter_model="lab")
+        model = lighting.lighting_model(db, probe, rig, load_virtual_lab().toml_text)
         rng = np.random.default_rng(seed)
         chosen = rng.integers(LEVELS[0], LEVELS[1] + 1, (sets, len(model.columns)))
         requests = [TargetsRequest(targets_text(model, levels), characterization,
-                                   warmup_s=WARM_S, settle_s=0.0, source=f"set {i}")
+                                   warmup_s=WARM_S, settle_s=0.0, source=f"set {i}",
+                                   meter_model="lab")
                     for i, levels in enumerate(chosen)]
         if progress:
             progress(f"timing the model step on {sets} target sets")

@@ -293,7 +293,8 @@ def _office(db: Path, out: Path, char_run: int, lab: str | None) -> dict:
     report = write_gains_report(db, gains_run, char_run, out / "office-report", comparison=found)
     targets = builtin_file(*OFFICE_TARGETS)
     request = TargetsRequest(targets.read_text(encoding="utf-8"), char_run, warmup_s=1800.0,
-                             source=f"rig/builtin/{'/'.join(OFFICE_TARGETS)}")
+                             source=f"rig/builtin/{'/'.join(OFFICE_TARGETS)}",
+                             meter_model="lab")
     print(f"\ntuning the office to {request.source} (least power)", flush=True)
     model, tuned = lighting.start(db, request, rig, lab_path=lab, progress=sys.stderr)
     print(f"  tune run {tuned.run_id}: {'converged' if tuned.converged else tuned.status} in "
@@ -314,7 +315,7 @@ def _render_office(model, tuned, out: Path) -> Path:
     scene = load_scene(Path(str(builtin_file("scenes", "virtual-office.toml"))))
     solved, cached = solved_transport(scene, transport_settings(RENDER_QUALITY))
     setting = {name: levels for name, levels in model.setting(tuned.steps[-1].levels)}
-    spectra = FixtureSynthesis(solved, model.synthesis.models).spectra(setting)
+    spectra = FixtureSynthesis(solved, model.models).spectra(setting)
     text = "; ".join(f"{n}=" + ",".join(map(str, v)) for n, v in setting.items())
     write_render(image, out / "office.exr", scene, solved, cached, spectra, None, None,
                  setting_text=text)

@@ -59,6 +59,10 @@ def register(subparsers) -> None:
     parser.add_argument("--sensor", metavar="NAME", help="with --scene: the sensor")
     parser.add_argument("--quality", choices=("draft", "normal", "high"), default="draft",
                         help="with --scene: the transport's quality (default draft)")
+    parser.add_argument("--meter-model", metavar="lab|METER.toml",
+                        help="with --targets: plan with what the heads read through their "
+                             "filters, not CIE XYZ: 'lab' (a virtual rig: the virtual lab's "
+                             "meter) or a TOML with the heads' [meter] filters")
     parser.add_argument("--lab", metavar="LAB.toml",
                         help="virtual lab physics parameters (default: the built-in ones)")
     parser.add_argument("--record", metavar="DIR",
@@ -80,10 +84,14 @@ def _request(args):
         if args.sensor is not None:
             raise InputError("--sensor is for --target; --targets names each target's sensor")
         text, _ = read_targets(Path(args.targets))
+        meter = args.meter_model if args.meter_model in (None, "lab") else \
+            str(Path(args.meter_model).resolve())
         return TargetsRequest(text, args.characterization, args.objective or "power",
                               args.tolerance_de, args.tolerance_e, args.max_steps,
                               args.readings, args.settle_s, args.warmup_s, scene, args.quality,
-                              str(args.targets))
+                              str(args.targets), meter)
+    if args.meter_model is not None:
+        raise InputError("--meter-model goes with --targets")
     if args.objective in LIGHTING_OBJECTIVES:
         raise InputError(f"--objective {args.objective}: with --target (one luminaire) allowed "
                          f"values: {', '.join(OBJECTIVES)}")
@@ -137,7 +145,8 @@ def report_lighting(db, model, outcome, request, virtual: bool, json_out: bool) 
             Y, sem = entry["measured"]["Y"], entry["measured_sem"]["Y"]
             de = "" if entry["delta_e"] is None else f", ΔE*ab {entry['delta_e']:.3f}"
             sem_text = "" if sem is None else f" ± {sem:.2f}"
-            print(f"  {sensor} ({entry['head']}): {Y:.1f}{sem_text} lx (target "
+            head = "" if entry["head"] == sensor else f" ({entry['head']})"
+            print(f"  {sensor}{head}: {Y:.1f}{sem_text} lx (target "
                   f"{'>= ' if entry['target']['E_min'] else ''}{entry['target']['E']:g}), "
                   f"E error {100 * entry['e_error']:+.2f} %{de}")
         if virtual:

@@ -52,7 +52,7 @@ from sim.instruments.lighting_control import (
 )
 from sim.instruments.tuning import Tolerances
 
-MODEL_REFINEMENTS = 2
+MODEL_REFINEMENTS = 3
 """Corrections of the model step on the model's exact tables before the first hardware step."""
 
 
@@ -63,18 +63,26 @@ class LightingModel:
     heads: tuple[str, ...]
     sensors: tuple[str, ...]
     """Each head's scene sensor."""
-    G: np.ndarray
+    tables: tuple[np.ndarray, ...]
+    """Per column, (levels + 1, S, 3): its channel alone at every level, net of the dark, at
+    each head (CIE lx, or what the heads' meter reads: ``observed``)."""
     D: np.ndarray
+    """(S, 3) the dark at each head."""
     max_level: np.ndarray
     power: PowerModel
     targets: tuple
     """One :class:`SensorTarget` or None per head."""
-    synthesis: object
     lights: tuple[tuple[str, tuple[str, ...]], ...]
     label: str
     where: str
-    rows: tuple[int, ...] = ()
-    """Each head's sensor's index in the transport."""
+    models: dict
+    """Each fixture's channel model in the room (intensity), for renders of a setting."""
+    observed: str = "CIE 1931"
+
+    @property
+    def G(self) -> np.ndarray:
+        """(S, J, 3) each column's XYZ per unit level fraction at full level."""
+        return np.stack([t[-1] for t in self.tables], axis=1)
 
     def setting(self, levels) -> tuple[tuple[str, tuple[int, ...]], ...]:
         by = {}
@@ -88,16 +96,14 @@ class LightingModel:
         tables' exact prediction at ``levels``: the programme then sees each channel's
         dimming curve where the levels are, not only at full."""
         G = self.G.copy()
-        for j, ((name, channel), level) in enumerate(zip(self.columns, levels, strict=True)):
+        for j, level in enumerate(levels):
             if level > 0:
-                net = self.synthesis.channel_sensor_XYZ(name, channel, np.array([level]))[0]
-                G[:, j] = net[list(self.rows)] * (self.max_level[j] / level)
+                G[:, j] = self.tables[j][level] * (self.max_level[j] / level)
         return G
 
     def predict(self, levels) -> np.ndarray:
-        """(S, 3) XYZ at the heads from the exact tables at whole ``levels`` (J,)."""
-        setting = {name: np.array(v) for name, v in self.setting(levels)}
-        return self.synthesis.sensor_XYZ(setting)[0][list(self.rows)]
+        """(S, 3) XYZ at the heads from the tables at whole ``levels`` (J,): light adds."""
+        return self.D + sum(t[int(level)] for t, level in zip(self.tables, levels, strict=True))
 
 
 def _columns(rig: RigConfig) -> tuple[tuple[str, str], ...]:
@@ -124,7 +130,10 @@ def _power(rig: RigConfig, request: TargetsRequest, channels) -> PowerModel:
     return PowerModel.from_levels(np.array(watts, float), tables, np.array(top, float), names)
 
 
-def lighting_model(db, request: TargetsRequest, rig: RigConfig) -> LightingModel:
+def lighting_model(db, request: TargetsRequest, rig: RigConfig,
+                   lab_toml: str | None = None) -> LightingModel:
+    """The model of ``request`` on ``rig``; ``lab_toml``: the virtual lab's parameters (its
+    meter's filters, for ``--meter-model lab``)."""
     from rig.analysis.rendering import (
         luminaire_channels_from_store,
         scene_fixture_models,
@@ -152,26 +161,64 @@ def lighting_model(db, request: TargetsRequest, rig: RigConfig) -> LightingModel
                          f"{', '.join(missing)}")
     models = scene_fixture_models(scene, channels, None, str(path))
     solved, _ = solved_transport(scene, transport_settings(request.quality, image=False))
-    synthesis = FixtureSynthesis(solved, models)
     index = {name: i for i, name in enumerate(solved.sensor_names)}
     heads = tuple(head_sensors)
     sensors = tuple(head_sensors[h] for h in heads)
     rows = [index[s] for s in sensors]
     columns = _columns(rig)
-    G = np.zeros((len(rows), len(columns), 3))
-    for j, (name, channel) in enumerate(columns):
-        model = models[name]
-        full = synthesis.channel_sensor_XYZ(name, model.channels.index(channel),
-                                            np.array([model.highest_level]))[0]
-        G[:, j] = full[rows]
-    D = synthesis.dark_sensor_XYZ()[rows]
+    observer, observed = _observer(request, lab_toml)
+    tables, D = channel_tables(FixtureSynthesis(solved, models), models, columns, rows, observer)
     top = np.array([rig.luminaire(n).max_level for n, _ in columns], float)
     lights = tuple((lum.name, lum.channels) for lum in rig.luminaires)
     first = next(iter(channels.values()))
-    model = LightingModel(columns, heads, sensors, G, D, top, _power(rig, request, channels),
-                          tuple(by_sensor.get(s) for s in sensors), synthesis, lights,
-                          first.label, f"{len(heads)} heads in {scene.name}", tuple(rows))
-    return model
+    return LightingModel(columns, heads, sensors, tables, D, top, _power(rig, request, channels),
+                         tuple(by_sensor.get(s) for s in sensors), lights, first.label,
+                         f"{len(heads)} heads in {scene.name}", models, observed)
+
+
+def _observer(request: TargetsRequest, lab_toml: str | None):
+    """(the heads' filters as an observer or None, what they are), from ``--meter-model``."""
+    if request.meter_model is None:
+        return None, "CIE 1931"
+    from rig.config.toml import TomlSection, read_toml
+    from rig.config.virtual_lab import meter_from_section, virtual_lab_from_toml
+
+    if request.meter_model == "lab":
+        if lab_toml is None:
+            raise InputError("--meter-model lab: the rig is not virtual; give a TOML file with "
+                             "the heads' [meter] filters")
+        lab = virtual_lab_from_toml(lab_toml, "the virtual lab")
+        return lab.meter.observer(), "the virtual lab's meter filters"
+    _, data = read_toml(Path(request.meter_model))
+    top = TomlSection(request.meter_model, data)
+    top.only(("meter",))
+    return meter_from_section(top.table("meter")).observer(), \
+        f"the meter filters of {request.meter_model}"
+
+
+def channel_tables(synthesis, models, columns, rows, observer=None):
+    """(per column (levels + 1, S, 3) net XYZ at the sensors ``rows``, (S, 3) the dark):
+    each channel alone at every level, net of the dark, through the room (one
+    :meth:`~sim.render.solved.SolvedTransport.sensor_XYZ` of its every level's spectrum);
+    with ``observer`` what a meter with those filters reads instead of CIE XYZ."""
+    solved = synthesis.solved
+    dark = synthesis.spectra({})
+    D = solved.sensor_XYZ(dark, observer=observer)[rows]
+    tables = []
+    for name, channel in columns:
+        model = models[name]
+        c = model.channels.index(channel)
+        net = np.where(np.isfinite(model.table[c]), model.table[c], 0.0) - model.dark
+        spectra = []
+        for k, comp in enumerate(solved.components):
+            if isinstance(comp.spectrum, str) and comp.fixture == name:
+                spectra.append(net * solved.component_factor(k, model.pattern_spectra(
+                    model.highest_level)[0]))
+            else:
+                spectra.append(np.zeros_like(net[:1]))
+        tables.append(np.ascontiguousarray(
+            solved.sensor_XYZ(spectra, observer=observer)[..., rows, :]))
+    return tuple(tables), D
 
 
 @dataclass(frozen=True)
@@ -522,15 +569,16 @@ def start_many(db, requests: list[TargetsRequest], rig: RigConfig, *, lab_path=N
         raise InputError(f"{rig.source}: the rig has no [meter]; rig tune measures with it")
     with Store.existing(db) as store:
         store.require_runs(*{r.characterization for r in requests})
+    lab_config = lab_config_for(rig, lab_path)
+    lab_toml = lab_config.toml_text if lab_config is not None else None
     planned = []
     for request in requests:
-        mine = lighting_model(db, request, rig) if model is None else \
+        mine = lighting_model(db, request, rig, lab_toml) if model is None else \
             with_targets(model, request, rig)
         tolerances = Tolerances(request.tolerance_de, request.tolerance_e)
         started = time.perf_counter()
         first = model_step(mine, tolerances)
         planned.append((request, mine, first, time.perf_counter() - started))
-    lab_config = lab_config_for(rig, lab_path)
     out = []
     with Store(db) as store, _opened_lab(rig, lab_config, record_dir, faults) as opened:
         devices, lab, state = opened
@@ -580,7 +628,7 @@ def resume(db, run_id: int, record, *, faults=None, progress=sys.stderr):
     request = targets_request_from_toml(record.campaign_toml, f"run {run_id} tune request")
     rig = rig_from_toml(record.rig_toml, f"run {run_id} rig")
     lab_config = lab_config_for(rig, lab_toml=record.lab_toml, source=f"run {run_id} virtual lab")
-    model = lighting_model(db, request, rig)
+    model = lighting_model(db, request, rig, record.lab_toml)
     with Store(db) as store, store.lock_run(run_id):
         store.resume_run(run_id)
 

@@ -100,6 +100,9 @@ class TargetsRequest:
     """The room (a scene file); None: the rig's ``scene``."""
     quality: str = "draft"
     source: str = "TARGETS"
+    meter_model: str | None = None
+    """Simulate the heads through a meter's filters: ``lab`` (the virtual lab's) or a TOML
+    with a ``[meter]`` table (``rig compare --gains --meter-model``); None: CIE XYZ."""
 
     def __post_init__(self):
         self.goals  # noqa: B018 - refuse a bad targets text at once
@@ -140,6 +143,8 @@ class TargetsRequest:
                  f"quality = {_quoted(self.quality)}", f"source = {_quoted(self.source)}"]
         if self.scene is not None:
             lines.append(f"scene = {_quoted(self.scene)}")
+        if self.meter_model is not None:
+            lines.append(f"meter_model = {_quoted(self.meter_model)}")
         return "\n".join(lines) + "\n"
 
 
@@ -152,7 +157,8 @@ def targets_request_from_toml(text: str, source: str) -> TargetsRequest:
     top.only(("tune",))
     tune = top.table("tune")
     tune.only(("targets_toml", "characterization", "objective", "tolerance_de", "tolerance_e",
-               "max_steps", "readings", "settle_s", "warmup_s", "quality", "scene", "source"))
+               "max_steps", "readings", "settle_s", "warmup_s", "quality", "scene", "source",
+               "meter_model"))
     return TargetsRequest(
         tune.string("targets_toml"), tune.integer("characterization", 1),
         tune.choice("objective", tuple(LIGHTING_OBJECTIVES)),
@@ -160,4 +166,4 @@ def targets_request_from_toml(text: str, source: str) -> TargetsRequest:
         tune.number("tolerance_e", 0.0, low_open=True), tune.integer("max_steps", 1),
         tune.integer("readings", 1), tune.number("settle_s", 0.0), tune.number("warmup_s", 0.0),
         scene=tune.string("scene", None), quality=tune.choice("quality", QUALITIES),
-        source=tune.string("source", "TARGETS"))
+        source=tune.string("source", "TARGETS"), meter_model=tune.string("meter_model", None))
