@@ -170,3 +170,26 @@ def test_an_unknown_sensor_and_mismatched_fixtures_are_one_line(room, rig, tmp_p
     status, _, err = rig("compare", "--gains", "--db", db, "--run", 2, "--characterization", 1,
                          "--scene", fewer["scene"])
     assert status == 2 and "rig luminaires with no scene fixture: C" in err
+
+
+def test_a_run_stopped_by_a_device_error_resumes_with_every_head_once(tmp_path):
+    """The meter fails mid-run (over range at its 20th XYZ read): the run stops, failed;
+    `rig resume` measures the rest, and every step ends with each head stored once."""
+    from rig.config.campaigns import load_campaign
+    from rig.run import session
+
+    paths = write_room(tmp_path / "room")
+    db = tmp_path / "resume.sqlite"
+    rig = load_rig(paths["rig"])
+    first = session.start(db, load_campaign(paths["gains"]), rig,
+                          faults={"meter": "error=5@xyz#20"}, progress=None)
+    assert first.status == "failed" and "meter" in first.reason
+    with Store.existing(db) as store:
+        done = len(store.done_steps(first.run_id))
+    assert 0 < done < 75
+    again = session.resume(db, first.run_id, progress=None)
+    assert again.status == "completed" and again.measured == 75 - done
+    with Store.existing(db) as store:
+        _, rows = store.rows("SELECT step_index, repeat, head FROM meter_readings WHERE "
+                             "run_id = ?", (first.run_id,))
+    assert len(rows) == len(set(rows)) == 75 * 2
