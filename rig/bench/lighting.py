@@ -24,7 +24,7 @@ from rig.errors import InputError
 from rig.run.session import start
 from rig.tune import lighting
 from rig.tune.targets import TargetsRequest
-from sim.instruments.lighting_control import least_power
+from sim.instruments.lighting_control import least_power, scale_model
 
 WARM_S = 1800.0
 LEVELS = (200, 800)
@@ -112,11 +112,12 @@ def _summary(results, requests, times, wall_s, seed) -> dict:
         # (a channel gives less than its full-level share below full: its dimming curve)
         optimum = least_power(mine.G, mine.D, mine.targets, mine.power).power_w
         power_excess.append(outcome.power_w / optimum - 1.0)
-        # and against the model step's plan (that programme refined on the tables): what
-        # the loop's corrections cost on top of the model's least power
-        plan = outcome.steps[0]
-        plan_excess.append(outcome.power_w / float(mine.power.power_w(
-            plan.levels / mine.max_level)) - 1.0)
+        # and against the programme's optimum on the model as the loop's last reading
+        # corrected it (where the loop ended): is its end the least power it knows of?
+        G, D = scale_model(mine.secant_G(last.levels), mine.D, last.levels / mine.max_level,
+                           last.measured)
+        corrected = least_power(G, D, mine.targets, mine.power).power_w
+        plan_excess.append(outcome.power_w / corrected - 1.0)
     first = requests[0]
     return {
         "sets": len(results), "seed": seed, "levels": list(LEVELS), "warmup_s": WARM_S,
@@ -127,7 +128,7 @@ def _summary(results, requests, times, wall_s, seed) -> dict:
         "final_worst_head_delta_e": _stats(worst_de),
         "final_worst_head_e_error": _stats(worst_e),
         "power_above_lp_optimum": _stats(power_excess),
-        "power_above_model_step": _stats(plan_excess),
+        "power_above_corrected_lp": _stats(plan_excess),
         "model_step_ms": _stats(times), "wall_s": wall_s,
     }
 
@@ -149,9 +150,9 @@ def format_result(result: dict) -> str:
         f"{100 * result['final_worst_head_e_error']['max']:.2f} %",
         f"power against the LP optimum on the simulated gains at full level (a lower bound): "
         f"median {100 * p['median']:+.2f} %, max {100 * p['max']:+.2f} %",
-        f"power against the model step's plan (that LP refined on the tables): median "
-        f"{100 * result['power_above_model_step']['median']:+.2f} %, max "
-        f"{100 * result['power_above_model_step']['max']:+.2f} %",
+        f"power against the LP optimum on the model as the last reading corrected it: median "
+        f"{100 * result['power_above_corrected_lp']['median']:+.2f} %, max "
+        f"{100 * result['power_above_corrected_lp']['max']:+.2f} %",
         f"model step (LP, whole levels, refinement on the tables): median "
         f"{result['model_step_ms']['median']:.1f} ms, max {result['model_step_ms']['max']:.1f} ms",
         f"wall time of the tunes: {result['wall_s']:.1f} s",

@@ -92,7 +92,7 @@ def _request(args):
                               str(args.targets), meter)
     if args.meter_model is not None:
         raise InputError("--meter-model goes with --targets")
-    if args.objective in LIGHTING_OBJECTIVES:
+    if args.objective is not None and args.objective not in OBJECTIVES:
         raise InputError(f"--objective {args.objective}: with --target (one luminaire) allowed "
                          f"values: {', '.join(OBJECTIVES)}")
     return TuneRequest(args.target, args.characterization, args.objective or "ra",

@@ -53,6 +53,8 @@ from sim.instruments.lighting_control import (
 from sim.instruments.tuning import Tolerances
 
 MODEL_REFINEMENTS = 3
+CORRECTION = "scale"
+"""How the loop takes a reading in (:func:`sim.instruments.lighting_control.correct`)."""
 """Corrections of the model step on the model's exact tables before the first hardware step."""
 
 
@@ -418,9 +420,16 @@ class LightingLoop:
                 self.model_step_s = time.perf_counter() - started
             return self.first.levels
         last = steps[-1]
-        step = correct(self.model.secant_G(last.levels), self.model.D, self.model.targets,
-                       self.model.power, last.levels / self.model.max_level, last.measured,
-                       tolerances=self.tolerances)
+        G, f = self.model.secant_G(last.levels), last.levels / self.model.max_level
+        # the columns the last step lit stay the ones in use: a reading corrects the model
+        # where the levels are, and a jump to another vertex would meet errors it never saw
+        # (all columns again where they alone cannot meet the targets)
+        for bounds in ((0.0, np.where(last.levels > 0, 1.0, 0.0)), (0.0, 1.0)):
+            step = correct(G, self.model.D, self.model.targets, self.model.power, f,
+                           last.measured, bounds=bounds, tolerances=self.tolerances,
+                           form=CORRECTION)
+            if step.solution.feasible:
+                break
         return _whole(step.fractions, self.model, step.G, step.D, self.tolerances)
 
     def _call(self, device: str, command: str, action):

@@ -898,9 +898,34 @@ def update_model(G, D, fractions, measured_XYZ) -> tuple[np.ndarray, np.ndarray]
     return G, measured - np.einsum("sjc,j->sc", G, f)
 
 
+SCALE_LIMITS = (0.5, 2.0)
+"""The per-sensor scale :func:`scale_model` may take: a reading off by more is no drift."""
+
+
+def scale_model(G, D, fractions, measured_XYZ) -> tuple[np.ndarray, np.ndarray]:
+    """(G, D) corrected by a reading ``measured_XYZ`` (S, 3) at ``fractions`` (J,) as a
+    scale per sensor and component: the luminaires' light there, ``measured - D``, over
+    the model's, ``G f``, multiplies every column's gain at that sensor, so the model
+    passes through the reading and its error grows with the light, as an error that is a
+    share of the light does (the junctions' heating with every channel on, which a
+    characterisation of each channel alone does not see; a meter's calibration). The
+    scale is kept within :data:`SCALE_LIMITS`; where the model gives no light, 1."""
+    G = np.asarray(G, dtype=np.float64)
+    f = np.asarray(fractions, dtype=np.float64)
+    measured = np.asarray(measured_XYZ, dtype=np.float64)
+    if measured.shape != np.shape(D) or not np.all(np.isfinite(measured)):
+        raise ControlInputError(f"measured XYZ: shape {measured.shape}: expected finite "
+                                f"{np.shape(D)}")
+    light = np.einsum("sjc,j->sc", G, f)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        scale = np.where(light > 0, (measured - D) / light, 1.0)
+    scale = np.clip(np.nan_to_num(scale, nan=1.0), *SCALE_LIMITS)
+    return G * scale[:, None, :], np.asarray(D, dtype=np.float64)
+
+
 def correct(G, D, targets: Sequence[SensorTarget | None], power: PowerModel, fractions,
             measured_XYZ, bounds=(0.0, 1.0),
-            tolerances: Tolerances = DEFAULT_TOLERANCES) -> Correction:
+            tolerances: Tolerances = DEFAULT_TOLERANCES, form: str = "bias") -> Correction:
     """The loop's correction: the model corrected by the reading (:func:`update_model`,
     a bias per sensor), then the least-power programme again on it.
 
@@ -908,8 +933,12 @@ def correct(G, D, targets: Sequence[SensorTarget | None], power: PowerModel, fra
     what every sensor read there. Round the new fractions (:func:`round_levels`,
     :func:`repair_levels`) before setting them, and pass the returned G, D to the next
     correction. Where the corrected model makes the targets infeasible the solution says
-    so and its fractions are the nearest feasible set."""
+    so and its fractions are the nearest feasible set. ``form``: ``"bias"`` takes the
+    reading in as an offset per sensor (:func:`update_model`), ``"scale"`` as a share of the
+    light (:func:`scale_model`)."""
     G, D, targets, _, _ = _checked(G, D, targets, bounds, power.size)
-    G, D = update_model(G, D, fractions, measured_XYZ)
+    if form not in ("bias", "scale"):
+        raise ControlInputError(f"correction form {form!r}: allowed 'bias', 'scale'")
+    G, D = (update_model if form == "bias" else scale_model)(G, D, fractions, measured_XYZ)
     solution = least_power(G, D, targets, power, bounds, tolerances)
     return Correction(solution.fractions, G, D, solution)

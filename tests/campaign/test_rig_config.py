@@ -109,8 +109,8 @@ def test_missing_dimmer_file_or_bad_toml(tmp_path):
         load_rig(write(tmp_path, 'name = "x"\n'))
     with pytest.raises(InputError, match="not valid TOML"):
         load_rig(write(tmp_path, "name = \n"))
-    with pytest.raises(InputError,
-                       match="not a built-in rig .built-in: virtual, virtual-office, virtual-serial"):
+    built_in = "virtual, virtual-office, virtual-serial"
+    with pytest.raises(InputError, match=f"not a built-in rig .built-in: {built_in}"):
         load_rig(tmp_path / "nowhere.toml")
 
 

@@ -8,7 +8,7 @@ import json
 import numpy as np
 import pytest
 
-from rig.analysis.gains import measured_gains
+from rig.analysis.gains import RESOLVED_SEM, measured_gains
 from rig.errors import InputError
 from rig.report.gains import (
     delta_uv_heat_map,
@@ -117,9 +117,12 @@ def test_the_delta_uv_heat_map_writes_each_entrys_delta_uv(comparison):
 def test_the_gains_object_holds_the_comparisons_own_numbers(comparison):
     gains = gains_summary(comparison)
     assert gains["summary"] == comparison.summary()
-    errors = [many.entry_error(e.luminaire, e.channel, e.level, e.head)
-              for e in comparison.entries]
+    # the statistics are over the entries the meter resolves (standard error <= 0.25 %)
+    resolved = [e for e in comparison.entries
+                if e.measured_sem_lx <= RESOLVED_SEM * e.measured_lx]
+    errors = [many.entry_error(e.luminaire, e.channel, e.level, e.head) for e in resolved]
     assert gains["summary"]["entries"] == len(many.COLUMNS) * len(many.LEVELS) * 3
+    assert gains["summary"]["resolved"] == len(resolved) > 0
     assert gains["summary"]["error_abs_max"] == pytest.approx(max(map(abs, errors)))
     assert gains["summary"]["within_1_percent"] == sum(abs(e) <= 0.01 for e in errors)
     worst = gains["worst"][0]
@@ -184,7 +187,8 @@ def test_rig_report_writes_what_rig_compare_gains_json_says(gains_store, compari
     path, gains, char = gains_store
     asked = []
 
-    def fabricated(db, run_id, characterization, scene_path=None, quality="normal"):
+    def fabricated(db, run_id, characterization, scene_path=None, quality="normal",
+                   meter_model=None):
         asked.append((run_id, characterization, scene_path, quality))
         return comparison
 
