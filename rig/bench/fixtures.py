@@ -16,9 +16,10 @@ stage's share), the growth of the process's peak resident memory over the solves
 the compiled scene), and the size of the transport's arrays. Then, from the saved
 transports, with the synthetic RGBY luminaire
 (:data:`sim.instruments.luminaire.DEFAULT_LUMINAIRE`) for every fixture: the time to make
-the basis images, and the median time of a further combination of levels (random,
-seeded): its four sensors' XYZ and its 256 x 192 image, each fixture at its own levels
-(:class:`~sim.render.synthesis.FixtureSynthesis`) against one pattern
+the images a combination is formed from, and the median time of a further combination of
+levels (random, seeded): its four sensors' XYZ and its 256 x 192 image, each fixture at its
+own levels (:class:`~sim.render.synthesis.FixtureSynthesis`: from the fragments'
+coefficients, and from its stacked basis images as before) against one pattern
 (:class:`~sim.render.synthesis.ChannelSynthesis`) on the other two; with the error of
 the combined image against the one formed from each component's 1 nm spectrum.
 """
@@ -129,24 +130,24 @@ def _case_in_fresh_process(case: str, repeats: int, quality: str, save: Path) ->
     return json.loads(done.stdout)
 
 
-def time_combinations(synthesis, settings, image=True) -> dict:
-    """Median milliseconds of ``sensor_XYZ`` and ``image`` over ``settings`` (one call each
-    per setting, after one untimed call)."""
+def time_combinations(synthesis, settings, image=None) -> dict:
+    """Median milliseconds of ``sensor_XYZ`` and of ``image`` (default
+    ``synthesis.image``) over ``settings`` (one call each per setting, after one untimed
+    call)."""
+    image = synthesis.image if image is None else image
     synthesis.sensor_XYZ(settings[0])
-    if image:
-        synthesis.image(settings[0])
+    image(settings[0])
     sensors, images = [], []
     for setting in settings:
         started = time.perf_counter()
         synthesis.sensor_XYZ(setting)
         sensors.append(time.perf_counter() - started)
-        if image:
-            started = time.perf_counter()
-            synthesis.image(setting)
-            images.append(time.perf_counter() - started)
-    both = np.array(sensors) + (np.array(images) if image else 0.0)
+        started = time.perf_counter()
+        image(setting)
+        images.append(time.perf_counter() - started)
+    both = np.array(sensors) + np.array(images)
     return {"sensors_ms": float(np.median(sensors) * 1e3),
-            "image_ms": float(np.median(images) * 1e3) if image else None,
+            "image_ms": float(np.median(images) * 1e3),
             "combination_ms": float(np.median(both) * 1e3),
             "combination_p90_ms": float(np.percentile(both, 90) * 1e3)}
 
@@ -155,31 +156,59 @@ def _relative_error(image, exact) -> float:
     return float(np.abs(image - exact).max() / np.abs(exact).max())
 
 
+def fixture_numbers(solved, model, settings) -> dict:
+    """16 fixtures: the image from the fragments (:meth:`FixtureSynthesis.images`) and,
+    on a fresh synthesis, from the stacked basis images (:meth:`FixtureSynthesis.image_basis`,
+    the way before), each timed with the sensors and checked against the 1 nm image."""
+    from sim.render.synthesis import FixtureSynthesis
+
+    models = dict.fromkeys(solved.fixtures, model)
+    synthesis = FixtureSynthesis(solved, models)
+    started = time.perf_counter()
+    fragments = synthesis.fragment_images()[0]
+    fragment_s = time.perf_counter() - started
+    exact = [synthesis.image_XYZ_exact(s) for s in settings[:3]]
+    out = {"fragment_s": fragment_s, "fragment_mb": fragments.nbytes / 1e6,
+           "fragment_ranks": list(fragments.ranks),
+           **time_combinations(synthesis, settings),
+           "image_error": max(_relative_error(synthesis.image(s), e)
+                              for s, e in zip(settings, exact, strict=False)),
+           "bound": max(float(synthesis.image_bound(s).max() / np.abs(e).max())
+                        for s, e in zip(settings, exact, strict=False))}
+    del synthesis, fragments
+    synthesis = FixtureSynthesis(solved, models)
+    started = time.perf_counter()
+    basis = synthesis.image_basis()
+    basis_s = time.perf_counter() - started
+    images = basis["images"]
+    shape = (solved.height, solved.width, 3)
+
+    def basis_image(setting):
+        return (synthesis.pattern_weights(setting) @ images)[0].reshape(shape)
+
+    out["basis"] = {"basis_s": basis_s, "basis_images": int(images.shape[0]),
+                    "basis_mb": images.nbytes / 1e6, "ranks": basis["ranks"][solved.fixtures[0]],
+                    **time_combinations(synthesis, settings, basis_image),
+                    "image_error": max(_relative_error(basis_image(s), e)
+                                       for s, e in zip(settings, exact, strict=False))}
+    return out
+
+
 def synthesis_numbers(paths: dict, combinations: int, seed: int = 23) -> dict:
     """Basis and combination timings on the saved transports (see the module docstring)."""
     from rig.bench.render import channel_model
     from sim.render import SolvedTransport
-    from sim.render.synthesis import ChannelSynthesis, FixtureSynthesis
+    from sim.render.synthesis import ChannelSynthesis
 
     model = channel_model()
     rng = np.random.default_rng(seed)
     top = np.asarray(model.highest_level)
     out = {}
     solved = SolvedTransport.load(paths["fixtures"])
-    synthesis = FixtureSynthesis(solved, dict.fromkeys(solved.fixtures, model))
-    started = time.perf_counter()
-    basis = synthesis.image_basis()
-    basis_s = time.perf_counter() - started
     settings = [{f: rng.integers(0, top + 1) for f in solved.fixtures}
                 for _ in range(combinations)]
-    out["fixtures"] = {"basis_s": basis_s, "basis_images": int(basis["images"].shape[0]),
-                       "basis_mb": basis["images"].nbytes / 1e6,
-                       "ranks": basis["ranks"][solved.fixtures[0]],
-                       **time_combinations(synthesis, settings),
-                       "image_error": max(_relative_error(synthesis.image(s),
-                                                          synthesis.image_XYZ_exact(s))
-                                          for s in settings[:3])}
-    del synthesis, basis
+    out["fixtures"] = fixture_numbers(solved, model, settings)
+    del solved
     for case in ("shared", "one"):
         solved = SolvedTransport.load(paths[case])
         synthesis = ChannelSynthesis(solved, model)
@@ -228,18 +257,29 @@ def format_result(result: dict) -> str:
                  f" / one luminaire: {result['fixtures_over_one']:.2f}x (16 sharing / one: "
                  f"{result['shared_over_one']:.2f}x)")
     lines.append(f"  a further combination (median of {result['combinations']}): "
-                 f"{'basis images':>13}{'MB':>7}{'basis s':>9}{'sensors ms':>11}"
+                 f"{'images':>8}{'MB':>7}{'made s':>8}{'sensors ms':>11}"
                  f"{'image ms':>10}{'both ms':>9}{'p90 ms':>8}")
-    for case in CASES:
-        s = result["synthesis"][case]
-        what = {"fixtures": "16 fixtures, own levels", "shared": "16 sharing one pattern",
-                "one": "one luminaire"}[case]
-        lines.append(f"    {what:<38}{s['basis_images']:>13}{s['basis_mb']:>7.0f}"
-                     f"{s['basis_s']:>9.2f}{s['sensors_ms']:>11.2f}{s['image_ms']:>10.2f}"
-                     f"{s['combination_ms']:>9.2f}{s['combination_p90_ms']:>8.2f}")
     fixtures = result["synthesis"]["fixtures"]
-    lines.append(f"  16 fixtures: ranks per channel {fixtures['ranks']} per fixture; image "
-                 f"against the 1 nm spectra: {fixtures['image_error']:.1e} of its largest value")
+    rows = [("16 fixtures: from the fragments", fixtures["fragment_ranks"],
+             fixtures["fragment_mb"], fixtures["fragment_s"], fixtures),
+            ("16 fixtures: basis images (before)", fixtures["basis"]["basis_images"],
+             fixtures["basis"]["basis_mb"], fixtures["basis"]["basis_s"], fixtures["basis"])]
+    for case in ("shared", "one"):
+        s = result["synthesis"][case]
+        what = {"shared": "16 sharing one pattern", "one": "one luminaire"}[case]
+        rows.append((what + ": basis images", s["basis_images"], s["basis_mb"],
+                     s["basis_s"], s))
+    for what, count, mb, made, s in rows:
+        count = "ranks" if isinstance(count, list) else count
+        lines.append(f"    {what:<50}{count:>8}{mb:>7.0f}{made:>8.2f}{s['sensors_ms']:>11.2f}"
+                     f"{s['image_ms']:>10.2f}{s['combination_ms']:>9.2f}"
+                     f"{s['combination_p90_ms']:>8.2f}")
+    lines.append(f"  16 fixtures from the fragments: ranks per material "
+                 f"{fixtures['fragment_ranks']}, against the 1 nm image "
+                 f"{fixtures['image_error']:.1e} of its largest value (the truncation's "
+                 f"bound {fixtures['bound']:.1e}); basis images: ranks per channel "
+                 f"{fixtures['basis']['ranks']} per fixture, "
+                 f"{fixtures['basis']['image_error']:.1e}")
     return "\n".join(lines)
 
 

@@ -14,8 +14,11 @@ Both are made of :class:`ChannelGroup` s, a group being the ``"channels"`` compo
 that take one model's levels (ChannelSynthesis: one group of all of them; FixtureSynthesis:
 a group per fixture), and share every formula: the per-level weight tables of the
 sensors, the per-channel weight-space SVD of the basis images, the components' fixed
-spectra. So FixtureSynthesis of a transport with one fixture is ChannelSynthesis, bit
-for bit.
+spectra. So FixtureSynthesis of a transport with one fixture gives ChannelSynthesis's
+sensors and basis bit for bit; its :meth:`FixtureSynthesis.images` are formed from the
+fragments' coefficients instead (:mod:`sim.render.fragment_synthesis`: their cost and
+memory grow with neither the fixtures' characterisations' ranks nor their channel images),
+so they differ from ChannelSynthesis's at float32 rounding and the SVDs' truncation.
 """
 
 from __future__ import annotations
@@ -356,11 +359,14 @@ class FixtureSynthesis(_Synthesis):
     fixture the setting leaves out is at its dark.
 
     Per fixture a :class:`ChannelGroup` (its components, its model): its per-level weight
-    tables give the sensors; its per-channel weight-space SVD (:meth:`ChannelSynthesis.image_basis`,
-    taken once per model) gives basis images of the fixture's light alone. A setting's
-    image is one (N, K) by (K, H * W * 3) product of every fixture's coefficients at its
-    levels with the stacked basis (one constant image: every fixture at its dark, and the
-    fixed spectra).
+    tables give the sensors. A setting's image (:meth:`images`) is formed from the
+    transport's fragment coefficients and each component's colour weights at the setting
+    (:class:`~sim.render.fragment_synthesis.FragmentImages`, made once: the direct light
+    exact, the interreflected through an SVD per material). :meth:`image_basis` (the
+    per-channel weight-space SVD of :meth:`ChannelSynthesis.image_basis` per fixture,
+    basis images of each fixture's light alone, stacked) is still there for callers that
+    want per-channel images; with many fixtures or a measured characterisation it is large
+    (16 fixtures of the synthetic luminaire: 273 images, 161 MB).
     """
 
     def __init__(self, solved, models: Mapping, observer=None):
@@ -380,6 +386,7 @@ class FixtureSynthesis(_Synthesis):
                   for f in fixtures}
         self.models = {f: models[f] for f in fixtures}
         self._setup(solved, groups, observer)
+        self._fragments = None
 
     @property
     def fixtures(self) -> tuple:
@@ -484,11 +491,61 @@ class FixtureSynthesis(_Synthesis):
             parts += group.pattern_coefficients(levels[f])
         return np.concatenate(parts, axis=1)
 
+    def fragment_images(self):
+        """The :class:`~sim.render.fragment_synthesis.FragmentImages` of the ``"channels"``
+        components and the (H * W, 3) constant image of the fixed spectra, made once."""
+        if self._fragments is None:
+            from sim.render.fragment_synthesis import FragmentImages
+
+            solved = self.solved
+            if not solved.has_image:
+                raise RenderError("this transport was solved for the sensors only: no image")
+            members = sorted(self._group_of)
+            fragments = FragmentImages(solved, members, self.observer) if members else None
+            constant = fixed_images_added(solved, np.zeros((solved.width * solved.height, 3)),
+                                          self.observer)
+            self._fragments = (fragments, members, constant)
+        return self._fragments
+
     def images(self, setting: Mapping) -> np.ndarray:
-        """(N, H, W, 3) float32 images of a setting of N rows: one (N, K) by
-        (K, H * W * 3) product."""
-        out = self.pattern_weights(setting) @ self.image_basis()["images"]
-        return out.reshape(-1, self.solved.height, self.solved.width, 3)
+        """(N, H, W, 3) float32 images of a setting of N rows, from the fragments'
+        coefficients (:mod:`sim.render.fragment_synthesis`): each component's exact colour
+        weights at its fixture's levels, its direct light exact, its interreflected light
+        through an SVD per material truncated at
+        :data:`~sim.render.fragment_synthesis.SVD_TOLERANCE` of the largest singular
+        value. Against :meth:`image_XYZ_exact` (the 1 nm spectra) each pixel is within
+        :meth:`image_bound` plus float32 rounding (a few 1e-7 of the pixel); on the
+        benchmarks' 16 fixtures about 1e-6 of the image's largest value. Neither its
+        cost nor its memory depends on the characterisations' ranks (unlike
+        :meth:`image_basis`, kept for callers that want per-channel images)."""
+        fragments, members, constant = self.fragment_images()
+        levels, rows = self.levels(setting)
+        out = np.broadcast_to(constant, (rows,) + constant.shape)
+        if fragments is not None:
+            out = fragments.image(self._member_weights(fragments, members, levels)) + out
+        return out.astype(np.float32).reshape(rows, self.solved.height, self.solved.width, 3)
+
+    def image_bound(self, setting: Mapping) -> np.ndarray:
+        """(N, H, W, 3) the bound of the SVD's truncation on each pixel of :meth:`images`
+        (:meth:`FragmentImages.bound <sim.render.fragment_synthesis.FragmentImages.bound>`)."""
+        fragments, members, _ = self.fragment_images()
+        levels, rows = self.levels(setting)
+        shape = (rows, self.solved.height, self.solved.width, 3)
+        if fragments is None:
+            return np.zeros(shape)
+        return fragments.bound(self._member_weights(fragments, members, levels)).reshape(shape)
+
+    def _member_weights(self, fragments, members, levels) -> np.ndarray:
+        """(K, N, M' + 1, 1 + kept, 3) colour weights of the members at checked levels."""
+        spectra = {}
+        for f, values in levels.items():
+            table = self.models[f].table
+            dark = self.models[f].dark
+            net = table[np.arange(table.shape[0]), values] - dark  # (N, C, W)
+            spectra[f] = dark + net.sum(axis=1)
+        stack = np.stack([spectra[self.solved.components[k].fixture]
+                          * self._group_of[k].factors[k] for k in members])
+        return fragments.member_weights(stack)
 
     def image(self, setting: Mapping) -> np.ndarray:
         """(H, W, 3) float32 image of one setting (its levels (C,) per fixture)."""

@@ -219,7 +219,8 @@ def test_a_channels_net_gain_and_the_dark(two, model, other_model):
 
 def test_one_fixture_is_channel_synthesis_bit_for_bit(model):
     """The shared pattern (fixture None) and a single named fixture beside a fixed spectrum:
-    sensors, basis, images and their weights equal ChannelSynthesis's exactly."""
+    sensors, basis and its weights equal ChannelSynthesis's exactly, images to 2e-6 of
+    their largest value (formed from the fragments)."""
     lamp = PointLuminaire("d65", [-1.5, 2.5, 2.0], Emission(illuminant_on("D65") * 1e-3))
     for solved, fixture in (
             (solve_transport(cornell_box(16, 16), transport_settings("draft")), None),
@@ -236,11 +237,41 @@ def test_one_fixture_is_channel_synthesis_bit_for_bit(model):
                                       channel.image_basis()["images"])
         np.testing.assert_array_equal(fixtures.pattern_weights({fixture: levels}),
                                       channel.pattern_weights(levels))
-        np.testing.assert_array_equal(fixtures.images({fixture: levels}),
-                                      channel.images(levels))
-        np.testing.assert_array_equal(fixtures.image({fixture: levels[0]}),
-                                      channel.image(levels[0]))
+        # the images come from the fragments, not the basis: equal to float32 rounding and
+        # the SVDs' 1e-6 truncation (both images against the 1 nm one: below 1e-6)
+        images = channel.images(levels)
+        np.testing.assert_allclose(fixtures.images({fixture: levels}), images,
+                                   rtol=0, atol=2e-6 * np.abs(images).max())
+        np.testing.assert_allclose(fixtures.image({fixture: levels[0]}), images[0],
+                                   rtol=0, atol=2e-6 * np.abs(images).max())
         assert fixtures.image_basis()["ranks"] == {fixture: channel.image_basis()["ranks"]}
+
+
+def test_the_image_of_a_setting_is_within_its_bound_of_the_1nm_image(model, other_model):
+    """Random settings of three fixtures (two models): each pixel within the SVDs' stated
+    bound (:meth:`FixtureSynthesis.image_bound`) plus float32 rounding of the 1 nm image;
+    a batch of settings is each setting's image."""
+    solved = solve_transport(fixture_room(("A", "B", "C")), transport_settings("draft"))
+    synthesis = FixtureSynthesis(solved, {"A": model, "B": other_model, "C": model})
+    fragments = synthesis.fragment_images()[0]
+    assert all(e <= 1e-6 * np.linalg.norm(b[:, len(fragments.members):], 2) * 1.01
+               for e, b in zip(fragments.residuals, fragments.blocks, strict=True))
+    rng = np.random.default_rng(7)
+    top = {f: np.asarray(m.highest_level) for f, m in synthesis.models.items()}
+    rows = {f: rng.integers(0, t + 1, (5, t.size)) for f, t in top.items()}
+    rows["A"][0] = 0  # one fixture dark
+    images = synthesis.images(rows)
+    bounds = synthesis.image_bound(rows)
+    assert images.shape == (5, 24, 32, 3) and images.dtype == np.float32
+    for n in range(5):
+        setting = {f: r[n] for f, r in rows.items()}
+        exact = synthesis.image_XYZ_exact(setting)
+        scale = np.abs(exact).max()
+        error = np.abs(images[n] - exact)
+        assert np.all(error <= bounds[n] + 4e-7 * np.abs(exact) + 1e-7 * scale)
+        assert error.max() <= 2e-6 * scale and bounds[n].max() <= 1e-4 * scale
+        np.testing.assert_allclose(synthesis.image(setting), images[n], rtol=0,
+                                   atol=1e-7 * scale)
 
 
 def test_one_pattern_for_every_fixture_is_channel_synthesis(two, model):
