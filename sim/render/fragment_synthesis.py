@@ -178,7 +178,7 @@ class FragmentImages:
                                per_band[..., self._kept, :]], axis=-2)
 
     def image(self, weights) -> np.ndarray:
-        """(N, H * W, 3) float64 image of the members at colour weights (K, N, M' + 1,
+        """(N, H * W, 3) float32 image of the members at colour weights (K, N, M' + 1,
         1 + kept, 3) (:meth:`member_weights`), without the fixed components."""
         K, N = weights.shape[:2]
         frag = np.empty((self.gather.shape[1], 3 * N), np.float32)
@@ -188,10 +188,11 @@ class FragmentImages:
             inter = w[:, :, 1:].transpose(0, 2, 1, 3).reshape(-1, 3 * N)  # (K * B, 3N)
             right = np.concatenate([direct, product(V, inter)]).astype(np.float32)
             frag[self._bounds[i]:self._bounds[i + 1]] = product(block, right)
-        out = np.asarray(self.gather @ frag, np.float64)  # (H * W, 3N)
+        out = self.gather @ frag  # (H * W, 3N) float32
         seen = weights[:, :, -1, 0].reshape(K, 3 * N)
-        out[self.emitters] += product(self.emission, seen)
-        out *= self.constant
+        out[self.emitters] += product(self.emission, seen).astype(np.float32)
+        if self.constant != 1.0:
+            out *= np.float32(self.constant)
         return out.reshape(-1, N, 3).transpose(1, 0, 2)
 
     def bound(self, weights) -> np.ndarray:

@@ -492,8 +492,10 @@ class FixtureSynthesis(_Synthesis):
         return np.concatenate(parts, axis=1)
 
     def fragment_images(self):
-        """The :class:`~sim.render.fragment_synthesis.FragmentImages` of the ``"channels"``
-        components and the (H * W, 3) constant image of the fixed spectra, made once."""
+        """``(FragmentImages, members, constant)``: the
+        :class:`~sim.render.fragment_synthesis.FragmentImages` of the ``"channels"``
+        components (None without any), their indices, and the (H * W, 3) float32 image of
+        the fixed spectra (None when there is none), made once."""
         if self._fragments is None:
             from sim.render.fragment_synthesis import FragmentImages
 
@@ -503,7 +505,9 @@ class FixtureSynthesis(_Synthesis):
             members = sorted(self._group_of)
             fragments = FragmentImages(solved, members, self.observer) if members else None
             constant = fixed_images_added(solved, np.zeros((solved.width * solved.height, 3)),
-                                          self.observer)
+                                          self.observer).astype(np.float32)
+            if fragments is not None and not constant.any():
+                constant = None  # no fixed spectrum: nothing to add
             self._fragments = (fragments, members, constant)
         return self._fragments
 
@@ -520,10 +524,13 @@ class FixtureSynthesis(_Synthesis):
         :meth:`image_basis`, kept for callers that want per-channel images)."""
         fragments, members, constant = self.fragment_images()
         levels, rows = self.levels(setting)
-        out = np.broadcast_to(constant, (rows,) + constant.shape)
-        if fragments is not None:
-            out = fragments.image(self._member_weights(fragments, members, levels)) + out
-        return out.astype(np.float32).reshape(rows, self.solved.height, self.solved.width, 3)
+        shape = (rows, self.solved.height, self.solved.width, 3)
+        if fragments is None:
+            return np.broadcast_to(constant, (rows,) + constant.shape).reshape(shape).copy()
+        out = fragments.image(self._member_weights(fragments, members, levels))
+        if constant is not None:
+            out += constant
+        return out.reshape(shape)
 
     def image_bound(self, setting: Mapping) -> np.ndarray:
         """(N, H, W, 3) the bound of the SVD's truncation on each pixel of :meth:`images`
