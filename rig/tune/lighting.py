@@ -52,7 +52,7 @@ from sim.instruments.lighting_control import (
 )
 from sim.instruments.tuning import Tolerances
 
-MODEL_REFINEMENTS = 3
+MODEL_REFINEMENTS = 1
 CORRECTION = "scale"
 """How the loop takes a reading in (:func:`sim.instruments.lighting_control.correct`)."""
 """Corrections of the model step on the model's exact tables before the first hardware step."""
