@@ -5,8 +5,9 @@ Everything the page needs travels inside it as JSON in a ``<script type=
 (:func:`rig.analysis.view_data.page_basis`, float16), each channel's coefficients, the
 sensors' per-level XYZ tables, each channel's spectra and XYZ per level, the Planckian
 table of the CCT, and with a grid run its measured patterns and with photographs their
-display images. The script (``view.js``, beside this module) forms the image and every
-number from them as the sliders move; no request leaves the page. The report's self-check
+display images. The script (``view_common.js``, what the pages share, and ``view.js``,
+beside this module) forms the image and every number from them as the sliders move; no
+request leaves the page. The report's self-check
 (:data:`rig.report.html.SELF_CHECK`) collects script errors into ``#page-errors``.
 """
 
@@ -55,8 +56,11 @@ def view_json(content: ViewContent) -> str:
     return json.dumps(document, allow_nan=False, separators=(",", ":")).replace("<", "\\u003c")
 
 
-def _script() -> str:
-    return resources.files("rig.report").joinpath("view.js").read_text(encoding="utf-8")
+def page_script(name: str) -> str:
+    """The page's script: ``view_common.js`` (what the pages share) and ``name``."""
+    folder = resources.files("rig.report")
+    return "\n".join(folder.joinpath(n).read_text(encoding="utf-8")
+                     for n in ("view_common.js", name))
 
 
 STYLE = """<style>
@@ -93,7 +97,7 @@ BODY = """<h1>{title}</h1>{banner}
    step="any" value="100"> cd/m²</p>
   <p>White: <select id="white"><option value="D65">D65 (colours as rendered)</option>
    <option value="pattern">pattern (its white shown neutral, Bradford)</option></select></p>
-  <p>Query string: <code id="query"></code></p>
+  {initial}<p>Query string: <code id="query"></code></p>
  </div>
  <div><h3>Sensors</h3><table id="sensor-table"><thead><tr><th>sensor</th><th>lx</th>
   <th>x</th><th>y</th><th>CCT (K)</th><th>Duv</th></tr></thead><tbody></tbody></table>
@@ -128,9 +132,11 @@ def view_html(content: ViewContent) -> str:
     body = BODY.format(title=escape(content.title), banner=banner, width=meta["width"],
                        height=meta["height"],
                        sliders=_sliders(meta["channels"], meta["highest_level"]),
+                       initial=(f'<p id="tune-note">Loaded: {escape(meta["initial_note"])}.</p>'
+                                if meta.get("initial") is not None else ""),
                        basis_note=escape(meta["basis_note"]),
                        source_note=escape(meta["source_note"]))
     return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
             f"<title>{escape(content.title)}</title>{SELF_CHECK}{STYLE}</head><body>{body}"
             f'<script type="application/json" id="view-data">{view_json(content)}</script>'
-            f"<script>{_script()}</script></body></html>\n")
+            f"<script>{page_script('view.js')}</script></body></html>\n")

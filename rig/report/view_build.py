@@ -208,9 +208,12 @@ class WrittenView:
 
 
 def write_view(scene_path, db, char_run: int, out, *, grid_run: int | None = None,
-               photos=None, quality: str = "normal", method: str = "radiosity", cache=None,
-               use_cache: bool = True) -> WrittenView:
-    """``rig view``: check the inputs, solve (or load) the transport, write the page."""
+               photos=None, tune_run: int | None = None, quality: str = "normal",
+               method: str = "radiosity", cache=None, use_cache: bool = True) -> WrittenView:
+    """``rig view``: check the inputs, solve (or load) the transport, write the page: of a
+    scene whose ``"channels"`` luminaires name fixtures, the page of several luminaires
+    (:func:`rig.report.view_fixtures_build.write_fixture_view`); else the one-pattern
+    page, with ``tune_run``'s last pattern loaded."""
     from rig.analysis.rendering import (
         Progress,
         channels_from_store,
@@ -230,15 +233,35 @@ def write_view(scene_path, db, char_run: int, out, *, grid_run: int | None = Non
                          "characterised luminaire")
     if scene.camera is None:
         raise InputError(f"{scene_path}: no [camera]; the page shows the room's image")
+    if any(f is not None for f in scene.fixtures()):
+        from rig.report.view_fixtures_build import write_fixture_view
+
+        for option, value in (("--run", grid_run), ("--photos", photos)):
+            if value is not None:
+                raise InputError(f"{option}: {scene_path} has luminaires of their own levels "
+                                 "(fixtures); the grid's patterns and photographs are of one "
+                                 "pattern on every luminaire (a scene without fixture keys)")
+        return write_fixture_view(scene, scene_path, db, char_run, out, tune_run=tune_run,
+                                  quality=quality, method=method, cache=cache,
+                                  use_cache=use_cache)
     channels = channels_from_store(db, char_run)
     model = scene_channel_model(scene, channels, scene_path)
     grid = None if grid_run is None else grid_content(db, grid_run, char_run)
+    tune = None
+    if tune_run is not None:
+        from rig.report.view_fixtures_build import SHARED, tune_levels
+
+        tune = tune_levels(db, tune_run, {SHARED: list(model.channels)})
+        model.check_levels(np.array(tune.setting[SHARED]))
     photographs = None if photos is None else photo_content(photos, model.channels,
                                                             model.highest_level)
     settings = transport_settings(quality, method=method, image=True)
     solved, cached = solved_transport(scene, settings, cache, use_cache, Progress("rig view"))
     content = view_content(scene, scene_path, solved, channels, model, quality=quality,
                            grid=grid, photos=photographs)
+    if tune is not None:
+        content.meta["initial"] = [int(v) for v in tune.setting[SHARED]]
+        content.meta["initial_note"] = tune.text()
     page = view_html(content)
     write_output(out, page)
     return WrittenView(out, len(page.encode("utf-8")), content.meta, cached)
