@@ -21,9 +21,11 @@ A fixture's colours (and its sensors, its light's XYZ and its spectrum) are line
 its spectrum, which :class:`~sim.instruments.channel_model.ChannelModel` joins linearly
 between a channel's measured levels: tables at those levels (the *knots*) joined the
 same way give every level exactly (:func:`level_basis`). A channel measured at more
-than :data:`MAX_KNOTS` levels takes the per-level coefficients of its weight-space SVD
-instead (:class:`~sim.render.synthesis.ChannelGroup`, within 1e-6 of every level's
-weights); its plotted spectrum is then the least-squares fit on that basis.
+than :data:`MAX_KNOTS` levels (every level, as the built-in ``characterize`` measures
+them) takes the leading vectors of its knots' weight-space SVD instead, each level's
+coefficients joined from its knots' (within :data:`SVD_TOLERANCE` of every knot's
+weights, as :class:`~sim.render.synthesis.ChannelGroup` keeps them); its plotted
+spectrum is then the least-squares fit on those vectors.
 
 The page's image differs from the exact 1 nm synthesis by the truncation to ``k``
 profiles and the float16 basis images only: ``k`` is the smallest (up to what the page's
@@ -150,25 +152,38 @@ class ChannelLevels:
         return self.table[levels].astype(np.float64)
 
 
-def level_basis(solved, model, group=None) -> list[ChannelLevels]:
-    """Per channel of ``model`` its :class:`ChannelLevels` (see the module docstring);
-    ``group``: a :class:`~sim.render.synthesis.ChannelGroup` of the model, whose SVD a
-    channel with more than :data:`MAX_KNOTS` knots takes."""
+SVD_TOLERANCE = 1e-6
+"""A channel past :data:`MAX_KNOTS`: the largest relative residual of any knot's net colour
+weights outside its SVD's leading vectors (as
+:attr:`~sim.render.synthesis.ChannelGroup.IMAGE_TOLERANCE`)."""
+
+
+def level_basis(solved, model) -> list[ChannelLevels]:
+    """Per channel of ``model`` its :class:`ChannelLevels` (see the module docstring)."""
     out = []
     step = SPECTRUM_STEP
     for c, knots in enumerate(level_knots(model)):
-        net = model.table[c] - model.dark
-        if knots.size <= MAX_KNOTS or group is None:
-            spectra = net[knots]
-            out.append(ChannelLevels(knots, None, solved.weights(spectra), spectra[:, ::step]))
+        spectra = model.table[c, knots] - model.dark
+        weights = solved.weights(spectra)  # (K, M + 2, 41, 3)
+        if knots.size <= MAX_KNOTS:
+            out.append(ChannelLevels(knots, None, weights, spectra[:, ::step]))
             continue
-        parts = group.basis_parts()
-        vectors = parts["vectors"][c].reshape((-1,) + tuple(parts["shape"]))
-        table = np.asarray(parts["coefficients"][c], np.float32)
+        flat = weights.reshape(knots.size, -1)
+        _, _, vt = np.linalg.svd(flat, full_matrices=False)
+        coef = flat @ vt.T  # row by row: a dim knot's coefficients as exact as a bright one's
+        norms2 = np.einsum("ij,ij->i", flat, flat)
+        live = norms2 > 0
+        left2 = np.clip(norms2[:, None] - np.cumsum(coef * coef, axis=1), 0.0, None)
+        worst = np.sqrt((left2[live] / norms2[live, None]).max(axis=0)) if live.any() \
+            else np.zeros(coef.shape[1])
+        good = np.flatnonzero(worst <= SVD_TOLERANCE)
+        rank = int(good[0]) + 1 if good.size else coef.shape[1]
+        table = np.zeros((model.max_level + 1, rank), np.float32)
         top = int(model.highest_level[c])
-        fit = np.linalg.lstsq(table[:top + 1].astype(np.float64), net[:top + 1, ::step],
-                              rcond=None)[0]
-        out.append(ChannelLevels(None, table, vectors, fit))
+        table[:top + 1] = knot_weights(knots, np.arange(top + 1)) @ coef[:, :rank]
+        fit = np.linalg.lstsq(coef[:, :rank], spectra[:, ::step], rcond=None)[0]
+        out.append(ChannelLevels(None, table, vt[:rank].reshape((rank,) + weights.shape[1:]),
+                                 fit))
     return out
 
 
@@ -341,8 +356,7 @@ def fixture_page(synthesis, selection, *, budget_bytes: float = ROW_BYTES_BUDGET
         factor_sum.append(sum(factors[k] for k in members[f]))
     fixed = [k for k, c in enumerate(solved.components) if not _is_channels(c)]
     constant = fixed_images_added(solved, np.zeros((n_pixels, 3))) if fixed else None
-    groups = {id(synthesis.models[f]): synthesis.groups[f] for f in fixtures}
-    levels = [level_basis(solved, m, groups[id(m)]) for m in models]
+    levels = [level_basis(solved, m) for m in models]
     dark_weights = [solved.weights(m.dark) for m in models]
     dark_spectrum = [m.dark[::SPECTRUM_STEP] for m in models]
     n_bands = stacked.shape[1]

@@ -6,7 +6,8 @@ one given (``--db``, ``--characterization``), else the built-in ``characterize``
 (4001 spectra) run on the virtual rig into a temporary store. Or ``--page`` times a page
 already written. Chromium is driven through the DevTools protocol
 (:mod:`rig.bench.chromium`) with real input events: key presses on each slider in turn
-(one level a press) and a mouse drag, each followed by a wait for the next frame. The
+(one level a press; on the page of a room of several luminaires, ``--page``, the master's,
+each moving every luminaire) and a mouse drag, each followed by a wait for the next frame. The
 times are the page's own, from the browser's performance timing: ``redraw`` (the
 ``performance.measure`` around forming the image, putting it on the canvas and every
 number of the page) and input to drawn (the input event's time stamp to the end of the
@@ -67,13 +68,15 @@ def time_page(page: Path, presses: int = PRESSES_PER_SLIDER) -> dict:
             'JSON.stringify(JSON.parse(document.getElementById("view-data").textContent)'
             ".meta)"))
         browser.evaluate("performance.clearMeasures(); window.viewInputMs = []")
-        for channel in meta["channels"]:
-            browser.evaluate(f'document.getElementById("slider-{channel}").focus()')
+        sliders = timed_sliders(meta)
+        for slider in sliders:
+            browser.evaluate(f'document.getElementById("{slider}").focus()')
             for _ in range(presses):
                 browser.key("ArrowRight", "ArrowRight", 39)
                 browser.evaluate(NEXT_FRAME)
         box = json.loads(browser.evaluate(
-            'JSON.stringify(document.getElementById("slider-R").getBoundingClientRect())'))
+            f'(s => {{ s.scrollIntoView({{block: "center"}}); return JSON.stringify('
+            f's.getBoundingClientRect()); }})(document.getElementById("{sliders[0]}"))'))
         y = box["top"] + box["height"] / 2
         browser.drag((box["left"] + 0.3 * box["width"], y),
                      (box["left"] + 0.9 * box["width"], y), steps=30)
@@ -84,12 +87,26 @@ def time_page(page: Path, presses: int = PRESSES_PER_SLIDER) -> dict:
         inputs = browser.evaluate("window.viewInputMs")
         agent = browser.evaluate("navigator.userAgent")
         errors = browser.console_errors + browser.exceptions
+    if meta.get("page") == "fixtures":
+        images = len(meta["fixtures"]) * (1 + meta["k"])
+        ranks = {"luminaires": len(meta["fixtures"]), "band profiles": meta["k"]}
+    else:
+        images, ranks = 1 + sum(meta["ranks"]), meta["basis_ranks"]
     return {"page": str(page), "page_mb": page.stat().st_size / 1e6,
-            "basis_images": 1 + sum(meta["ranks"]), "ranks": meta["basis_ranks"],
+            "basis_images": images, "ranks": ranks,
             "basis_check": meta["basis_check"], "size": f"{meta['width']} x {meta['height']}",
             "load_s": loaded_s, "redraw": _stats(redraws), "room": _stats(room),
             "input_to_drawn": _stats(inputs),
             "browser": agent, "errors": errors}
+
+
+def timed_sliders(meta) -> list[str]:
+    """The sliders the key presses move: R, G, B, Y; on the page of several luminaires the
+    master's (each moves every luminaire)."""
+    if meta.get("page") == "fixtures":
+        names = dict.fromkeys(c for g in meta["fixtures"] for c in g["channels"])
+        return [f"slider-all-{c}" for c in names]
+    return [f"slider-{c}" for c in meta["channels"]]
 
 
 def run_benchmark(page=None, db=None, characterization=None, quality="normal",
@@ -107,7 +124,9 @@ def format_result(result: dict) -> str:
     return "\n".join([
         f"page {result['size']}: {result['page_mb']:.1f} MB, {result['basis_images']} basis "
         f"images (ranks {result['ranks']}); ΔE00 against the 1 nm synthesis at most "
-        f"{check['max']:.3f}, mean {check['mean']:.4f} on {check['patterns']} patterns",
+        f"{check['max']:.3f}, mean {check['mean']:.4f} on "
+        + (f"{check['patterns']} patterns" if "patterns" in check
+           else f"{check['settings']} settings"),
         f"loaded in {result['load_s']:.2f} s ({result['browser']})",
         f"redraw         median {r['median_ms']:6.1f} ms  p95 {r['p95_ms']:6.1f} ms  max "
         f"{r['max_ms']:6.1f} ms  ({r['n']} redraws: key presses and a drag)",

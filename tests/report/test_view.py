@@ -3,6 +3,7 @@ render`` and its sensors against ``rig illuminance``, sliders that redraw, no re
 no console error; and the command's one-line errors."""
 
 import base64
+import contextlib
 import io
 import json
 import re
@@ -39,12 +40,32 @@ def chromium():
 
 
 @pytest.fixture(scope="session")
-def view_page(lab_store, tmp_path_factory):
-    """rig view of the test store (draft), with its grid run and one VIRTUAL photograph:
-    (page, cache folder, lab_store)."""
+def tuned_lab(lab_store, tmp_path_factory):
+    """A copy of the test store with a tune run of the virtual luminaire (rig tune
+    --target): (its path, rig tune --json)."""
+    from rig.cli import main
+
+    path, _, char = lab_store
+    copy = tmp_path_factory.mktemp("tuned-lab") / "lab.sqlite"
+    with sqlite3.connect(path) as source, sqlite3.connect(copy) as target:
+        source.backup(target)
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        main(["tune", "--rig", "virtual", "--db", str(copy), "--characterization", str(char),
+              "--target", "E=30,cct=4000", "--readings", "2", "--max-steps", "2",
+              "--settle-s", "0", "--json"])
+    return copy, json.loads(out.getvalue())
+
+
+@pytest.fixture(scope="session")
+def view_page(lab_store, tuned_lab, tmp_path_factory):
+    """rig view of the test store (draft), with its grid run, one VIRTUAL photograph and
+    the tune run's last pattern loaded (the store's copy that has it): (page, cache folder,
+    lab_store)."""
     from rig.cli import main
 
     path, grid, char = lab_store
+    tuned, tune = tuned_lab
     folder = tmp_path_factory.mktemp("view")
     cache, photos = folder / "cache", folder / "photos"
     photos.mkdir()
@@ -53,9 +74,9 @@ def view_page(lab_store, tmp_path_factory):
     assert main(["photograph", str(SCENE), "--pattern", PHOTOGRAPHED, "--out",
                  str(photos / f"{name}.tif"), "--quality", "draft", "--cache", str(cache)]) == 0
     page = folder / "view.html"
-    assert main(["view", str(SCENE), "--db", str(path), "--characterization", str(char),
-                 "--run", str(grid), "--photos", str(photos), "--quality", QUALITY,
-                 "--cache", str(cache), "--out", str(page)]) == 0
+    assert main(["view", str(SCENE), "--db", str(tuned), "--characterization", str(char),
+                 "--run", str(grid), "--photos", str(photos), "--tune", str(tune["run"]),
+                 "--quality", QUALITY, "--cache", str(cache), "--out", str(page)]) == 0
     return page, cache, lab_store
 
 
@@ -192,6 +213,25 @@ def test_the_photograph_shows_beside_its_pattern_marked_virtual(chromium, view_p
         assert b.evaluate('document.getElementById("photo").hidden') is True
         assert b.evaluate('document.getElementById("photo-note").textContent').startswith(
             "No photograph of R=600,G=1000,B=10,Y=1000")
+    assert b.console_errors == [] and b.exceptions == []
+
+
+def test_a_tune_runs_last_pattern_loads_unless_the_query_sets_one(chromium, view_page,
+                                                                  tuned_lab):
+    page, _, _ = view_page
+    _, tune = tuned_lab
+    last = tune["steps"][-1]["levels"]
+    with Browser(chromium) as b:
+        b.open(file_url(page))
+        loaded = [int(b.evaluate(f'document.getElementById("number-{c}").value'))
+                  for c in "RGBY"]
+        note = b.evaluate('document.getElementById("tune-note").textContent')
+        b.open(file_url(page) + "?R=5")
+        queried = [int(b.evaluate(f'document.getElementById("number-{c}").value'))
+                   for c in "RGBY"]
+    assert loaded == [last[c] for c in "RGBY"] and any(loaded)
+    assert queried == [5] + loaded[1:]
+    assert f"tune run {tune['run']}'s last step (step {len(tune['steps']) - 1}" in note
     assert b.console_errors == [] and b.exceptions == []
 
 

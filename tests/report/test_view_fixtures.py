@@ -364,6 +364,12 @@ def test_a_tune_runs_levels_load_with_its_readings(chromium, room):
     assert loaded == want and again == want
     assert queried == {**want, "L2": [1, 2, 3, 4]}
     assert f"tune run {tuned['run']}'s last step" in note
+    from sim.instruments.lighting_control import SensorTarget
+
+    x, y = SensorTarget.from_cct("desk-1", 300.0, 4000.0, 0.0, False).xy
+    targets = {r[0]: r[6] for r in cells}
+    assert targets == {"desk-1": f"300.0 at x {x:.4f}, y {y:.4f}", "desk-2": "≥ 200.0",
+                       "floor": "-"}
     heads = {s: v for s, v in tuned["sensors"].items()}
     for row in cells:
         if row[0] in heads:  # its head's mean reading at the last step, beside the model's
@@ -372,6 +378,46 @@ def test_a_tune_runs_levels_load_with_its_readings(chromium, room):
         else:
             assert row[6:] == ["-", "-"]
     assert b.console_errors == [] and b.exceptions == []
+
+
+def test_a_channel_measured_at_many_levels_takes_its_svd_in_the_page(chromium, room,
+                                                                     monkeypatch, tmp_path):
+    """A characterisation at every level (the built-in characterize) has a knot at each:
+    past MAX_KNOTS a channel takes its weight-space SVD's per-level table; made so here by
+    lowering MAX_KNOTS below char-small's five knots."""
+    from rig.analysis import view_fixtures_data
+    from rig.analysis.view_data import PAGE_DELTA_E00, ImageReference
+
+    monkeypatch.setattr(view_fixtures_data, "MAX_KNOTS", 3)
+    page = tmp_path / "svd.html"
+    lab_db, _, lab_char = room["lab"]
+    _main("view", room["scene"], "--db", lab_db, "--characterization", lab_char, "--quality",
+          QUALITY, "--cache", room["cache"], "--out", page)
+    meta = page_data(page)["meta"]
+    assert all(m["kinds"] == ["table"] * 4 for m in meta["models"])
+    setting = {"L1": (120, 640, 0, 999), "L2": (0, 0, 873, 0), "L3": (333, 333, 333, 333)}
+    with Browser(chromium) as b:
+        b.open(file_url(page) + query(setting) + "&snapshot=1")
+        xyz = np.array(b.evaluate("window.viewXYZ()"), np.float64).reshape(-1, 3)
+        rows = Snapshot(b.evaluate("document.documentElement.outerHTML")).rows
+    exact, _ = synthesis(room, lab_db, lab_char)
+    full = {f: np.array(v) for f, v in setting.items()}
+    want = exact.sensor_XYZ(full)[0]
+    assert [float(r[1]) for r in rows] == pytest.approx(want[:, 1], rel=1e-6)
+    reference = ImageReference(exact.image_XYZ_exact(full).reshape(-1, 3),
+                               ~exact.solved.luminaire_pixels().reshape(-1))
+    assert reference.delta_E00(xyz).max() <= PAGE_DELTA_E00
+    assert b.console_errors == [] and b.exceptions == []
+
+
+def test_rig_bench_view_times_the_page_of_several_luminaires(chromium, room):
+    from rig.bench.view import format_result, time_page
+
+    result = time_page(room["shared"], presses=5)  # rig bench view --page, fewer presses
+    assert result["redraw"]["n"] >= 4 * 5 and result["errors"] == []
+    assert 0 < result["room"]["median_ms"] <= result["redraw"]["median_ms"]
+    assert result["basis_images"] == 3 * (1 + page_data(room["shared"])["meta"]["k"])
+    assert "settings" in format_result(result)
 
 
 # -- bad input: one line each, exit 2, nothing written -------------------------------------------
