@@ -252,7 +252,10 @@ def write_view(scene_path, db, char_run: int, out, *, grid_run: int | None = Non
         from rig.report.view_fixtures_build import SHARED, tune_levels
 
         tune = tune_levels(db, tune_run, {SHARED: list(model.channels)})
-        model.check_levels(np.array(tune.setting[SHARED]))
+        try:
+            model.check_levels(np.array(tune.setting[SHARED]))
+        except ValueError as error:
+            raise InputError(f"--tune {tune_run}: {error}") from None
     photographs = None if photos is None else photo_content(photos, model.channels,
                                                             model.highest_level)
     settings = transport_settings(quality, method=method, image=True)

@@ -145,7 +145,7 @@ def tune_levels(db, run: int, channels_of: dict) -> TuneLevels:
 
 
 # -- the page's content ---------------------------------------------------------------------
-def fixture_view_content(scene, scene_path, solved, synthesis, page, check, sources: list,
+def fixture_view_content(scene, scene_path, solved, page, check, sources: list,
                          distance_known: bool, *, quality: str, tune: TuneLevels | None = None
                          ) -> ViewContent:
     """Everything the page shows (see :func:`write_fixture_view`)."""
@@ -319,7 +319,7 @@ def write_fixture_view(scene, scene_path, db, char_run: int, out, *, tune_run=No
     synthesis = FixtureSynthesis(solved, models)
     page = fixture_page(synthesis, selection_settings(synthesis))
     check = page_check(synthesis, page, check_settings(synthesis))
-    content = fixture_view_content(scene, scene_path, solved, synthesis, page, check, sources,
+    content = fixture_view_content(scene, scene_path, solved, page, check, sources,
                                    distance_known, quality=quality, tune=tune)
     html = fixture_view_html(content)
     write_output(out, html)

@@ -227,6 +227,34 @@ def test_each_luminaire_takes_its_own_characterisation(chromium, room):
     assert np.abs(one[:, 1] - want[:, 1]).max() > 1e-3 * want[:, 1].max()  # L1's for all: not it
 
 
+def test_the_knots_are_the_measured_levels(lab_store):
+    from rig.analysis.rendering import channels_from_store
+    from rig.analysis.view_fixtures_data import level_knots
+
+    lab_db, _, lab_char = lab_store
+    model = channels_from_store(lab_db, lab_char).model  # char-small: 250, 500, 750, 1000
+    assert [k.tolist() for k in level_knots(model)] == [[0, 250, 500, 750, 1000]] * 4
+
+
+def test_the_basis_images_keep_to_their_budget_and_the_page_states_the_cost(room):
+    from rig.analysis.view_fixtures_data import (
+        check_settings,
+        fixture_page,
+        page_check,
+        selection_settings,
+    )
+
+    lab_db, _, lab_char = room["lab"]
+    exact, _ = synthesis(room, lab_db, lab_char)
+    fragments = page_data(room["shared"])["arrays"]["pixel"]["shape"][0]
+    row = fragments * 2 * 4 / 3 * len(FIXTURES)  # one basis image a luminaire, base64
+    free = fixture_page(exact, selection_settings(exact))
+    capped = fixture_page(exact, selection_settings(exact), budget_bytes=2.5 * row)
+    assert free.k >= 2 and capped.k == 1  # 1 + k images a luminaire within 2.5 rows
+    assert page_check(exact, capped, check_settings(exact))["max"] > \
+        page_check(exact, free, check_settings(exact))["max"]
+
+
 # -- in the browser ------------------------------------------------------------------------------
 
 SETTINGS = [{"L1": (100, 1000, 100, 1000), "L2": (600, 1000, 1000, 1000), "L3": (0, 0, 0, 0)},
