@@ -130,7 +130,8 @@ def run(args) -> int:
     print(f"view: {view}  (open it in a browser: the room under any pattern, live)")
     print(f"render: {image}, XYZ {xyz}  (pattern {ONE_PATTERN})")
     print(f"office: {office['report']}  (its gains against the simulated room), "
-          f"{office['image']}  (at the tuned levels)")
+          f"{office['image']}  (at the tuned levels), {office['view']}  (live, every "
+          "luminaire's sliders and the plan)")
     print(f"store: {db}  (rig runs --db {db})")
     print(f"compare again: rig compare --db {db} --run {grid_run} --characterization {char_run}")
     return 0
@@ -300,7 +301,22 @@ def _office(db: Path, out: Path, char_run: int, lab: str | None) -> dict:
     print(f"  tune run {tuned.run_id}: {'converged' if tuned.converged else tuned.status} in "
           f"{len(tuned.steps)} step(s), {tuned.power_w:.1f} W")
     image = _render_office(model, tuned, out)
-    return {"report": report, "image": image, "gains_run": gains_run, "tune_run": tuned.run_id}
+    page = _office_view(db, char_run, tuned.run_id, out)
+    return {"report": report, "image": image, "view": page, "gains_run": gains_run,
+            "tune_run": tuned.run_id}
+
+
+def _office_view(db: Path, char_run: int, tune_run: int, out: Path) -> Path:
+    """The office's live page (as ``rig view --tune``): every luminaire's sliders, the plan."""
+    from rig.config.scenes import load_scene
+    from rig.report.view_fixtures_build import write_fixture_view
+
+    path = Path(str(builtin_file("scenes", "virtual-office.toml")))
+    page = out / "office-view.html"
+    print(f"\nwriting the live page of the office (rig view --tune {tune_run})", flush=True)
+    write_fixture_view(load_scene(path), str(path), db, char_run, page, tune_run=tune_run,
+                       quality=RENDER_QUALITY)
+    return page
 
 
 def _render_office(model, tuned, out: Path) -> Path:

@@ -93,7 +93,7 @@ def _prepare(args, image: bool):
     from rig.analysis.rendering import (
         Progress,
         channels_from_csv,
-        channels_from_store,
+        luminaire_channels_from_store,
         parse_pattern,
         parse_setting,
         scene_channel_model,
@@ -106,13 +106,15 @@ def _prepare(args, image: bool):
     from sim.render import transport_settings
 
     scene = load_scene(args.scene)
+    per_luminaire = {}
     if args.db is not None or args.characterization is not None:
         if args.db is None or args.characterization is None:
             raise InputError("--db and --characterization go together: the store and the "
                              "characterisation run in it")
         if args.channels:
             raise InputError("give --db/--characterization or --channels, not both")
-        channels = channels_from_store(args.db, args.characterization)
+        per_luminaire = luminaire_channels_from_store(args.db, args.characterization)
+        channels = per_luminaire.get(None) or next(iter(per_luminaire.values()))
     elif args.channels:
         distance = getattr(args, "distance_m", None)
         if distance is not None and not (np.isfinite(distance) and distance > 0):
@@ -146,8 +148,11 @@ def _prepare(args, image: bool):
     if pattern is not None and channels is not None:
         pattern = channels.model.check_levels(pattern)[0]
     setting = models = None
-    if levels_given:
-        models = scene_fixture_models(scene, {}, channels, args.scene)
+    # a characterisation of a rig of several luminaires gives each fixture its own model
+    own = {} if args.db is None or None in per_luminaire else \
+        {f: c for f, c in per_luminaire.items() if f in scene.fixtures()}
+    if levels_given or own:
+        models = scene_fixture_models(scene, own, channels if not own else None, args.scene)
         setting = parse_setting(levels_given, models, pattern, args.scene)
     command = f"rig {'render' if image else 'illuminance'}"
     if setting is None:
