@@ -193,3 +193,28 @@ def test_a_run_stopped_by_a_device_error_resumes_with_every_head_once(tmp_path):
         _, rows = store.rows("SELECT step_index, repeat, head FROM meter_readings WHERE "
                              "run_id = ?", (first.run_id,))
     assert len(rows) == len(set(rows)) == 75 * 2
+
+
+def test_a_tune_stopped_by_a_device_error_resumes_to_its_targets(room, rig, tmp_path):
+    """The meter fails at its 20th XYZ read (the tune's second step, its third reading): the tune run stops,
+    failed; `rig resume` continues from its stored steps and converges."""
+    from rig.tune import lighting
+    from rig.tune.targets import TargetsRequest
+
+    paths, db = room
+    store = tmp_path / "tune.sqlite"
+    store.write_bytes(db.read_bytes())
+    request = TargetsRequest('[[targets]]\nsensor = "desk"\nE = 250\nx = 0.42\ny = 0.40\n',
+                             1, readings=8)
+    _, first = lighting.start(store, request, load_rig(paths["rig"]),
+                              faults={"meter": "error=5@xyz#20"}, progress=None)
+    assert first.status == "failed" and len(first.steps) == 1
+    status, out, err = rig("resume", "--db", store, first.run_id)
+    assert status == 0, err
+    with Store.existing(store) as s:
+        record = s.run(first.run_id)
+        _, rows = s.rows("SELECT step_index, repeat, head FROM meter_readings WHERE run_id = ?",
+                         (first.run_id,))
+    assert record.status == "completed"
+    assert len(rows) == len(set(rows))  # no reading stored twice
+    assert "converged" in out
