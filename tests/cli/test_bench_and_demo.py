@@ -41,6 +41,7 @@ def test_demo_runs_the_study_on_the_virtual_lab(rig, tmp_path, monkeypatch):
     from importlib import import_module  # (``import rig.x`` would hide the fixture)
 
     calls = []
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))  # every transport solved
     # every module that holds the name, imported before any is wrapped (or a wrapper
     # would wrap a wrapper)
     holders = [import_module(m) for m in ("rig.analysis.comparison", "rig.commands.demo",
@@ -54,8 +55,10 @@ def test_demo_runs_the_study_on_the_virtual_lab(rig, tmp_path, monkeypatch):
                          "--grid", "quick")
     assert status == 0
     # one transport for the renders and the closing image, one for the photographs, and
-    # one comparison for the table, the worst and best patterns and the report
-    assert sorted(calls) == ["compare_run", "solve_transport", "solve_transport"]
+    # one comparison for the table, the worst and best patterns and the report; then the
+    # office's: its room's sensors for the gains, the tune's model (draft), and the image
+    # its render and its live page share (the virtual lab's own room is sim's, not counted)
+    assert sorted(calls) == ["compare_run"] + ["solve_transport"] * 5
     assert "VIRTUAL lab" in out and "41 steps" in out and "81 steps" in out
     assert "indiscernible" in out and "beyond D" in out
     assert "simulated 81 patterns of run 2" in out
@@ -82,7 +85,7 @@ def test_demo_runs_the_study_on_the_virtual_lab(rig, tmp_path, monkeypatch):
     page = (tmp_path / "report" / "report.html").read_text()
     assert 'id="images"' in page and 'id="image-comparisons"' in page
     # and it ends by rendering the room for one pattern: a PNG and an EXR of XYZ
-    assert out.rstrip().splitlines()[-3] == (f"render: {tmp_path / 'lab-room.png'}, XYZ "
+    assert out.rstrip().splitlines()[-4] == (f"render: {tmp_path / 'lab-room.png'}, XYZ "
                                             f"{tmp_path / 'lab-room.exr'}  (pattern "
                                             "R=600,G=1000,B=1000,Y=1000)")
     one = Image.open(tmp_path / "lab-room.png")
@@ -93,6 +96,13 @@ def test_demo_runs_the_study_on_the_virtual_lab(rig, tmp_path, monkeypatch):
     assert f"view: {tmp_path / 'view.html'}" in out
     assert (tmp_path / "view.html").stat().st_size > 1_000_000
     assert 'id="view-link" href="../view.html"' in page
+    # and the office: its gains against the simulated room, its tune, its render and page
+    assert "gains run 3 (VIRTUAL lab (simulated instruments)) against the room virtual-office" \
+        in out and "tune run 4: converged" in out
+    office = json.loads((tmp_path / "office-report" / "summary.json").read_text())
+    assert office["gains"]["summary"]["entries"] == 12 * 4 * 2 * 6 and office["virtual"]
+    assert Image.open(tmp_path / "office.png").text["setting"].startswith("L1=")
+    assert (tmp_path / "office-view.html").stat().st_size > 1_000_000
     status, out, _ = rig("compare", "--db", tmp_path / "lab.sqlite", "--run", 2,
                          "--characterization", 1, "--json")
     summary = json.loads(out)

@@ -196,8 +196,8 @@ def test_a_run_stopped_by_a_device_error_resumes_with_every_head_once(tmp_path):
 
 
 def test_a_tune_stopped_by_a_device_error_resumes_to_its_targets(room, rig, tmp_path):
-    """The meter fails at its 20th XYZ read (the tune's second step, its third reading): the tune run stops,
-    failed; `rig resume` continues from its stored steps and converges."""
+    """The meter fails at its 20th XYZ read (the tune's second step, its third reading): the
+    tune run stops, failed; `rig resume` continues from its stored steps and converges."""
     from rig.tune import lighting
     from rig.tune.targets import TargetsRequest
 

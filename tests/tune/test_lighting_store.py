@@ -16,22 +16,16 @@ from sim.instruments.lighting_control import PowerModel
 from tests.report import many_luminaires as many
 
 
-class Room:
-    """The fake room: predicts nothing (zeros) at the three heads."""
-
-    def sensor_XYZ(self, setting):
-        return np.zeros((1, 3, 3))
-
-
 def _model(request) -> LightingModel:
+    """A model that predicts nothing (zeros) at the three heads: its tables all zero."""
     columns = tuple((lum.name, c) for lum in many.RIG.luminaires for c in lum.channels)
     goals = {g.sensor: g for g in request.goals}
-    return LightingModel(columns, many.HEADS, many.SENSORS, np.zeros((3, len(columns), 3)),
-                         np.zeros((3, 3)), np.full(len(columns), 1000.0),
-                         PowerModel(np.ones(len(columns))),
-                         tuple(goals.get(s) for s in many.SENSORS), Room(),
+    tables = tuple(np.zeros((1001, 3, 3)) for _ in columns)
+    return LightingModel(columns, many.HEADS, many.SENSORS, tables, np.zeros((3, 3)),
+                         np.full(len(columns), 1000.0), PowerModel(np.ones(len(columns))),
+                         tuple(goals.get(s) for s in many.SENSORS),
                          tuple((lum.name, lum.channels) for lum in many.RIG.luminaires),
-                         "fake", "3 heads", (0, 1, 2))
+                         "fake", "3 heads", {})
 
 
 class Meter:
