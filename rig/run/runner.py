@@ -25,6 +25,7 @@ from drivers.errors import DriverError, ReplayMismatch
 from rig.campaign.plan import Campaign, Step
 from rig.run.devices import Devices
 from rig.run.events import EVENT_DATA
+from rig.store.settings import setting_json
 from rig.store.store import Store
 
 log = logging.getLogger(__name__)
@@ -87,6 +88,8 @@ class Runner:
         self.begin_step = begin_step or (lambda step: None)
         self.progress_out = progress
         self._stop_requested = threading.Event()
+        self._shown: dict[str, tuple[int, ...]] = {}
+        """Luminaire -> the levels this runner set and read back (a rig of several)."""
         self._device_s = 0.0
         self._started = time.perf_counter()
 
@@ -135,8 +138,15 @@ class Runner:
 
     def _warm_up(self) -> None:
         if self.campaign.warmup_s > 0 and self.campaign.warmup_levels is not None:
-            self._call("dimmer", "set levels (warm-up)",
-                       lambda: self.devices.dimmer.set_levels(*self.campaign.warmup_levels))
+            if self.campaign.lights is not None:
+                from rig.campaign.luminaires import on_channels
+
+                self._set_setting(tuple((name, on_channels(channels, self.campaign.warmup_levels))
+                                        for name, channels in self.campaign.lights),
+                                  "set levels (warm-up)")
+            else:
+                self._call("dimmer", "set levels (warm-up)",
+                           lambda: self.devices.dimmer.set_levels(*self.campaign.warmup_levels))
             self.store.log(self.run_id, f"warm-up at {self.campaign.warmup_levels} for "
                                         f"{self.campaign.warmup_s:g} s")
             self.sleep(self.campaign.warmup_s)
@@ -156,11 +166,43 @@ class Runner:
 
     def _measure(self, step: Step) -> None:
         self.begin_step(step)
-        self._call("dimmer", "set levels", lambda: self.devices.dimmer.set_levels(*step.levels))
+        if step.setting is None:
+            self._call("dimmer", "set levels",
+                       lambda: self.devices.dimmer.set_levels(*step.levels))
+            self.sleep(self.campaign.settle_s)
+            for instrument in self.campaign.instruments:
+                reading = self._call(instrument, "measure",
+                                     self.devices.instrument(instrument).measure)
+                self.store.record_event(self.run_id, instrument, step,
+                                        EVENT_DATA[instrument](reading))
+            return
+        self._set_setting(step.setting, "set levels")
         self.sleep(self.campaign.settle_s)
+        setting = setting_json(step.setting, dict(self.campaign.lights))
         for instrument in self.campaign.instruments:
-            reading = self._call(instrument, "measure", self.devices.instrument(instrument).measure)
-            self.store.record_event(self.run_id, instrument, step, EVENT_DATA[instrument](reading))
+            if instrument == "meter":
+                readings = self._call("meter", "measure", self.devices.read_heads)
+                self.store.record_events(self.run_id, "meter", step,
+                                         [(head, EVENT_DATA["meter"](r)) for head, r in readings],
+                                         setting=setting)
+            else:
+                reading = self._call(instrument, "measure",
+                                     self.devices.instrument(instrument).measure)
+                self.store.record_event(self.run_id, instrument, step,
+                                        EVENT_DATA[instrument](reading), setting=setting)
+
+    def _set_setting(self, setting, command: str) -> None:
+        """Every luminaire at its levels, each verified by reading it back; a failure names
+        the luminaire's dimmer. A luminaire this runner has already set to the same levels
+        (and verified) is left as it is: on a bus of many dimmers a step changes one or
+        two, and the others' requests would only cost bus time."""
+        for name, levels in setting:
+            if self._shown.get(name) == tuple(levels):
+                continue
+            self._shown.pop(name, None)
+            dimmer = self.devices.dimmers[name]
+            self._call(f"dimmer {name}", command, lambda d=dimmer, v=levels: d.set_levels(*v))
+            self._shown[name] = tuple(levels)
 
     def _call(self, device: str, command: str, action):
         start = time.perf_counter()
