@@ -57,6 +57,8 @@ class GainMatrix:
     error: np.ndarray
     """(rows, columns) ``simulated / measured - 1``; NaN where unknown."""
     delta_uv: np.ndarray
+    resolved: np.ndarray | None = None
+    """(rows, columns) whether the meter resolves the entry (its cell coloured; grey else)."""
 
     @property
     def row_labels(self) -> list[str]:
@@ -91,13 +93,15 @@ def gain_matrix(comparison) -> GainMatrix:
     column = {h: j for j, h in enumerate(heads)}
     error = np.full((len(keys), len(heads)), np.nan)
     delta_uv = np.full_like(error, np.nan)
+    resolved = np.zeros(error.shape, bool)
     for e in comparison.entries:
         key = (e.luminaire, e.channel)
         if e.level == top[key] and e.head in column:
             error[row[key], column[e.head]] = e.error
             delta_uv[row[key], column[e.head]] = e.delta_uv
+            resolved[row[key], column[e.head]] = e.resolved
     return GainMatrix(tuple((lum, ch, top[(lum, ch)]) for lum, ch in keys), heads,
-                      tuple(sensor_of.get(h, h) for h in heads), error, delta_uv)
+                      tuple(sensor_of.get(h, h) for h in heads), error, delta_uv, resolved)
 
 
 def _heat_map(matrix: GainMatrix, values: np.ndarray, texts: list[list[str]], cmap: str, norm,
@@ -105,12 +109,15 @@ def _heat_map(matrix: GainMatrix, values: np.ndarray, texts: list[list[str]], cm
     n_rows, n_columns = values.shape
     fig, ax = plt.subplots(figsize=(max(6.5, 2.8 + 1.15 * n_columns), 1.9 + 0.3 * n_rows), dpi=100,
                            layout="constrained")
-    masked = np.ma.masked_invalid(values)
+    # an entry the meter does not resolve keeps its number but no colour: its error is the
+    # meter's noise, and coloured it would set the scale
+    shown = values if matrix.resolved is None else np.where(matrix.resolved, values, np.nan)
+    masked = np.ma.masked_invalid(shown)
     colours = plt.get_cmap(cmap).with_extremes(bad="0.85")
     image = ax.imshow(masked, cmap=colours, norm=norm, aspect="auto", interpolation="nearest")
     for i in range(n_rows):
         for j in range(n_columns):
-            shade = float(norm(values[i, j])) if np.isfinite(values[i, j]) else 0.5
+            shade = float(norm(shown[i, j])) if np.isfinite(shown[i, j]) else 0.5
             dark = shade < 0.55 if cmap == "viridis" else not 0.2 <= shade <= 0.8
             ax.text(j, i, texts[i][j], ha="center", va="center", fontsize=7,
                     color="white" if dark else "black")
@@ -138,7 +145,9 @@ def error_heat_map(comparison, matrix: GainMatrix | None = None, virtual: bool =
                    ) -> Figure:
     """Luminaire.channel x sensor, colour and text ``simulated / measured - 1`` in %."""
     matrix = matrix or gain_matrix(comparison)
-    finite = np.abs(matrix.error[np.isfinite(matrix.error)])
+    scored = matrix.error if matrix.resolved is None else \
+        np.where(matrix.resolved, matrix.error, np.nan)
+    finite = np.abs(scored[np.isfinite(scored)])
     limit = 100 * max(ERROR_FLOOR, float(finite.max()) if finite.size else 0.0)
     norm = TwoSlopeNorm(vcenter=0.0, vmin=-limit, vmax=limit)
     return _heat_map(matrix, 100 * matrix.error, error_texts(matrix), "RdBu_r", norm,
@@ -153,7 +162,9 @@ def delta_uv_heat_map(comparison, matrix: GainMatrix | None = None, virtual: boo
     from matplotlib.colors import Normalize
 
     matrix = matrix or gain_matrix(comparison)
-    finite = matrix.delta_uv[np.isfinite(matrix.delta_uv)]
+    scored = matrix.delta_uv if matrix.resolved is None else \
+        np.where(matrix.resolved, matrix.delta_uv, np.nan)
+    finite = scored[np.isfinite(scored)]
     top = max(1e-3, float(finite.max()) if finite.size else 0.0)
     return _heat_map(matrix, matrix.delta_uv, delta_uv_texts(matrix), "viridis",
                      Normalize(0.0, top), "Δu'v' (simulated against measured)",
