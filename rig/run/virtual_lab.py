@@ -150,14 +150,18 @@ class VirtualLab:
             server = emulator.serve()
             self._servers.append(server)
             self.ports["meter"] = server.port
+        self._serve_spectrometer()
+        log.info("virtual lab serving %s", self.ports)
+        return dict(self.ports)
+
+    def _serve_spectrometer(self) -> None:
+        """The spectroradiometer's emulator on a pty, if the rig has one."""
         if self.rig.spectrometer is not None:
             emulator = SpecbosEmulator(self.spectrum, SpecbosEmulator.parse_faults(
                 self.faults.get("spectrometer")), tristimulus=self.spectrum_XYZ, fast=True)
             server = emulator.serve()
             self._servers.append(server)
             self.ports["spectrometer"] = server.port
-        log.info("virtual lab serving %s", self.ports)
-        return dict(self.ports)
 
     def stop(self) -> None:
         for server in reversed(self._servers):

@@ -25,7 +25,6 @@ import numpy as np
 from drivers.cl200a_emulator import CL200AEmulator
 from drivers.dimmer import RegisterMap
 from drivers.dimmer_emulator import DimmerEmulator, DimmerUnit
-from drivers.specbos_emulator import SpecbosEmulator
 from rig.config.rigs import RigConfig
 from rig.config.virtual_lab import VirtualLabConfig
 from rig.errors import InputError
@@ -187,11 +186,6 @@ class VirtualRoomLab(VirtualLab):
             server = emulator.serve()
             self._servers.append(server)
             self.ports[meter_port_key(meter.name)] = server.port
-        if self.rig.spectrometer is not None:
-            emulator = SpecbosEmulator(self.spectrum, SpecbosEmulator.parse_faults(
-                self.faults.get("spectrometer")), tristimulus=self.spectrum_XYZ, fast=True)
-            server = emulator.serve()
-            self._servers.append(server)
-            self.ports["spectrometer"] = server.port
+        self._serve_spectrometer()
         log.info("virtual room serving %s", self.ports)
         return dict(self.ports)

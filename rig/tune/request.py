@@ -83,17 +83,7 @@ class TuneRequest:
         if self.objective not in OBJECTIVES:
             raise InputError(f"--objective {self.objective!r}: allowed values: "
                              f"{', '.join(OBJECTIVES)}")
-        for name, value in (("--tolerance-de", self.tolerance_de),
-                            ("--tolerance-e", self.tolerance_e)):
-            if not (math.isfinite(value) and value > 0):
-                raise InputError(f"{name} {value}: expected a number > 0")
-        for name, value, high in (("--max-steps", self.max_steps, MAX_STEPS),
-                                  ("--readings", self.readings, MAX_READINGS)):
-            if not 1 <= value <= high:
-                raise InputError(f"{name} {value}: expected a whole number 1..{high}")
-        for name, value in (("--settle-s", self.settle_s), ("--warmup-s", self.warmup_s)):
-            if not (math.isfinite(value) and 0 <= value <= MAX_DURATION_S):
-                raise InputError(f"{name} {value}: expected seconds 0..{MAX_DURATION_S:g}")
+        check_loop(self)
         if (self.scene is None) != (self.sensor is None):
             raise InputError("--scene SCENE.toml and --sensor NAME go together: the target "
                              "is at that sensor of the scene")
@@ -115,6 +105,25 @@ class TuneRequest:
         if self.scene is not None:
             lines += [f"scene = {_quoted(self.scene)}", f"sensor = {_quoted(self.sensor)}"]
         return "\n".join(lines) + "\n"
+
+
+def check_loop(request) -> None:
+    """The options every tune's loop takes, each refused in one line naming its flag:
+    tolerances, steps, readings, waits and the transport's quality."""
+    for name, value in (("--tolerance-de", request.tolerance_de),
+                        ("--tolerance-e", request.tolerance_e)):
+        if not (math.isfinite(value) and value > 0):
+            raise InputError(f"{name} {value}: expected a number > 0")
+    for name, value, high in (("--max-steps", request.max_steps, MAX_STEPS),
+                              ("--readings", request.readings, MAX_READINGS)):
+        if not 1 <= value <= high:
+            raise InputError(f"{name} {value}: expected a whole number 1..{high}")
+    for name, value in (("--settle-s", request.settle_s), ("--warmup-s", request.warmup_s)):
+        if not (math.isfinite(value) and 0 <= value <= MAX_DURATION_S):
+            raise InputError(f"{name} {value}: expected seconds 0..{MAX_DURATION_S:g}")
+    if request.quality not in QUALITIES:
+        raise InputError(f"--quality {request.quality!r}: allowed values: "
+                         f"{', '.join(QUALITIES)}")
 
 
 def _quoted(text: str) -> str:

@@ -17,12 +17,11 @@ file's text within it, so ``rig resume`` continues from what the run was started
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
-from rig.config.toml import MAX_DURATION_S, TomlSection, parse_toml, read_toml
+from rig.config.toml import TomlSection, parse_toml, read_toml
 from rig.errors import InputError
-from rig.tune.request import MAX_READINGS, MAX_STEPS, QUALITIES, _quoted
+from rig.tune.request import QUALITIES, _quoted, check_loop
 from sim.instruments.lighting_control import SensorTarget
 
 LIGHTING_OBJECTIVES = {"power": "least electrical power (the rig's watts and power curves)",
@@ -109,20 +108,7 @@ class TargetsRequest:
         if self.objective not in LIGHTING_OBJECTIVES:
             raise InputError(f"--objective {self.objective!r}: with several luminaires allowed "
                              f"values: {', '.join(LIGHTING_OBJECTIVES)}")
-        for name, value in (("--tolerance-de", self.tolerance_de),
-                            ("--tolerance-e", self.tolerance_e)):
-            if not (math.isfinite(value) and value > 0):
-                raise InputError(f"{name} {value}: expected a number > 0")
-        for name, value, high in (("--max-steps", self.max_steps, MAX_STEPS),
-                                  ("--readings", self.readings, MAX_READINGS)):
-            if not 1 <= value <= high:
-                raise InputError(f"{name} {value}: expected a whole number 1..{high}")
-        for name, value in (("--settle-s", self.settle_s), ("--warmup-s", self.warmup_s)):
-            if not (math.isfinite(value) and 0 <= value <= MAX_DURATION_S):
-                raise InputError(f"{name} {value}: expected seconds 0..{MAX_DURATION_S:g}")
-        if self.quality not in QUALITIES:
-            raise InputError(f"--quality {self.quality!r}: allowed values: "
-                             f"{', '.join(QUALITIES)}")
+        check_loop(self)
 
     @property
     def goals(self) -> tuple[SensorTarget, ...]:

@@ -884,6 +884,12 @@ class Correction(NamedTuple):
     solution: ControlSolution
 
 
+def _check_measured(measured: np.ndarray, D) -> None:
+    if measured.shape != np.shape(D) or not np.all(np.isfinite(measured)):
+        raise ControlInputError(f"measured XYZ: shape {measured.shape}: expected finite "
+                                f"{np.shape(D)}")
+
+
 def update_model(G, D, fractions, measured_XYZ) -> tuple[np.ndarray, np.ndarray]:
     """(G, D) corrected by a reading ``measured_XYZ`` (S, 3) at ``fractions`` (J,): the
     residual ``measured - (D + G f)`` taken into the offset, ``D' = measured - G f``, so
@@ -892,9 +898,7 @@ def update_model(G, D, fractions, measured_XYZ) -> tuple[np.ndarray, np.ndarray]
     G = np.asarray(G, dtype=np.float64)
     f = np.asarray(fractions, dtype=np.float64)
     measured = np.asarray(measured_XYZ, dtype=np.float64)
-    if measured.shape != np.shape(D) or not np.all(np.isfinite(measured)):
-        raise ControlInputError(f"measured XYZ: shape {measured.shape}: expected finite "
-                                f"{np.shape(D)}")
+    _check_measured(measured, D)
     return G, measured - np.einsum("sjc,j->sc", G, f)
 
 
@@ -913,9 +917,7 @@ def scale_model(G, D, fractions, measured_XYZ) -> tuple[np.ndarray, np.ndarray]:
     G = np.asarray(G, dtype=np.float64)
     f = np.asarray(fractions, dtype=np.float64)
     measured = np.asarray(measured_XYZ, dtype=np.float64)
-    if measured.shape != np.shape(D) or not np.all(np.isfinite(measured)):
-        raise ControlInputError(f"measured XYZ: shape {measured.shape}: expected finite "
-                                f"{np.shape(D)}")
+    _check_measured(measured, D)
     light = np.einsum("sjc,j->sc", G, f)
     with np.errstate(invalid="ignore", divide="ignore"):
         scale = np.where(light > 0, (measured - D) / light, 1.0)
