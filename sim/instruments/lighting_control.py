@@ -269,6 +269,22 @@ def _checked_curve(column: str, curve) -> tuple[np.ndarray, np.ndarray]:
     return a, b
 
 
+def lower_hull(a, b) -> tuple[np.ndarray, np.ndarray]:
+    """The lower convex envelope of the piecewise-linear curve through (a, b), a rising:
+    its vertices (Andrew's monotone chain, lower half). Below the curve everywhere, equal
+    to it at its own vertices, so a programme on it is a relaxation of the curve's."""
+    kept: list[int] = []
+    for i in range(len(a)):
+        while len(kept) >= 2:
+            p, q = kept[-2], kept[-1]
+            if (b[q] - b[p]) * (a[i] - a[p]) >= (b[i] - b[p]) * (a[q] - a[p]):
+                kept.pop()  # q lies on or above the chord from p to i
+            else:
+                break
+        kept.append(i)
+    return np.asarray(a)[kept], np.asarray(b)[kept]
+
+
 def _is_convex(a, b) -> bool:
     slopes = np.diff(b) / np.diff(a)
     return bool(np.all(np.diff(slopes) >= -1e-12 * max(slopes.max(), 1.0)))
@@ -560,6 +576,10 @@ def least_power(G, D, targets: Sequence[SensorTarget | None], power: PowerModel,
     """
     G, D, targets, lo, hi = _checked(G, D, targets, bounds, power.size)
     rows = _rows(G, D, targets)
+    if power.method == "milp":
+        exact = _on_the_hull(G, D, targets, power, rows, lo, hi)
+        if exact is not None:
+            return exact
     programme = _programme(power, lo, hi)
     status, message, f, duals = _solve(programme, rows)
     if status == 0:
@@ -572,6 +592,25 @@ def least_power(G, D, targets: Sequence[SensorTarget | None], power: PowerModel,
     f = diagnosis.fractions
     return ControlSolution(f, power.power_w(f), programme.method, message, False,
                            predict_XYZ(G, D, f), np.full(G.shape[0], np.nan), diagnosis)
+
+
+def _on_the_hull(G, D, targets, power: PowerModel, rows: _Rows, lo, hi) -> ControlSolution | None:
+    """The least power where it needs no integers: the LP on each non-convex curve's lower
+    convex envelope (:func:`lower_hull`) is a relaxation; where its solution puts every such
+    column at a point where the envelope is the curve (at a bound, say), that solution is the
+    curve's optimum too, exactly, and the MILP is not needed (method ``hull-lp``). None
+    where it is not (or the relaxation is infeasible: the MILP then says so)."""
+    hulls = tuple(None if c is None else lower_hull(*c) for c in power.curves)
+    relaxed = PowerModel(power.watts, hulls, power.columns)
+    status, message, f, duals = _solve(_programme(relaxed, lo, hi), rows)
+    if status != 0:
+        return None
+    for j, curve in enumerate(power.curves):
+        if curve is not None and not power.convex[j] and \
+                abs(np.interp(f[j], *curve) - np.interp(f[j], *hulls[j])) > 1e-9:
+            return None
+    return ControlSolution(f, power.power_w(f), "hull-lp", message, True, predict_XYZ(G, D, f),
+                           _w_per_lx(rows, duals, targets))
 
 
 def _w_per_lx(rows: _Rows, duals, targets) -> np.ndarray:

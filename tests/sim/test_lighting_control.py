@@ -17,6 +17,7 @@ from sim.instruments.lighting_control import (
     check_levels,
     correct,
     least_power,
+    lower_hull,
     plan_levels,
     predict_XYZ,
     repair_levels,
@@ -304,12 +305,37 @@ def test_a_non_convex_curve_is_a_milp_that_agrees_with_brute_force(case):
         targets = targets_from(predict_XYZ(G, D, np.array([0.3, 0.5, 0.6, 0.4, 0.5])))
     power = PowerModel(watts, curves)
     solution = least_power(G, D, targets, power)
-    assert solution.method == "milp" and solution.feasible
+    # the LP on the curves' convex envelopes serves where its solution lies on the curves;
+    # else the MILP: either way the curves' optimum
+    assert solution.method in ("milp", "hull-lp") and solution.feasible
     assert solution.power_w == pytest.approx(brute_force(G, D, targets, power), rel=1e-7)
     assert_met(solution.XYZ, targets, 1e-7)
     # the same segments without the binaries would fill the cheap later segments first:
     # its "power" is not the curve's, the MILP's is
     assert solution.power_w == pytest.approx(power.power_w(solution.fractions), rel=1e-12)
+
+
+def test_the_envelope_lp_serves_only_where_its_solution_is_on_the_curve():
+    """A concave curve's envelope is its chord: a column at 0 or 1 is on the curve (the LP
+    serves), one between is not (the MILP); the lower hull of an S-shaped curve keeps its
+    convex end."""
+    a, b = lower_hull(*CONCAVE)
+    np.testing.assert_array_equal(a, [0, 1.0])
+    np.testing.assert_array_equal(b, [0, 1.0])
+    a, b = lower_hull(*S_SHAPED)
+    np.testing.assert_allclose(a, [0, 0.3, 1.0])
+    np.testing.assert_allclose(b, [0, 0.1, 1.0])
+    G, D = office(4, sensors=1, luminaires=2)
+    G = G[:, [0, 3, 5]]
+    power = PowerModel(np.array([3.0, 2.0, 2.5]), (CONCAVE, None, None))
+    full = float(D[0, 1] + G[0, :, 1].sum())
+    for E in (0.3 * full, 0.95 * full):
+        solution = least_power(G, D, [SensorTarget("desk", E)], power)
+        on_curve = solution.fractions[0] in (0.0, 1.0) or np.isclose(
+            np.interp(solution.fractions[0], *CONCAVE), solution.fractions[0])
+        assert solution.method == ("hull-lp" if on_curve else "milp")
+        assert solution.power_w == pytest.approx(brute_force(G, D, [SensorTarget("desk", E)],
+                                                             power), rel=1e-7)
 
 
 def test_a_convex_curve_stays_an_lp_and_agrees_with_brute_force():
