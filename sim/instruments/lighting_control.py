@@ -90,7 +90,10 @@ from __future__ import annotations
 
 import itertools
 import math
+import os
+import sys
 from collections.abc import Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -521,6 +524,22 @@ def _programme(power: PowerModel, lo, hi) -> _Programme:
                       power.method)
 
 
+@contextmanager
+def _quiet_stdout():
+    """The process's standard output closed to the solver for the block: HiGHS's MIP solver
+    can write a debug line straight to file descriptor 1 (``HighsMipSolverData::...``), which
+    would corrupt a command's ``--json``; Python's own writes are flushed first."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 1)
+            yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
 def _solve(programme: _Programme, rows: _Rows):
     """(status, message, fractions or None, duals per row or None)."""
     b, c = rows.b, programme.cost
@@ -546,9 +565,10 @@ def _solve(programme: _Programme, rows: _Rows):
     if programme.link_A.size:
         constraints.append(LinearConstraint(programme.link_A, programme.link_low,
                                             programme.link_high))
-    result = milp(c, integrality=programme.integrality,
-                  bounds=Bounds(programme.lower, programme.upper), constraints=constraints,
-                  options={"mip_rel_gap": _MILP_GAP})
+    with _quiet_stdout():
+        result = milp(c, integrality=programme.integrality,
+                      bounds=Bounds(programme.lower, programme.upper), constraints=constraints,
+                      options={"mip_rel_gap": _MILP_GAP})
     x = result.x[:programme.J] if result.status == 0 else None
     return result.status, result.message, x, None
 
