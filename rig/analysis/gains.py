@@ -186,23 +186,26 @@ def simulated_gains(synthesis, models, columns, sensor_rows, observer=None
     return XYZ, direct
 
 
-def meter_observer(record, meter_model: str | None):
-    """The meter's filters to simulate through (None: CIE XYZ): ``"lab"`` the virtual lab's
-    meter model kept in a virtual run, or a TOML file with a ``[meter]`` table in the
-    virtual lab's form (filter_shift_nm, filter_tilt_per_100nm: a head's calibrated
-    spectral mismatch)."""
+def meter_observer(meter_model: str | None, lab_toml: str | None, where: str):
+    """The meter's filters to simulate through, and what they are (None: CIE XYZ):
+    ``"lab"`` the virtual lab's meter model (``lab_toml``, kept in a virtual run), or a TOML
+    file with a ``[meter]`` table in the virtual lab's form (filter_shift_nm,
+    filter_tilt_per_100nm: a head's calibrated spectral mismatch). ``where``: what
+    ``lab_toml`` belongs to, for messages."""
+    from pathlib import Path
+
     from rig.config.toml import TomlSection, read_toml
     from rig.config.virtual_lab import meter_from_section, virtual_lab_from_toml
 
     if meter_model is None:
         return None, "CIE 1931 (the meter's own spectral mismatch not simulated)"
     if meter_model == "lab":
-        if not record.virtual or not record.lab_toml:
-            raise InputError(f"--meter-model lab: run {record.run_id} was not measured on the "
-                             "virtual lab; give a TOML file with the head's [meter] filters")
-        lab = virtual_lab_from_toml(record.lab_toml, f"run {record.run_id} virtual lab")
+        if lab_toml is None:
+            raise InputError(f"--meter-model lab: {where} was not measured on the virtual lab; "
+                             "give a TOML file with the heads' [meter] filters")
+        lab = virtual_lab_from_toml(lab_toml, f"{where} virtual lab")
         return lab.meter.observer(), "the virtual lab's meter filters (its spectral mismatch)"
-    text, data = read_toml(meter_model)
+    _, data = read_toml(Path(meter_model))
     top = TomlSection(meter_model, data)
     top.only(("meter",))
     return meter_from_section(top.table("meter")).observer(), \
@@ -285,7 +288,9 @@ def compare_gains(db, run_id: int, characterization: int, scene_path=None,
     head_sensor = {h.name: h.sensor for _, h in rig.heads()}
     index = {name: i for i, name in enumerate(solved.sensor_names)}
     rows = [index[head_sensor[h]] for h in measured.heads]
-    observer, observed = meter_observer(record, meter_model)
+    observer, observed = meter_observer(meter_model,
+                                        record.lab_toml if record.virtual else None,
+                                        f"run {record.run_id}")
     simulated, direct = simulated_gains(synthesis, models, measured.columns, rows, observer)
     entries = tuple(
         GainEntry(lum, channel, level, head_sensor[head], head, measured.XYZ[i, k],

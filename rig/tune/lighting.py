@@ -136,6 +136,7 @@ def lighting_model(db, request: TargetsRequest, rig: RigConfig,
                    lab_toml: str | None = None) -> LightingModel:
     """The model of ``request`` on ``rig``; ``lab_toml``: the virtual lab's parameters (its
     meter's filters, for ``--meter-model lab``)."""
+    from rig.analysis.gains import meter_observer
     from rig.analysis.rendering import (
         luminaire_channels_from_store,
         scene_fixture_models,
@@ -168,7 +169,7 @@ def lighting_model(db, request: TargetsRequest, rig: RigConfig,
     sensors = tuple(head_sensors[h] for h in heads)
     rows = [index[s] for s in sensors]
     columns = _columns(rig)
-    observer, observed = _observer(request, lab_toml)
+    observer, observed = meter_observer(request.meter_model, lab_toml, f"rig {rig.name}")
     tables, D = channel_tables(FixtureSynthesis(solved, models), models, columns, rows, observer)
     top = np.array([rig.luminaire(n).max_level for n, _ in columns], float)
     lights = tuple((lum.name, lum.channels) for lum in rig.luminaires)
@@ -176,26 +177,6 @@ def lighting_model(db, request: TargetsRequest, rig: RigConfig,
     return LightingModel(columns, heads, sensors, tables, D, top, _power(rig, request, channels),
                          tuple(by_sensor.get(s) for s in sensors), lights, first.label,
                          f"{len(heads)} heads in {scene.name}", models, observed)
-
-
-def _observer(request: TargetsRequest, lab_toml: str | None):
-    """(the heads' filters as an observer or None, what they are), from ``--meter-model``."""
-    if request.meter_model is None:
-        return None, "CIE 1931"
-    from rig.config.toml import TomlSection, read_toml
-    from rig.config.virtual_lab import meter_from_section, virtual_lab_from_toml
-
-    if request.meter_model == "lab":
-        if lab_toml is None:
-            raise InputError("--meter-model lab: the rig is not virtual; give a TOML file with "
-                             "the heads' [meter] filters")
-        lab = virtual_lab_from_toml(lab_toml, "the virtual lab")
-        return lab.meter.observer(), "the virtual lab's meter filters"
-    _, data = read_toml(Path(request.meter_model))
-    top = TomlSection(request.meter_model, data)
-    top.only(("meter",))
-    return meter_from_section(top.table("meter")).observer(), \
-        f"the meter filters of {request.meter_model}"
 
 
 def channel_tables(synthesis, models, columns, rows, observer=None):

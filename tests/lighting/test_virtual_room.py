@@ -170,6 +170,10 @@ def test_an_unknown_sensor_and_mismatched_fixtures_are_one_line(room, rig, tmp_p
     status, _, err = rig("compare", "--gains", "--db", db, "--run", 2, "--characterization", 1,
                          "--scene", fewer["scene"])
     assert status == 2 and "rig luminaires with no scene fixture: C" in err
+    missing = tmp_path / "no-such-meter.toml"
+    status, _, err = rig("compare", "--gains", "--db", db, "--run", 2, "--characterization", 1,
+                         "--meter-model", missing)
+    assert status == 2 and err.strip() == f"rig compare: error: {missing}: no such file"
 
 
 def test_a_run_stopped_by_a_device_error_resumes_with_every_head_once(tmp_path):
