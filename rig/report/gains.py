@@ -334,18 +334,10 @@ def resolve_characterization(store, gains_run: int, char_run: int | None) -> int
 
 
 def _metadata_html(summary: dict) -> str:
-    rows = []
-    for role, run in (("gains run", summary["gains_run"]),
-                      ("characterisation run", summary["characterization_run"])):
-        devices = "<br>".join(f"{escape(k)}: {escape(str(v))}"
-                              for k, v in sorted(run["device_identities"].items()))
-        rows.append([role, str(run["run_id"]), escape(run["campaign_name"]),
-                     escape(run["measured_by"]), devices, escape(run["software_version"]),
-                     escape(run["started_at"]), escape(run["stopped_at"] or "running"),
-                     escape(run["status"])])
-    return (table_html(["role", "run", "campaign", "measured by", "devices", "software",
-                        "started (UTC)", "stopped (UTC)", "status"], rows,
-                       table_id="metadata", text_columns=9)
+    from rig.report.sections import runs_table
+
+    return (runs_table((("gains run", summary["gains_run"]),
+                        ("characterisation run", summary["characterization_run"])))
             + f"<p>Report by spectral-rig {escape(summary['report_software_version'])}.</p>")
 
 

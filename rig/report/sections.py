@@ -82,19 +82,24 @@ def gamut_note(summary: dict) -> str:
             "such swatches are cross-hatched and labelled, drawn clipped.</p>")
 
 
-def metadata_section(summary: dict) -> str:
+def runs_table(runs) -> str:
+    """The runs' metadata table: one row per (role, run metadata of the summary)."""
     rows = []
-    for role, run in (("grid run", summary["grid_run"]),
-                      ("characterisation run", summary["characterization_run"])):
+    for role, run in runs:
         devices = "<br>".join(f"{escape(k)}: {escape(str(v))}"
                               for k, v in sorted(run["device_identities"].items()))
         rows.append([role, str(run["run_id"]), escape(run["campaign_name"]),
                      escape(run["measured_by"]), devices, escape(run["software_version"]),
                      escape(run["started_at"]), escape(run["stopped_at"] or "running"),
                      escape(run["status"])])
-    return (table_html(["role", "run", "campaign", "measured by", "devices", "software",
-                        "started (UTC)", "stopped (UTC)", "status"], rows, table_id="metadata",
-                       text_columns=9)
+    return table_html(["role", "run", "campaign", "measured by", "devices", "software",
+                       "started (UTC)", "stopped (UTC)", "status"], rows, table_id="metadata",
+                      text_columns=9)
+
+
+def metadata_section(summary: dict) -> str:
+    return (runs_table((("grid run", summary["grid_run"]),
+                        ("characterisation run", summary["characterization_run"])))
             + f"<p>Simulation by spectral-rig {escape(summary['simulation_software_version'])};"
             f" report by spectral-rig {escape(summary['report_software_version'])}. Colours "
             f"compared {escape(summary['comparison']['mode'])}, CIELAB white "
