@@ -17,7 +17,7 @@
 - :func:`solved_transport` solves a scene's transport once and keeps it in
   the cache folder (:func:`cache_folder`), keyed by the transport's hash, so a
   second render of the same scene with another pattern traces no ray. The hash
-  covers the renderer's own sources (:func:`sim.render.light_transport.code_digest`),
+  covers every source that reaches a transport (:func:`sim.render.cache_key.code_digest`),
   and each file holds its key, compared on load: an entry written by other code,
   or copied under another name, is solved again, never served.
 """
@@ -38,7 +38,8 @@ from rig.errors import InputError
 from sim.colour.grid import resample_spectra
 from sim.instruments.channel_model import CHANNELS, ChannelModel
 from sim.render import SolvedTransport, solve_transport
-from sim.render.light_transport import TransportSettings, transport_key
+from sim.render.cache_key import transport_key
+from sim.render.light_transport import TransportSettings
 
 LEVEL_COLUMN = re.compile(r"^([A-Za-z]+)@(\d+)$")
 

@@ -22,16 +22,14 @@ dropped (see :func:`sim.render.bands.negligible_bands` for the bound).
 
 from __future__ import annotations
 
-import functools
-import hashlib
 import time
 from dataclasses import asdict, dataclass, replace
-from pathlib import Path
 
 import numpy as np
 
 from sim.errors import RenderError
 from sim.render.bands import SpectralBands, negligible_bands
+from sim.render.cache_key import transport_key
 from sim.render.geometry import Geometry, compile_scene
 from sim.render.lights import (
     components_of,
@@ -43,7 +41,7 @@ from sim.render.pathtrace import PathIndirect
 from sim.render.radiosity import RadiosityIndirect
 from sim.render.sampling import SampleSets, stratified
 from sim.render.scene import AreaLuminaire, Scene
-from sim.render.solved import ComponentTransport, SolvedTransport, digest
+from sim.render.solved import ComponentTransport, SolvedTransport
 
 TRANSPORT_METHODS = {"radiosity": RadiosityIndirect, "pathtrace": PathIndirect}
 """Methods of the interreflected light, by name."""
@@ -113,57 +111,6 @@ def transport_settings(quality: str = "normal", **overrides) -> TransportSetting
     if quality not in QUALITY:
         raise RenderError(f"quality {quality!r}: allowed are {', '.join(QUALITY)}")
     return replace(QUALITY[quality], **overrides)
-
-
-RENDER_SOURCES = Path(__file__).resolve().parent
-"""The renderer's sources, hashed by :func:`code_digest`."""
-
-
-@functools.cache
-def code_digest() -> str:
-    """SHA-256 of the renderer's own sources (every ``.py`` and ``.c`` under ``sim/render``,
-    by name and content): part of :func:`transport_key`, so that a transport cached by other
-    code (an older release, an edited checkout) is solved again, never served."""
-    h = hashlib.sha256()
-    for path in sorted(p for p in RENDER_SOURCES.rglob("*")
-                       if p.suffix in (".py", ".c") and "__pycache__" not in p.parts):
-        h.update(path.relative_to(RENDER_SOURCES).as_posix().encode() + b"\0")
-        h.update(path.read_bytes() + b"\0")
-    return h.hexdigest()
-
-
-
-def transport_key(scene: Scene, settings: TransportSettings, band_keep) -> str:
-    """The hash of everything a solved transport depends on: the renderer's code
-    (:func:`code_digest`), geometry, materials (with the rule that joined a scene table's
-    points), luminaires (their distributions and fixtures), camera, sensors, settings and
-    bands kept."""
-    parts = [scene.name, f"code {code_digest()}"]
-    for m in scene.materials:
-        parts += [m.name, m.reflectance, _interpolation(m.table)]
-    for s in scene.surfaces:
-        parts += [s.name, s.triangles, s.material, s.one_sided]
-    for lum in scene.luminaires:
-        e = lum.emission
-        parts += [type(lum).__name__, lum.name, lum.distribution.key(),
-                  e.spectrum if isinstance(e.spectrum, str) else np.asarray(e.spectrum), e.scale,
-                  _interpolation(e.table), e.fixture]
-        if isinstance(lum, AreaLuminaire):
-            parts += [lum.corners, lum.normal]
-        else:
-            parts += [lum.position, lum.axis, lum.reference]
-    c = scene.camera
-    if c is not None and settings.image:
-        parts += [c.position, c.look_at, c.up, c.fov_deg, c.width, c.height]
-    for s in scene.sensors:
-        parts += [s.name, s.position, s.normal]
-    parts += [sorted(settings.key_fields().items()), np.asarray(band_keep)]
-    return digest(*parts)
-
-
-def _interpolation(table) -> str:
-    """A scene table's joining rule for the key ("" for a spectrum given on the grid)."""
-    return "" if table is None else table.interpolation
 
 
 def camera_rays(camera, spp: int, rows: slice, rng: np.random.Generator):

@@ -14,7 +14,7 @@ from sim.errors import RenderError, SceneError
 from sim.instruments.channel_model import ChannelModel
 from sim.instruments.luminaire import DEFAULT_LUMINAIRE
 from sim.render import SolvedTransport, solve_transport, transport_settings
-from sim.render.light_transport import transport_key
+from sim.render.cache_key import transport_key
 from sim.render.lights import components_of
 from sim.render.radiosity import solve_field, solve_fields
 from sim.render.scene import Emission, PointLuminaire

@@ -21,7 +21,8 @@ from rig.errors import InputError
 from sim.colour.datasets import illuminant_on
 from sim.colour.grid import CANONICAL_GRID
 from sim.colour.tables import SpectralTable, reflectance_shift_delta_E00, table_to_grid
-from sim.render.light_transport import TransportSettings, transport_key
+from sim.render.cache_key import transport_key
+from sim.render.light_transport import TransportSettings
 
 from .scenes import CORNELL, CORNELL_WL, FIXTURES
 from .test_scene_files import BASE

@@ -16,7 +16,7 @@ from sim.instruments.channel_model import ChannelModel
 from sim.instruments.luminaire import DEFAULT_LUMINAIRE
 from sim.render import SolvedTransport, solve_transport, transport_settings
 from sim.render.bands import SpectralBands, spectrum_to_weights
-from sim.render.light_transport import transport_key
+from sim.render.cache_key import transport_key
 from sim.render.scene import Emission, Sensor
 from sim.render.solved import ChannelSynthesis
 
@@ -117,32 +117,38 @@ def test_the_cache_serves_only_the_transport_of_its_key(tmp_path):
     assert SolvedTransport.load(tmp_path / f"{key_b}.npz", key_b).sensor_names == ("x",)
 
 
-def test_the_key_covers_the_renderers_own_code(tmp_path, monkeypatch):
-    """Not a hand-bumped version: any edit of a source under sim/render (Python or C) makes
-    another key, so a transport cached by other code is not found."""
-    from sim.render import light_transport as T
+@pytest.mark.parametrize("edited", ["render/radiosity.py", "render/kernel.c",
+                                    "photometry/interpolation.py", "photometry/ies.py",
+                                    "colour/tables.py", "colour/grid.py", "colour/datasets.py"])
+def test_the_key_covers_every_source_that_reaches_a_transport(tmp_path, monkeypatch, edited):
+    """Not a hand-bumped version: an edit of any source a transport is made by (the renderer,
+    the photometric readers and their interpolation, the spectral tables and their
+    interpolation, the datasets) makes another key, so a transport cached by other code is
+    not found; an edit of a module no transport reaches keeps the key."""
+    from sim.render import cache_key as K
 
     draft = transport_settings("draft")
     keep = np.ones(draft.band_count, bool)
     scene = cornell_box(8, 8)
     before = transport_key(scene, draft, keep)
-    copy = tmp_path / "render"
-    shutil.copytree(T.RENDER_SOURCES, copy, ignore=shutil.ignore_patterns("__pycache__",
-                                                                          "librigkernel.*"))
-    monkeypatch.setattr(T, "RENDER_SOURCES", copy)
+    copy = tmp_path / "sim"
+    shutil.copytree(K.SIM_ROOT, copy, ignore=shutil.ignore_patterns("__pycache__",
+                                                                    "librigkernel.*"))
+    monkeypatch.setattr(K, "SIM_ROOT", copy)
     try:
-        T.code_digest.cache_clear()
-        keys = [transport_key(scene, draft, keep)]
-        assert keys[0] == before  # the same sources: the same key
-        for name in ("radiosity.py", "kernel.c"):
-            with open(copy / name, "a") as source:
-                source.write("\n")
-            T.code_digest.cache_clear()
-            keys.append(transport_key(scene, draft, keep))
-        assert len(set(keys)) == 3
+        K.code_digest.cache_clear()
+        assert transport_key(scene, draft, keep) == before  # the same sources: the same key
+        with open(copy / "camera" / "image_comparison.py", "a") as unrelated:
+            unrelated.write("\n")
+        K.code_digest.cache_clear()
+        assert transport_key(scene, draft, keep) == before
+        with open(copy / edited, "a") as source:
+            source.write("\n")
+        K.code_digest.cache_clear()
+        assert transport_key(scene, draft, keep) != before
     finally:
         monkeypatch.undo()
-        T.code_digest.cache_clear()
+        K.code_digest.cache_clear()
     assert transport_key(scene, draft, keep) == before
 
 
