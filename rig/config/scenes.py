@@ -28,6 +28,7 @@ from sim.colour.tables import (
 from sim.errors import SimError
 from sim.photometry import read_photometry
 from sim.render import meshing
+from sim.render.camera import PinholeCamera
 from sim.render.distribution import PhotometricDistribution, photometric_frame
 from sim.render.scene import (
     CHANNELS_SPECTRUM,
@@ -35,7 +36,6 @@ from sim.render.scene import (
     AreaLuminaire,
     Emission,
     Material,
-    PinholeCamera,
     PointLuminaire,
     Scene,
     Sensor,

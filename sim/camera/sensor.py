@@ -284,7 +284,7 @@ class Vignetting:
 @dataclass(frozen=True)
 class CameraModel:
     """A camera's sensor model: sensitivities, white balance, exposure, sensor and display
-    settings (the scene's geometry of view is :class:`sim.render.scene.PinholeCamera`).
+    settings (the scene's geometry of view is :class:`sim.render.camera.PinholeCamera`).
 
     Defaults are a plausible 16-bit mirrorless camera: a 4 um pixel behind f/2.8 with a
     peak quantum efficiency of 0.5 at 555 nm collects about

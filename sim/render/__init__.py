@@ -1,12 +1,15 @@
 """The spectral renderer: scenes, full-spectrum diffuse transport, one transport per channel.
 
 - :mod:`sim.render.scene`: the scene model (plain dataclasses);
+- :mod:`sim.render.camera`: the pinhole camera and its rays;
 - :mod:`sim.render.meshing`: shapes as triangles;
 - :mod:`sim.render.distribution`: luminaires' angular distributions;
 - :mod:`sim.render.bands`: spectral bands with exact colour weights;
 - :mod:`sim.render.light_transport`: the methods' registry and dispatcher
   (:func:`solve_transport`), their settings and named qualities;
 - :mod:`sim.render.solved`: the solved transport;
+- :mod:`sim.render.cache_key`: its key, over the scene, the settings and every source that
+  reaches it;
 - :mod:`sim.render.synthesis`: patterns and fixtures' settings as weighted sums of it;
 - :mod:`sim.render.radiance`: the scene as Radiance input, for cross-checks.
 

@@ -30,6 +30,7 @@ import numpy as np
 from sim.errors import RenderError
 from sim.render.bands import SpectralBands, negligible_bands
 from sim.render.cache_key import transport_key
+from sim.render.camera import camera_rays
 from sim.render.geometry import Geometry, compile_scene
 from sim.render.lights import (
     components_of,
@@ -39,7 +40,7 @@ from sim.render.lights import (
 )
 from sim.render.pathtrace import PathIndirect
 from sim.render.radiosity import RadiosityIndirect
-from sim.render.sampling import SampleSets, stratified
+from sim.render.sampling import SampleSets
 from sim.render.scene import AreaLuminaire, Scene
 from sim.render.solved import ComponentTransport, SolvedTransport
 
@@ -111,26 +112,6 @@ def transport_settings(quality: str = "normal", **overrides) -> TransportSetting
     if quality not in QUALITY:
         raise RenderError(f"quality {quality!r}: allowed are {', '.join(QUALITY)}")
     return replace(QUALITY[quality], **overrides)
-
-
-def camera_rays(camera, spp: int, rows: slice, rng: np.random.Generator):
-    """Origins, directions (n, 3) and pixel indices (n,) for image rows ``rows``; the
-    samples of a pixel are consecutive and stratified over its area."""
-    W, H = camera.width, camera.height
-    right, up, forward = camera.basis()
-    scale = np.tan(np.radians(camera.fov_deg) / 2.0) / (min(W, H) / 2.0)
-    r = np.arange(rows.start, rows.stop)
-    pixel = (r[:, None] * W + np.arange(W)[None, :]).reshape(-1)
-    jitter = stratified(pixel.size, spp, rng)  # (n_pixels, spp, 2)
-    # float32 from here, as Embree takes the rays
-    x = (((pixel % W)[:, None] + jitter[..., 0]) - W / 2.0).astype(np.float32) * np.float32(scale)
-    y = (H / 2.0 - ((pixel // W)[:, None] + jitter[..., 1])).astype(np.float32) \
-        * np.float32(scale)
-    basis = np.stack([right, up, forward]).astype(np.float32)
-    d = np.stack([x, y, np.ones_like(x)], axis=-1).reshape(-1, 3) @ basis
-    d /= np.sqrt(np.einsum("ij,ij->i", d, d))[:, None]
-    origins = np.broadcast_to(camera.position.astype(np.float32), d.shape)
-    return origins, d, np.repeat(pixel, spp)
 
 
 SAMPLES_PER_CHUNK = 8192

@@ -36,6 +36,7 @@ Conventions:
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -43,6 +44,9 @@ from sim.colour.grid import CANONICAL_GRID
 from sim.colour.tables import SpectralTable
 from sim.errors import SceneError
 from sim.render.distribution import ISOTROPIC, Distribution
+
+if TYPE_CHECKING:
+    from sim.render.camera import PinholeCamera
 
 CHANNELS_SPECTRUM = "channels"
 """The spectrum name of the characterised multi-channel luminaire."""
@@ -257,42 +261,6 @@ def _frame(z, x_hint) -> np.ndarray:
         x = np.cross(z, [1.0, 0.0, 0.0] if abs(z[0]) < 0.9 else [0.0, 1.0, 0.0])
     x = x / np.linalg.norm(x)
     return np.stack([x, np.cross(z, x), z])
-
-
-@dataclass(frozen=True)
-class PinholeCamera:
-    """A pinhole camera; ``fov_deg`` is the full angle across the image's smaller side."""
-
-    position: np.ndarray
-    look_at: np.ndarray
-    up: np.ndarray = field(default_factory=lambda: np.array([0.0, 1.0, 0.0]))
-    fov_deg: float = 40.0
-    width: int = 256
-    height: int = 256
-
-    def __post_init__(self):
-        object.__setattr__(self, "position", _vector(self.position, "camera position"))
-        object.__setattr__(self, "look_at", _vector(self.look_at, "camera look_at"))
-        object.__setattr__(self, "up", _unit(self.up, "camera up"))
-        forward = self.look_at - self.position
-        if not np.linalg.norm(forward) > 0:
-            raise SceneError("camera: look_at equals position; expected a point to look at")
-        if np.linalg.norm(np.cross(forward / np.linalg.norm(forward), self.up)) < 1e-6:
-            raise SceneError("camera: up is parallel to the viewing direction")
-        if not 0 < self.fov_deg < 180:
-            raise SceneError(f"camera fov_deg = {self.fov_deg}: expected 0 < fov_deg < 180")
-        for key in ("width", "height"):
-            value = getattr(self, key)
-            if int(value) != value or not 1 <= value <= 16384:
-                raise SceneError(f"camera {key} = {value!r}: expected a whole number 1..16384")
-
-    def basis(self) -> np.ndarray:
-        """(3, 3) rows right, up, forward (unit vectors)."""
-        forward = self.look_at - self.position
-        forward = forward / np.linalg.norm(forward)
-        right = np.cross(forward, self.up)
-        right /= np.linalg.norm(right)
-        return np.stack([right, np.cross(right, forward), forward])
 
 
 @dataclass(frozen=True)

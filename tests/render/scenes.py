@@ -9,11 +9,11 @@ import numpy as np
 from sim.colour.grid import CANONICAL_GRID
 from sim.colour.tables import table_to_grid
 from sim.render import meshing
+from sim.render.camera import PinholeCamera
 from sim.render.scene import (
     AreaLuminaire,
     Emission,
     Material,
-    PinholeCamera,
     Scene,
     Sensor,
 )

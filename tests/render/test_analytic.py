@@ -14,6 +14,7 @@ from sim.colour.grid import CANONICAL_GRID
 from sim.colour.tristimulus import XYZ_to_xy
 from sim.render import meshing, solve_transport, transport_settings
 from sim.render.bands import SpectralBands
+from sim.render.camera import PinholeCamera
 from sim.render.distribution import TabulatedDistribution
 from sim.render.geometry import compile_scene
 from sim.render.lights import components_of, photometric_sum
@@ -22,7 +23,6 @@ from sim.render.scene import (
     AreaLuminaire,
     Emission,
     Material,
-    PinholeCamera,
     PointLuminaire,
     Scene,
     Sensor,

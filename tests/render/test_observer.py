@@ -12,7 +12,8 @@ from sim.colour.datasets import K_M_LM_PER_W, cmfs_on, illuminant_on
 from sim.colour.grid import CANONICAL_GRID
 from sim.instruments.channel_model import ChannelModel
 from sim.render import meshing, solve_transport, transport_settings
-from sim.render.scene import Emission, Material, PinholeCamera, PointLuminaire, Scene
+from sim.render.camera import PinholeCamera
+from sim.render.scene import Emission, Material, PointLuminaire, Scene
 from sim.render.solved import ChannelSynthesis
 
 from .scenes import cornell_box, flat_spectrum

@@ -9,11 +9,11 @@ import pytest
 from sim.colour.datasets import illuminant_on
 from sim.errors import RenderError, SceneError
 from sim.render import meshing, solve_transport, transport_settings
+from sim.render.camera import PinholeCamera
 from sim.render.scene import (
     AreaLuminaire,
     Emission,
     Material,
-    PinholeCamera,
     PointLuminaire,
     Scene,
     Sensor,
