@@ -6,7 +6,7 @@ XYZ minus the dark's (the dark step, every light off, read by the same heads), s
 room gives without the luminaires (daylight, a meter's offset) cancels.
 
 **Simulated** (:func:`simulated_gains`): the rig's room solved once for every luminaire
-(:class:`sim.render.synthesis.FixtureSynthesis`), each luminaire's characterised channel at
+(:class:`sim.synthesis.channels.FixtureSynthesis`), each luminaire's characterised channel at
 the entry's level at each head's sensor, net of the dark.
 
 **Compared** (:func:`compare_gains`): per (luminaire, channel, level, sensor) the
@@ -270,7 +270,7 @@ def compare_gains(db, run_id: int, characterization: int, scene_path=None,
     from rig.config.scenes import load_scene
     from rig.store.store import Store
     from sim.render import transport_settings
-    from sim.render.synthesis import FixtureSynthesis
+    from sim.synthesis.channels import FixtureSynthesis
 
     with Store.existing(db, read_only=True) as store:
         record = store.run(run_id)

@@ -271,7 +271,7 @@ def scene_fixture_models(scene, channels_by_fixture: Mapping[str, Channels],
     :meth:`~sim.render.scene.Scene.fixtures`, None for the ``"channels"`` luminaires that
     name none), as :func:`scene_channel_model` makes each: ``channels_by_fixture[fixture]``,
     else ``default``. Fixtures of one :class:`Channels` share one model object (so a
-    :class:`~sim.render.synthesis.FixtureSynthesis` takes its SVD once). A fixture the
+    :class:`~sim.synthesis.channels.FixtureSynthesis` takes its SVD once). A fixture the
     scene does not have, or one with neither, is refused with one line."""
     fixtures = scene.fixtures()
     unknown = [f for f in channels_by_fixture if f not in fixtures]

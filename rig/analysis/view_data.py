@@ -27,7 +27,7 @@ import numpy as np
 
 from rig.io.images import default_exposure
 from sim.colour.difference import XYZ_to_Lab, delta_E
-from sim.render.solved import ChannelSynthesis
+from sim.synthesis.channels import ChannelSynthesis
 
 PAGE_DELTA_E00 = 0.2
 """The stated bound: the page's image against the exact 1 nm synthesis, ΔE00 per pixel."""

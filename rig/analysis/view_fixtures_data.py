@@ -24,7 +24,7 @@ same way give every level exactly (:func:`level_basis`). A channel measured at m
 than :data:`MAX_KNOTS` levels (every level, as the built-in ``characterize`` measures
 them) takes the leading vectors of its knots' weight-space SVD instead, each level's
 coefficients joined from its knots' (within :data:`SVD_TOLERANCE` of every knot's
-weights, as :class:`~sim.render.synthesis.ChannelGroup` keeps them); its plotted
+weights, as :class:`~sim.synthesis.channels.ChannelGroup` keeps them); its plotted
 spectrum is then the least-squares fit on those vectors.
 
 The page's image differs from the exact 1 nm synthesis by the truncation to ``k``
@@ -155,7 +155,7 @@ class ChannelLevels:
 SVD_TOLERANCE = 1e-6
 """A channel past :data:`MAX_KNOTS`: the largest relative residual of any knot's net colour
 weights outside its SVD's leading vectors (as
-:attr:`~sim.render.synthesis.ChannelGroup.IMAGE_TOLERANCE`)."""
+:attr:`~sim.synthesis.channels.ChannelGroup.IMAGE_TOLERANCE`)."""
 
 
 def level_basis(solved, model) -> list[ChannelLevels]:
@@ -319,10 +319,10 @@ def _is_channels(component) -> bool:
 
 def fixture_page(synthesis, selection, *, budget_bytes: float = ROW_BYTES_BUDGET,
                  bound: float = BAND_DELTA_E00, progress=None) -> FixturePage:
-    """The page of ``synthesis`` (a :class:`~sim.render.synthesis.FixtureSynthesis`, CIE
+    """The page of ``synthesis`` (a :class:`~sim.synthesis.channels.FixtureSynthesis`, CIE
     observer): ``k`` the smallest whose page image of each of the ``selection`` settings
     is within ``bound`` ΔE00 of the exact one, within what ``budget_bytes`` allows."""
-    from sim.render.synthesis import fixed_images_added
+    from sim.synthesis.channels import fixed_images_added
 
     solved = synthesis.solved
     fixtures = tuple(synthesis.fixtures)

@@ -18,9 +18,9 @@ transports, with the synthetic RGBY luminaire
 (:data:`sim.instruments.luminaire.DEFAULT_LUMINAIRE`) for every fixture: the time to make
 the images a combination is formed from, and the median time of a further combination of
 levels (random, seeded): its four sensors' XYZ and its 256 x 192 image, each fixture at its
-own levels (:class:`~sim.render.synthesis.FixtureSynthesis`: from the fragments'
+own levels (:class:`~sim.synthesis.channels.FixtureSynthesis`: from the fragments'
 coefficients, and from its stacked basis images as before) against one pattern
-(:class:`~sim.render.synthesis.ChannelSynthesis`) on the other two; with the error of
+(:class:`~sim.synthesis.channels.ChannelSynthesis`) on the other two; with the error of
 the combined image against the one formed from each component's 1 nm spectrum.
 """
 
@@ -160,7 +160,7 @@ def fixture_numbers(solved, model, settings) -> dict:
     """16 fixtures: the image from the fragments (:meth:`FixtureSynthesis.images`) and,
     on a fresh synthesis, from the stacked basis images (:meth:`FixtureSynthesis.image_basis`,
     the way before), each timed with the sensors and checked against the 1 nm image."""
-    from sim.render.synthesis import FixtureSynthesis
+    from sim.synthesis.channels import FixtureSynthesis
 
     models = dict.fromkeys(solved.fixtures, model)
     synthesis = FixtureSynthesis(solved, models)
@@ -198,7 +198,7 @@ def synthesis_numbers(paths: dict, combinations: int, seed: int = 23) -> dict:
     """Basis and combination timings on the saved transports (see the module docstring)."""
     from rig.bench.render import channel_model
     from sim.render import SolvedTransport
-    from sim.render.synthesis import ChannelSynthesis
+    from sim.synthesis.channels import ChannelSynthesis
 
     model = channel_model()
     rng = np.random.default_rng(seed)

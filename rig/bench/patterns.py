@@ -31,7 +31,7 @@ from rig.bench.colour import GRID_LEVELS, grid_patterns
 from rig.bench.render import channel_model, scene_at
 from rig.io.images import Srgb8Encoder, XYZ_to_display, default_exposure
 from sim.render import solve_transport, transport_settings
-from sim.render.solved import ChannelSynthesis
+from sim.synthesis.channels import ChannelSynthesis
 
 
 def peak_memory_mb() -> float:

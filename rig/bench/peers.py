@@ -44,7 +44,7 @@ from sim.colour.grid import CANONICAL_GRID
 from sim.render import solve_transport, transport_settings
 from sim.render.lights import components_of
 from sim.render.scene import AreaLuminaire
-from sim.render.solved import ChannelSynthesis
+from sim.synthesis.channels import ChannelSynthesis
 
 MITSUBA_SPP = (64, 256, 1024, 4096)
 MITSUBA_VARIANT = "llvm_ad_spectral"

@@ -31,7 +31,7 @@ from sim.colour.difference import XYZ_to_Lab, delta_E
 from sim.instruments.channel_model import ChannelModel
 from sim.instruments.luminaire import DEFAULT_LUMINAIRE
 from sim.render import solve_transport, transport_settings
-from sim.render.solved import ChannelSynthesis
+from sim.synthesis.channels import ChannelSynthesis
 
 SCENES = Path(__file__).resolve().parents[2] / "fixtures" / "scenes"
 TIMING_REPEATS = 3

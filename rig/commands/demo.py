@@ -325,7 +325,7 @@ def _render_office(model, tuned, out: Path) -> Path:
     from rig.commands.render import write_render
     from rig.config.scenes import load_scene
     from sim.render import transport_settings
-    from sim.render.synthesis import FixtureSynthesis
+    from sim.synthesis.channels import FixtureSynthesis
 
     image = out / "office.png"
     scene = load_scene(Path(str(builtin_file("scenes", "virtual-office.toml"))))

@@ -168,11 +168,11 @@ def _prepare(args, image: bool):
     progress = Progress(command)
     solved, cached = solved_transport(scene, settings, args.cache, not args.no_cache, progress)
     if setting is not None:
-        from sim.render.synthesis import FixtureSynthesis
+        from sim.synthesis.channels import FixtureSynthesis
 
         spectra = FixtureSynthesis(solved, models).spectra(setting)
     elif model is not None and pattern is not None:
-        from sim.render.solved import ChannelSynthesis
+        from sim.synthesis.channels import ChannelSynthesis
 
         synthesis = ChannelSynthesis(solved, model)
         spectra = synthesis.spectra(pattern)
@@ -406,7 +406,7 @@ def render_run_patterns(solved, cached: bool, scene, model, channels, record, ch
     patterns of the same transport cost a weighted sum)."""
     from rig.analysis.pattern_images import write_pattern_images
     from rig.io.images import default_exposure
-    from sim.render.solved import ChannelSynthesis
+    from sim.synthesis.channels import ChannelSynthesis
 
     synthesis = ChannelSynthesis(solved, model)
     synthesis.image_basis()

@@ -301,7 +301,7 @@ def write_fixture_view(scene, scene_path, db, char_run: int, out, *, tune_run=No
     from rig.report.view_build import WrittenView
     from rig.report.view_fixtures import fixture_view_html
     from sim.render import transport_settings
-    from sim.render.synthesis import FixtureSynthesis
+    from sim.synthesis.channels import FixtureSynthesis
 
     models, sources, distance_known = fixture_models(scene, scene_path, db, char_run)
     channels_of = {fixture_name(f): list(m.channels) for f, m in models.items()}

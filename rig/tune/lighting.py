@@ -5,7 +5,7 @@ solved once for every luminaire (one transport component per fixture), each lumi
 characterised channels (its own from a characterisation of the rig, or one luminaire's
 for all), and so, at every meter head's sensor, each (luminaire, channel)'s XYZ per unit
 level fraction at full, ``G (S, J, 3)``, and the dark's, ``D (S, 3)``
-(:class:`sim.render.synthesis.FixtureSynthesis`). Every sensor's XYZ is linear in the
+(:class:`sim.synthesis.channels.FixtureSynthesis`). Every sensor's XYZ is linear in the
 fractions to the tables' curvature, so least power under the targets is a linear
 programme (:mod:`sim.instruments.lighting_control`, HiGHS); the fractions are rounded to
 whole levels and checked. Before any hardware step the model step is refined on the
@@ -145,7 +145,7 @@ def lighting_model(db, request: TargetsRequest, rig: RigConfig,
     from rig.config.rig_scene import check_rig_scene, scene_path
     from rig.config.scenes import load_scene
     from sim.render import transport_settings
-    from sim.render.synthesis import FixtureSynthesis
+    from sim.synthesis.channels import FixtureSynthesis
 
     path = Path(request.scene) if request.scene else scene_path(rig)
     scene = load_scene(path)

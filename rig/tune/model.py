@@ -69,7 +69,7 @@ def tune_model(db, request: TuneRequest) -> TuneModel:
         tables = LevelTables.from_pattern_XYZ(model.pattern_XYZ, model.highest_level)
         return TuneModel(tables, model.pattern_spectra, "the meter (on the luminaire's axis)",
                          channels.label)
-    from sim.render.solved import ChannelSynthesis
+    from sim.synthesis.channels import ChannelSynthesis
 
     scene, scene_model, solved, index = _scene_transport(request, channels)
     synthesis = ChannelSynthesis(solved, scene_model)

@@ -10,7 +10,6 @@
 - :mod:`sim.render.solved`: the solved transport;
 - :mod:`sim.render.cache_key`: its key, over the scene, the settings and every source that
   reaches it;
-- :mod:`sim.render.synthesis`: patterns and fixtures' settings as weighted sums of it;
 - :mod:`sim.render.radiance`: the scene as Radiance input, for cross-checks.
 
 Every ray query goes through Embree (:mod:`sim.render.raytrace`).
@@ -24,8 +23,6 @@ from __future__ import annotations
 import importlib
 
 _EXPORTS = {"SolvedTransport": "sim.render.solved", "QUALITY": "sim.render.light_transport",
-            "ChannelSynthesis": "sim.render.synthesis",
-            "FixtureSynthesis": "sim.render.synthesis",
             "TRANSPORT_METHODS": "sim.render.light_transport",
             "TransportSettings": "sim.render.light_transport",
             "solve_transport": "sim.render.light_transport",

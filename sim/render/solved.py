@@ -14,8 +14,8 @@ gives, with the band weights of :func:`sim.render.bands.spectrum_to_weights`
 - an emitter pixel's ``K_m e sum_l S cmf dl``.
 
 No ray is traced for a new pattern: an image is a few small matrix products
-(:mod:`sim.render.synthesis`: :class:`~sim.render.synthesis.ChannelSynthesis` for one
-pattern everywhere, :class:`~sim.render.synthesis.FixtureSynthesis` for each fixture's own).
+(:mod:`sim.synthesis.channels`: :class:`~sim.synthesis.channels.ChannelSynthesis` for one
+pattern everywhere, :class:`~sim.synthesis.channels.FixtureSynthesis` for each fixture's own).
 
 Images take an ``observer`` (:class:`sim.camera.sensor.Observer`): None is the CIE 1931
 observer (XYZ, Y in cd/m^2); a camera's observer puts its sensitivities where the
@@ -235,12 +235,3 @@ def digest(*parts) -> str:
         h.update(b"|")
     return h.hexdigest()
 
-
-def __getattr__(name: str):
-    """``ChannelSynthesis`` lives in :mod:`sim.render.synthesis` (with FixtureSynthesis);
-    importing it from here keeps working (PEP 562)."""
-    if name in ("ChannelSynthesis", "FixtureSynthesis"):
-        from sim.render import synthesis
-
-        return getattr(synthesis, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -27,7 +27,7 @@ from rig.run.session import start
 from rig.store.store import Store
 from sim.photometry import read_photometry
 from sim.render import solve_transport, transport_settings
-from sim.render.solved import ChannelSynthesis
+from sim.synthesis.channels import ChannelSynthesis
 
 ROOT = Path(__file__).resolve().parents[2]
 DOWNLIGHT = ROOT / "fixtures" / "photometry" / "virtual-lab-downlight.ies"

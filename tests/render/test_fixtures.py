@@ -18,7 +18,7 @@ from sim.render.cache_key import transport_key
 from sim.render.lights import components_of
 from sim.render.radiosity import solve_field, solve_fields
 from sim.render.scene import Emission, PointLuminaire
-from sim.render.synthesis import ChannelSynthesis, FixtureSynthesis
+from sim.synthesis.channels import ChannelSynthesis, FixtureSynthesis
 
 from .scenes import cornell_box, fixture_room
 

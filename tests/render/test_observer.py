@@ -14,7 +14,7 @@ from sim.instruments.channel_model import ChannelModel
 from sim.render import meshing, solve_transport, transport_settings
 from sim.render.camera import PinholeCamera
 from sim.render.scene import Emission, Material, PointLuminaire, Scene
-from sim.render.solved import ChannelSynthesis
+from sim.synthesis.channels import ChannelSynthesis
 
 from .scenes import cornell_box, flat_spectrum
 

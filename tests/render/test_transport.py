@@ -18,7 +18,7 @@ from sim.render import SolvedTransport, solve_transport, transport_settings
 from sim.render.bands import SpectralBands, spectrum_to_weights
 from sim.render.cache_key import transport_key
 from sim.render.scene import Emission, Sensor
-from sim.render.solved import ChannelSynthesis
+from sim.synthesis.channels import ChannelSynthesis
 
 from .scenes import cornell_box, cornell_materials
 

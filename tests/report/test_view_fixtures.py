@@ -171,7 +171,7 @@ def synthesis(room, db, char):
     )
     from rig.config.scenes import load_scene
     from sim.render import transport_settings
-    from sim.render.synthesis import FixtureSynthesis
+    from sim.synthesis.channels import FixtureSynthesis
 
     scene = load_scene(room["scene"])
     found = luminaire_channels_from_store(db, char)

@@ -1,6 +1,6 @@
 """A setting's image from the transport's fragment coefficients: each fixture at its levels.
 
-:class:`~sim.render.synthesis.FixtureSynthesis` forms images of *settings* (each fixture at
+:class:`~sim.synthesis.channels.FixtureSynthesis` forms images of *settings* (each fixture at
 its own levels) here, not from per-(fixture, channel) basis images: those grow with the
 fixtures and with the characterisation's rank (16 fixtures of the synthetic luminaire:
 273 images, 161 MB; a measured characterisation, 51-64 a channel: about 230 a fixture),

@@ -16,7 +16,7 @@ a group per fixture), and share every formula: the per-level weight tables of th
 sensors, the per-channel weight-space SVD of the basis images, the components' fixed
 spectra. So FixtureSynthesis of a transport with one fixture gives ChannelSynthesis's
 sensors and basis bit for bit; its :meth:`FixtureSynthesis.images` are formed from the
-fragments' coefficients instead (:mod:`sim.render.fragment_synthesis`: their cost and
+fragments' coefficients instead (:mod:`sim.synthesis.fragments`: their cost and
 memory grow with neither the fixtures' characterisations' ranks nor their channel images),
 so they differ from ChannelSynthesis's at float32 rounding and the SVDs' truncation.
 """
@@ -361,7 +361,7 @@ class FixtureSynthesis(_Synthesis):
     Per fixture a :class:`ChannelGroup` (its components, its model): its per-level weight
     tables give the sensors. A setting's image (:meth:`images`) is formed from the
     transport's fragment coefficients and each component's colour weights at the setting
-    (:class:`~sim.render.fragment_synthesis.FragmentImages`, made once: the direct light
+    (:class:`~sim.synthesis.fragments.FragmentImages`, made once: the direct light
     exact, the interreflected through an SVD per material). :meth:`image_basis` (the
     per-channel weight-space SVD of :meth:`ChannelSynthesis.image_basis` per fixture,
     basis images of each fixture's light alone, stacked) is still there for callers that
@@ -493,11 +493,11 @@ class FixtureSynthesis(_Synthesis):
 
     def fragment_images(self):
         """``(FragmentImages, members, constant)``: the
-        :class:`~sim.render.fragment_synthesis.FragmentImages` of the ``"channels"``
+        :class:`~sim.synthesis.fragments.FragmentImages` of the ``"channels"``
         components (None without any), their indices, and the (H * W, 3) float32 image of
         the fixed spectra (None when there is none), made once."""
         if self._fragments is None:
-            from sim.render.fragment_synthesis import FragmentImages
+            from sim.synthesis.fragments import FragmentImages
 
             solved = self.solved
             if not solved.has_image:
@@ -513,10 +513,10 @@ class FixtureSynthesis(_Synthesis):
 
     def images(self, setting: Mapping) -> np.ndarray:
         """(N, H, W, 3) float32 images of a setting of N rows, from the fragments'
-        coefficients (:mod:`sim.render.fragment_synthesis`): each component's exact colour
+        coefficients (:mod:`sim.synthesis.fragments`): each component's exact colour
         weights at its fixture's levels, its direct light exact, its interreflected light
         through an SVD per material truncated at
-        :data:`~sim.render.fragment_synthesis.SVD_TOLERANCE` of the largest singular
+        :data:`~sim.synthesis.fragments.SVD_TOLERANCE` of the largest singular
         value. Against :meth:`image_XYZ_exact` (the 1 nm spectra) each pixel is within
         :meth:`image_bound` plus float32 rounding (a few 1e-7 of the pixel); on the
         benchmarks' 16 fixtures about 1e-6 of the image's largest value. Neither its
@@ -534,7 +534,7 @@ class FixtureSynthesis(_Synthesis):
 
     def image_bound(self, setting: Mapping) -> np.ndarray:
         """(N, H, W, 3) the bound of the SVD's truncation on each pixel of :meth:`images`
-        (:meth:`FragmentImages.bound <sim.render.fragment_synthesis.FragmentImages.bound>`)."""
+        (:meth:`FragmentImages.bound <sim.synthesis.fragments.FragmentImages.bound>`)."""
         fragments, members, _ = self.fragment_images()
         levels, rows = self.levels(setting)
         shape = (rows, self.solved.height, self.solved.width, 3)
