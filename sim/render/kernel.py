@@ -63,7 +63,8 @@ def embree_library() -> Path:
 
 
 class Kernel:
-    """The bound kernel: scenes, their queries and the sparse products, on numpy arrays."""
+    """The bound kernel: scenes and their queries, and the binding of the sparse product
+    (:mod:`sim.render.sparse`), on numpy arrays."""
 
     def __init__(self, path: Path, library: Path):
         lib = ctypes.CDLL(str(path))
@@ -127,21 +128,6 @@ class Kernel:
     def csr_dense(self, indptr, indices, data, X, out) -> None:
         self.lib.rig_csr_dense(out.shape[0], indptr.ctypes.data, indices.ctypes.data,
                                data.ctypes.data, X.ctypes.data, X.shape[1], out.ctypes.data)
-
-
-def csr_times_dense(A, X: np.ndarray) -> np.ndarray:
-    """``A @ X`` for a scipy CSR matrix ``A`` and a dense ``X`` (n, k): in the kernel (GIL
-    released, float32 sums in the same order as scipy's) when both are float32 and the
-    kernel is loaded, else scipy's product."""
-    kernel = load_kernel()
-    if kernel is None or A.dtype != np.float32 or X.dtype != np.float32 or X.ndim != 2:
-        return A @ X
-    X = np.ascontiguousarray(X)
-    out = np.empty((A.shape[0], X.shape[1]), np.float32)
-    kernel.csr_dense(np.ascontiguousarray(A.indptr, np.int64),
-                     np.ascontiguousarray(A.indices, np.int32), np.ascontiguousarray(A.data), X,
-                     out)
-    return out
 
 
 def load_kernel() -> Kernel | None:

@@ -35,10 +35,10 @@ import numpy as np
 from scipy import sparse
 
 from sim.render.geometry import Geometry
-from sim.render.kernel import csr_times_dense
 from sim.render.lights import direct_irradiance, quad_samples
 from sim.render.sampling import SampleSets, cosine_hemisphere, frames_f32, stratified
 from sim.render.scene import AreaLuminaire
+from sim.render.sparse import csr_times_dense
 
 
 @dataclass

@@ -21,6 +21,7 @@ from sim.render.geometry import compile_scene
 from sim.render.lights import components_of, direct_irradiance, quad_samples
 from sim.render.raytrace import RayTracer
 from sim.render.sampling import SampleSets, frames_f32, stratified
+from sim.render.sparse import csr_times_dense
 
 from .scenes import cornell_box
 
@@ -155,8 +156,8 @@ def test_sparse_tallies_are_scipy_products():
     rng = np.random.default_rng(6)
     A = sparse.random(700, 900, density=0.03, format="csr", random_state=7, dtype=np.float32)
     X = rng.random((900, 40), dtype=np.float32)
-    np.testing.assert_allclose(K.csr_times_dense(A, X), A @ X, rtol=1e-6)
-    np.testing.assert_array_equal(K.csr_times_dense(A, X.astype(np.float64)),
+    np.testing.assert_allclose(csr_times_dense(A, X), A @ X, rtol=1e-6)
+    np.testing.assert_array_equal(csr_times_dense(A, X.astype(np.float64)),
                                   A @ X.astype(np.float64))  # float64: scipy's own
 
 
