@@ -102,10 +102,12 @@ def _prepare(args, image: bool):
         solved_transport,
         table_notes,
     )
+    from rig.config.meshes import summaries
     from rig.config.scenes import load_scene
     from sim.render import transport_settings
 
-    scene = load_scene(args.scene)
+    with summaries() as mesh_lines:
+        scene = load_scene(args.scene)
     per_luminaire = {}
     if args.db is not None or args.characterization is not None:
         if args.db is None or args.characterization is None:
@@ -162,7 +164,7 @@ def _prepare(args, image: bool):
         light = scene_light(scene, fixture_spectra={
             f: models[f].pattern_spectra(levels)[0] for f, levels in setting.items()})
         light_text = "the fixtures' levels"
-    for line in table_notes(scene, light, light_text):
+    for line in mesh_lines + table_notes(scene, light, light_text):
         print(f"{command}: {line}", file=sys.stderr)
     settings = transport_settings(args.quality, method=args.method, image=image)
     progress = Progress(command)
@@ -337,6 +339,7 @@ def run_render_patterns(args) -> int:
         solved_transport,
         table_notes,
     )
+    from rig.config.meshes import summaries
     from rig.config.scenes import load_scene
     from rig.io.output import prepare_output_dir
     from rig.report.data import resolve_characterization
@@ -367,7 +370,8 @@ def run_render_patterns(args) -> int:
     chosen = select_patterns(table, selection, args.run)
     if not chosen:
         raise InputError(f"--patterns {selection!r}: selects no pattern of run {args.run}")
-    scene = load_scene(args.scene)
+    with summaries() as mesh_lines:
+        scene = load_scene(args.scene)
     if scene.camera is None:
         raise InputError(f"{args.scene}: no [camera]; an image needs one")
     if not scene.uses_channels:
@@ -386,7 +390,8 @@ def run_render_patterns(args) -> int:
                          f"characterised 0..{model.highest_level[col]} of run {char_run}")
     out = prepare_output_dir(args.out)
     full = model.highest_level
-    for line in table_notes(scene, scene_light(scene, model, full), _pattern_text(full)):
+    for line in mesh_lines + table_notes(scene, scene_light(scene, model, full),
+                                         _pattern_text(full)):
         print(f"rig render: {line}", file=sys.stderr)
     settings = transport_settings(args.quality, method=args.method)
     solved, cached = solved_transport(scene, settings, args.cache, not args.no_cache,

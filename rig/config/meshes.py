@@ -1,5 +1,7 @@
-"""A scene's ``shape = "mesh"`` surfaces: OBJ (with its MTL), PLY and glTF 2.0 (``.gltf``,
-``.glb``) files read through trimesh into one :class:`~sim.render.scene.Surface`.
+"""A scene's ``shape = "mesh"`` surfaces: OBJ (with its MTL, read by the project's own
+:mod:`rig.config.obj_reader`), PLY and glTF 2.0 (``.gltf``, ``.glb``, read through trimesh)
+files into one :class:`~sim.render.scene.Surface`, with a report of what was loaded
+(:mod:`rig.config.mesh_report`).
 
 A file names its materials (an OBJ's ``usemtl``, each defined by a ``newmtl`` of its MTL; a
 glTF material's ``name``). ``materials = { FILE_NAME = "scene material", ... }`` maps every
@@ -14,11 +16,14 @@ from __future__ import annotations
 
 import logging
 import re
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from rig.config import mesh_report
+from rig.config.obj_reader import ObjError, read_obj
 from rig.config.toml import TomlSection
 from rig.errors import InputError
 from sim.render import meshing
@@ -28,7 +33,7 @@ log = logging.getLogger(__name__)
 
 MESH_SUFFIXES = (".obj", ".ply", ".gltf", ".glb")
 MESH_KEYS = ("file", "materials", "units", "up", "translate", "scale", "rotate_x_deg",
-             "rotate_y_deg", "rotate_z_deg")
+             "rotate_y_deg", "rotate_z_deg", "allow_degenerate")
 UNITS = {"m": (1, 1), "cm": (1, 100), "mm": (1, 1000), "in": (254, 10000)}
 """Metres per file unit as an exact ratio: ``v * a / b`` turns 760 mm into the same double
 as the text 0.76 (each is the rounding of the exact quotient), so a file drawn in mm is the
@@ -46,12 +51,16 @@ up to rounding, or coincident ones) has no normal; it is dropped, and counted.""
 class MeshFile:
     """A mesh file as drawn: vertices (V, 3) in the file's units and axes, faces (F, 3)
     indices, ``group`` (F,) indices into ``names``, the file's material of each face
-    (``None``: the file gives that face no material name)."""
+    (``None``: the file gives that face no material name); ``polygons`` the count of the
+    file's polygons where its reader knows it, ``notes`` what the reader found suspicious
+    (one line each, for the mesh report)."""
 
     vertices: np.ndarray
     faces: np.ndarray
     group: np.ndarray
     names: tuple[str | None, ...]
+    polygons: int | None = None
+    notes: tuple[str, ...] = ()
 
     def material_names(self) -> list[str]:
         return [n for n in self.names if n is not None]
@@ -70,6 +79,7 @@ def mesh_surface(reader, s: TomlSection, name: str, material: int | None,
     path = (reader.folder / file).resolve()
     units = s.choice("units", tuple(UNITS), default="m")
     up = s.choice("up", tuple(UP_TO_Y), default="y")
+    allow_degenerate = s.boolean("allow_degenerate", default=False)
     drawn = read_mesh_file(path, s, need_names=s.has("materials"))
     face_material = _face_materials(s, path, drawn, material, material_of)
     metres_per, unit = UNITS[units]
@@ -77,8 +87,7 @@ def mesh_surface(reader, s: TomlSection, name: str, material: int | None,
     vertices, faces = welded(vertices, drawn.faces)
     # a face with a repeated corner is no face; a zero-area sliver between distinct corners
     # may still close a solid (a T-junction's filler), so closedness is judged with it
-    repeated = (faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2]) \
-        | (faces[:, 2] == faces[:, 0])
+    repeated = _repeats_a_corner(faces)
     if repeated.all():
         raise _all_degenerate(s, path, len(faces))
     if not np.isscalar(face_material):
@@ -98,12 +107,93 @@ def mesh_surface(reader, s: TomlSection, name: str, material: int | None,
     if sliver.all():
         raise _all_degenerate(s, path, len(faces))
     dropped = int(repeated.sum() + sliver.sum())
+    prefix = f"{s.source}: key {s.dotted('file')!r}: mesh {str(path)!r}"
+    if dropped > mesh_report.DEGENERATE_LIMIT * len(faces) and not allow_degenerate:
+        in_file = int(_repeats_a_corner(drawn.faces).sum())
+        cause = mesh_report.degenerate_cause(
+            in_file, int(repeated.sum()) - in_file, int(sliver.sum()),
+            "rig's OBJ reader" if path.suffix.lower() == ".obj" else "trimesh")
+        raise s.error("file", f"mesh {str(path)!r}: {dropped} of its {len(faces)} triangles "
+                              f"({dropped / len(faces):.1%}) are degenerate (zero area), more "
+                              f"than {mesh_report.DEGENERATE_LIMIT:.0%}: {cause}; set "
+                              "allow_degenerate = true to drop them and render the rest")
     if dropped:
-        log.warning("%s: key %r: mesh %r: dropped %d of its %d triangles as degenerate "
-                    "(zero area)", s.source, s.dotted("file"), str(path), dropped, len(faces))
+        log.warning("%s: dropped %d of its %d triangles as degenerate (zero area)", prefix,
+                    dropped, len(faces))
         surface = Surface(surface.name, surface.triangles[~sliver], surface.material[~sliver],
                           surface.one_sided)
+    group = drawn.group[~repeated][~sliver]
+    _report(prefix, s, drawn, surface, faces[~repeated][~sliver], group, units)
     return surface
+
+
+def _repeats_a_corner(faces: np.ndarray) -> np.ndarray:
+    return (faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2]) \
+        | (faces[:, 2] == faces[:, 0])
+
+
+def _report(prefix: str, s: TomlSection, drawn: MeshFile, surface: Surface,
+            faces: np.ndarray, group: np.ndarray, units: str) -> None:
+    """The mesh report (:mod:`rig.config.mesh_report`): its summary at INFO (shown by ``rig
+    render`` and ``rig illuminance``, see :func:`summaries`), each suspicious finding a
+    WARNING (shown by every command)."""
+    count = np.bincount(group, minlength=len(drawn.names))
+    mapping = s.data.get("materials", {})
+    whole = s.data.get("material")
+    parts = []
+    for i, file_name in enumerate(drawn.names):
+        if not count[i]:
+            continue
+        scene_name = mapping.get(file_name, whole) if mapping else whole
+        shown = f"{scene_name!r}" if file_name is None or not mapping else \
+            f"{file_name!r} -> {scene_name!r}"
+        parts.append((shown, int(count[i])))
+    merged: dict[str, int] = {}
+    for shown, n in parts:  # material alone: every file name is that one material
+        merged[shown] = merged.get(shown, 0) + n
+    materials = ", ".join(f"{shown} ({n})" for shown, n in merged.items())
+    log.info("%s: %s", prefix, mesh_report.summary(surface.triangles, materials,
+                                                   drawn.polygons))
+    findings = list(drawn.notes)
+    twins = mesh_report.duplicate_faces(faces)
+    if twins:
+        findings.append(f"{twins} faces repeat another face's three corners (coplanar twins "
+                        "that fight over one place: a face exported twice?)")
+    same_way = mesh_report.same_way_edges(faces)
+    if same_way:
+        findings.append(f"{same_way} edges are traversed the same way by two faces "
+                        "(inconsistent winding: some faces are turned inside out, so their "
+                        "front faces the wrong way)")
+    low = surface.triangles.reshape(-1, 3).min(axis=0)
+    high = surface.triangles.reshape(-1, 3).max(axis=0)
+    size = mesh_report.extent_note(float((high - low).max()), units, UNITS)
+    if size:
+        findings.append(size)
+    for finding in findings:
+        log.warning("%s: %s", prefix, finding)
+
+
+@contextmanager
+def summaries():
+    """Within it, each mesh's summary line (INFO) is kept, not shown, in the list it yields:
+    ``rig render`` and ``rig illuminance`` print them with their other notes once the
+    command's input is checked. Elsewhere summaries are not shown; warnings always are."""
+    lines: list[str] = []
+
+    def keep(record: logging.LogRecord) -> bool:
+        if record.levelno < logging.WARNING:
+            lines.append(record.getMessage())
+            return False
+        return True
+
+    before = log.level
+    log.setLevel(logging.INFO)
+    log.addFilter(keep)
+    try:
+        yield lines
+    finally:
+        log.removeFilter(keep)
+        log.setLevel(before)
 
 
 def _all_degenerate(s: TomlSection, path: Path, count: int) -> InputError:
@@ -145,11 +235,12 @@ def _face_materials(s: TomlSection, path: Path, drawn: MeshFile, material: int |
 
 
 def read_mesh_file(path: Path, s: TomlSection, need_names: bool = False) -> MeshFile:
-    """A mesh file through trimesh, every geometry of it placed by its node's transform.
+    """A mesh file: an OBJ through :func:`rig.config.obj_reader.read_obj`, a PLY or glTF
+    through trimesh, every geometry of it placed by its node's transform.
 
-    Faces come in the file's order of meshes (an OBJ's: of its ``usemtl`` groups), each in
-    its own order. With ``need_names`` each ``usemtl`` name must be defined in its MTL
-    (trimesh drops the names it cannot define).
+    Faces come in the file's order of meshes (an OBJ's: of its ``usemtl`` names, the faces
+    before any ``usemtl`` first), each in its own order. With ``need_names`` each ``usemtl``
+    name must be defined in its MTL.
     Every failure is one :class:`InputError` naming the scene's key and the file.
     """
     def error(problem: str) -> InputError:
@@ -160,10 +251,8 @@ def read_mesh_file(path: Path, s: TomlSection, need_names: bool = False) -> Mesh
         raise error(": expected an .obj, .ply, .gltf or .glb file")
     if not path.is_file():
         raise error(": no such file")
-    used = ()
     if suffix == ".obj":
-        text = _text(path, error)
-        used = tuple(dict.fromkeys(_obj_lines(text, "usemtl")))
+        return _read_obj(path, _text(path, error), need_names, error)
     import trimesh
 
     try:
@@ -184,20 +273,11 @@ def read_mesh_file(path: Path, s: TomlSection, need_names: bool = False) -> Mesh
             continue  # points and lines light nothing
         material = getattr(getattr(geometry, "visual", None), "material", None)
         vertices = np.asarray(geometry.vertices, dtype=np.float64)
-        finite = np.isfinite(vertices).all(axis=1)
-        if not finite.all():
-            raise error(f" has {int((~finite).sum())} vertices that are not finite numbers "
-                        f"(the first: {vertices[~finite][0].tolist()}); every coordinate must "
-                        "be finite")
+        _check_finite(vertices, error)
         parts.append((getattr(material, "name", None) or None, np.asarray(transform),
                       vertices, faces))
     if not parts:
         raise error(" has no triangles")
-    if used:
-        order = {n: i for i, n in enumerate(used)}
-        parts.sort(key=lambda p: -1 if p[0] is None else order.get(p[0], len(order)))
-        if need_names:
-            _check_obj_materials(path, text, used, {p[0] for p in parts}, error)
     names = tuple(dict.fromkeys(p[0] for p in parts))
     vertices, faces, group, offset = [], [], [], 0
     for material, transform, v, f in parts:
@@ -209,6 +289,52 @@ def read_mesh_file(path: Path, s: TomlSection, need_names: bool = False) -> Mesh
         offset += len(v)
     return MeshFile(np.concatenate(vertices), np.concatenate(faces), np.concatenate(group),
                     names)
+
+
+def _check_finite(vertices: np.ndarray, error) -> None:
+    finite = np.isfinite(vertices).all(axis=1)
+    if not finite.all():
+        raise error(f" has {int((~finite).sum())} vertices that are not finite numbers "
+                    f"(the first: {vertices[~finite][0].tolist()}); every coordinate must "
+                    "be finite")
+
+
+def _read_obj(path: Path, text: str, need_names: bool, error) -> MeshFile:
+    """An OBJ's :class:`MeshFile`: its faces grouped by material (the faces before any
+    ``usemtl`` first, then each name in order of first use), each group in file order."""
+    try:
+        obj = read_obj(text)
+    except ObjError as failure:
+        raise error(f" line {failure.line}: {failure.problem}") from None
+    _check_finite(obj.vertices, error)
+    if not len(obj.faces):
+        raise error(" has no triangles")
+    rank = [-1 if n is None else i for i, n in enumerate(obj.materials)]
+    names = tuple(sorted(obj.materials, key=lambda n: rank[obj.materials.index(n)]))
+    if need_names:
+        _check_obj_materials(path, obj.mtllibs, [n for n in names if n is not None], error)
+    position = np.array([names.index(n) for n in obj.materials], dtype=np.int64)
+    group = position[obj.group]
+    order = np.argsort(group, kind="stable")
+    return MeshFile(obj.vertices, obj.faces[order], group[order], names, obj.polygons,
+                    _obj_notes(obj))
+
+
+def _obj_notes(obj) -> tuple[str, ...]:
+    """The reader's findings about an OBJ, one line each, for the mesh report."""
+    notes = []
+    if obj.not_planar:
+        notes.append(f"{len(obj.not_planar)} polygons are not planar (a corner up to "
+                     f"{obj.largest_departure:.2g} of the polygon's size off its best-fit "
+                     f"plane; the first at line {obj.not_planar[0]}): each is triangulated in "
+                     "that plane")
+    if obj.self_intersecting:
+        notes.append(f"{len(obj.self_intersecting)} polygons cross themselves (the first at "
+                     f"line {obj.self_intersecting[0]}): their triangles overlap or fold")
+    if obj.skipped:
+        notes.append("statements not read (free-form geometry or unknown): " + ", ".join(
+            f"{keyword!r} {count}x from line {first}" for keyword, count, first in obj.skipped))
+    return tuple(notes)
 
 
 def _text(path: Path, error) -> str:
@@ -224,26 +350,33 @@ def _text(path: Path, error) -> str:
 
 
 def _obj_lines(text: str, keyword: str) -> list[str]:
-    """The arguments of every ``keyword`` line of an OBJ or MTL text (a name may hold spaces,
-    as trimesh reads it)."""
+    """The arguments of every ``keyword`` line of an MTL text (a name may hold spaces)."""
     return re.findall(rf"^[ \t]*{keyword}[ \t]+(.+?)[ \t]*\r?$", text, re.MULTILINE)
 
 
-def _check_obj_materials(path: Path, text: str, used, loaded: set, error) -> None:
-    """Every ``usemtl`` name of an OBJ came through with its name, or why not."""
-    lost = [n for n in used if n not in loaded]
-    if not lost:
+def _check_obj_materials(path: Path, mtllibs, used: list[str], error) -> None:
+    """Every ``usemtl`` name of an OBJ is defined by a ``newmtl`` of its MTL files, or why
+    not. An ``mtllib`` argument names one file (a name may hold spaces) or, failing that,
+    several separated by spaces, as the format has it."""
+    if not used:
         return
-    libraries = _obj_lines(text, "mtllib")
-    names = ", ".join(map(repr, lost))
+    names = ", ".join(map(repr, used))
+    libraries = []
+    for argument in mtllibs:
+        libraries += [argument] if (path.parent / argument).is_file() else argument.split()
     if not libraries:
         raise error(f" uses materials {names} (usemtl) but names no MTL file (mtllib)")
+    defined: set[str] = set()
     for library in libraries:
         if not (path.parent / library).is_file():
             raise error(f": its MTL file {library!r} is missing, so its materials {names} "
                         "are not defined")
-    raise error(f": materials {names} are used (usemtl) but not defined (newmtl) in "
-                f"{', '.join(map(repr, libraries))}")
+        text = (path.parent / library).read_bytes().decode("utf-8", errors="replace")
+        defined.update(_obj_lines(text, "newmtl"))
+    lost = [n for n in used if n not in defined]
+    if lost:
+        raise error(f": materials {', '.join(map(repr, lost))} are used (usemtl) but not "
+                    f"defined (newmtl) in {', '.join(map(repr, libraries))}")
 
 
 def _one_line(failure: Exception) -> str:

@@ -282,8 +282,10 @@ def test_degenerate_triangles_are_dropped_and_counted_once(tmp_path, caplog):
     text = (MESHES / "desk.obj").read_text()
     # a repeated corner and three collinear ones: zero area, no normal
     (tmp_path / "meshes" / "slivers.obj").write_text(text + "f 1 1 2\nf 1 2 2\nf 9 10 10\n")
+    # 3 of 63 is more than the 1 % a sound file has: refused unless the scene allows it
     with caplog.at_level(logging.WARNING, logger="rig.config.meshes"):
-        surface = desk(tmp_path, 'file = "meshes/slivers.obj"\nmaterial = "oak"')
+        surface = desk(tmp_path, 'file = "meshes/slivers.obj"\nmaterial = "oak"\n'
+                                 'allow_degenerate = true')
     reference = desk(tmp_path, 'file = "meshes/desk.obj"\nmaterial = "oak"')
     np.testing.assert_array_equal(surface.triangles, reference.triangles)
     assert surface.one_sided
@@ -328,7 +330,8 @@ def test_the_commands_refuse_a_broken_glb_with_status_2(rig, tmp_path):
 
 
 def test_the_commands_print_the_dropped_count_once(rig_process, tmp_path):
-    scene = scene_with(tmp_path, 'file = "meshes/slivers.obj"\nmaterial = "oak"')
+    scene = scene_with(tmp_path, 'file = "meshes/slivers.obj"\nmaterial = "oak"\n'
+                                 'allow_degenerate = true')
     text = (MESHES / "desk.obj").read_text()
     (tmp_path / "meshes" / "slivers.obj").write_text(text + "f 1 1 2\n")
     status, out, err = rig_process("illuminance", scene, "--quality", "draft", "--no-cache",

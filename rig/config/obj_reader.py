@@ -1,0 +1,373 @@
+"""Wavefront OBJ text read into triangle arrays: the project's own reader, so that a file
+means what the OBJ format says it means, whatever wrote it.
+
+What it takes (the format as Wavefront's appendix B1 of the Advanced Visualizer manual
+defines it, and as exporters write it):
+
+- fields separated by any whitespace (spaces or tabs, any number of them), CRLF or LF line
+  ends, ``#`` comments, a ``\\`` at a line's end continuing it on the next line;
+- ``v x y z [w]`` (a trailing w or vertex colour is ignored), ``vt``, ``vn``: each counted
+  on its own, so a relative (negative) index ``-1`` is the last of *its* kind read so far
+  (the format's definition), not the file's last;
+- ``f`` corners as ``v``, ``v/vt``, ``v//vn`` or ``v/vt/vn``; polygons of any size are
+  triangulated by ear clipping in their best-fit plane (concave ones too); a polygon whose
+  corners leave that plane, or whose edges cross, is triangulated all the same and counted
+  (:attr:`ObjMesh.not_planar`, :attr:`ObjMesh.self_intersecting`) for the mesh report;
+- ``usemtl`` (the material of the faces that follow, kept across ``o`` and ``g``), ``mtllib``;
+  ``o``, ``g``, ``s``, ``l``, ``p`` and display attributes read and set aside; free-form
+  geometry (``curv``, ``surf``, ...) and unknown statements skipped and counted.
+
+Every mistake is an :class:`ObjError` naming the line and what was expected. Text in, arrays
+out: no file system, no scene; ``rig/config/meshes.py`` reads the file and its MTL.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+PLANAR_TOLERANCE = 1e-4
+"""A polygon is planar when no corner is further than this fraction of the polygon's size
+(its longest diagonal) from its best-fit plane; CAD exports round to ~1e-7 of the model."""
+SET_ASIDE = frozenset({"o", "g", "s", "mg", "l", "p", "vp", "lod", "bevel", "c_interp",
+                       "d_interp", "usemap", "maplib", "shadow_obj", "trace_obj", "ctech",
+                       "stech"})
+"""Statements that carry no surface geometry (grouping, smoothing, lines, points, display
+attributes): read past without a note."""
+FREE_FORM = frozenset({"cstype", "deg", "bmat", "step", "curv", "curv2", "surf", "parm",
+                       "trim", "hole", "scrv", "sp", "end", "con", "call", "csh"})
+"""Free-form curves and surfaces (and the statements that call other files): not read;
+counted, so the mesh report can say what was skipped."""
+
+
+class ObjError(ValueError):
+    """A line of an OBJ text that cannot be read: ``line`` (1-based, the first physical line
+    of a continued one) and ``problem`` (what was found, what was expected)."""
+
+    def __init__(self, line: int, problem: str) -> None:
+        super().__init__(f"line {line}: {problem}")
+        self.line = line
+        self.problem = problem
+
+
+@dataclass(frozen=True)
+class ObjMesh:
+    """An OBJ's surface geometry as drawn.
+
+    ``vertices`` (V, 3) float, every ``v`` of the file in its order and units; ``faces``
+    (F, 3) int indices into them, the triangles of each polygon in the file's order, each
+    wound as its polygon; ``group`` (F,) int indices into ``materials``, the ``usemtl`` name of
+    each triangle in order of first use (``None``: faces before any ``usemtl``); ``polygons``
+    the count of ``f`` statements; ``mtllibs`` the argument text of each ``mtllib``;
+    ``not_planar`` and ``self_intersecting`` the line numbers of such polygons, and
+    ``largest_departure`` the largest corner distance from a polygon's plane over its size;
+    ``skipped`` statement keyword -> (count, first line) of what was not read.
+    """
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    group: np.ndarray
+    materials: tuple[str | None, ...]
+    polygons: int
+    mtllibs: tuple[str, ...]
+    not_planar: tuple[int, ...] = ()
+    self_intersecting: tuple[int, ...] = ()
+    largest_departure: float = 0.0
+    skipped: tuple[tuple[str, int, int], ...] = ()
+
+
+def logical_lines(text: str):
+    """(line number, text) of each statement: CRLF, CR and LF ends alike, comments cut, a
+    trailing backslash joining the next physical line (numbered by its first)."""
+    if text.startswith("\ufeff"):  # a byte-order mark some Windows exporters write
+        text = text[1:]
+    physical = text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
+    i = 0
+    while i < len(physical):
+        number, line = i + 1, physical[i]
+        i += 1
+        if line.lstrip().startswith("#"):
+            continue
+        while line.rstrip().endswith("\\"):
+            line = line.rstrip()[:-1] + " "
+            if i < len(physical):
+                line += physical[i]
+                i += 1
+        cut = line.find("#")
+        if cut >= 0:
+            line = line[:cut]
+        if line.strip():
+            yield number, line
+
+
+def _numbers(fields: list[str], line: int, keyword: str, least: int, most: int,
+             what: str) -> list[float]:
+    if not least <= len(fields) <= most:
+        count = f"{least}" if least == most else f"{least} to {most}"
+        raise ObjError(line, f"'{keyword}' needs {count} numbers ({what}), got {len(fields)}")
+    values = []
+    for field in fields:
+        try:
+            if "_" in field:  # Python's float() takes 1_000; the format does not
+                raise ValueError
+            values.append(float(field))
+        except ValueError:
+            hint = " (a decimal comma? OBJ numbers use a point)" if "," in field else ""
+            raise ObjError(line, f"'{keyword}': expected a number, got {field!r}{hint}") \
+                from None
+    return values
+
+
+def _index(word: str, count: int, line: int, kind: str, forward: list) -> int:
+    """The 0-based index of a face corner's ``word`` among ``count`` elements of ``kind``
+    read so far; a positive index past them is kept in ``forward`` to check at the end."""
+    try:
+        if "_" in word:
+            raise ValueError
+        i = int(word)
+    except ValueError:
+        raise ObjError(line, f"'f': expected a {kind} index (an integer such as 3 or -1), "
+                             f"got {word!r}") from None
+    if i > 0:
+        if i > count:
+            forward.append((line, i))
+        return i - 1
+    if i == 0:
+        raise ObjError(line, f"'f': {kind} index 0: OBJ indices start at 1 (or -1 for the "
+                             f"last {kind} read)")
+    if -i > count:
+        raise ObjError(line, f"'f': {kind} index {i} is out of range: {count} {kind}s read so "
+                             f"far (relative indices -1..-{count})" if count else
+                       f"'f': {kind} index {i} is out of range: no {kind} read so far")
+    return count + i
+
+
+def read_obj(text: str) -> ObjMesh:
+    """The :class:`ObjMesh` of an OBJ ``text``; an :class:`ObjError` for a line it cannot read.
+
+    >>> read_obj("v 0 0 0\\nv\\t1 0 0\\nv 1 1 0\\nv 0 1 0\\nf -4 -3 -2 -1\\n").faces.tolist()
+    [[0, 1, 2], [0, 2, 3]]
+    """
+    coordinates: list[float] = []
+    counts = {"vertex": 0, "texture coordinate": 0, "normal": 0}
+    forward = {kind: [] for kind in counts}
+    polygons: list[list[int]] = []
+    polygon_lines: list[int] = []
+    polygon_material: list[int] = []
+    materials: dict[str | None, int] = {}
+    current: str | None = None
+    mtllibs: list[str] = []
+    skipped: dict[str, list[int]] = {}
+    for number, line in logical_lines(text):
+        fields = line.split()
+        keyword = fields[0]
+        if keyword == "v":
+            coordinates += _numbers(fields[1:], number, "v", 3, 7, "x y z, and w or a colour")[:3]
+            counts["vertex"] += 1
+        elif keyword == "f" or keyword == "fo":
+            polygons.append(_face(fields[1:], number, counts, forward))
+            polygon_lines.append(number)
+            polygon_material.append(materials.setdefault(current, len(materials)))
+        elif keyword == "vt":
+            _numbers(fields[1:], number, "vt", 1, 3, "u, v, w")
+            counts["texture coordinate"] += 1
+        elif keyword == "vn":
+            _numbers(fields[1:], number, "vn", 3, 3, "x y z")
+            counts["normal"] += 1
+        elif keyword == "usemtl":
+            if len(fields) < 2:
+                raise ObjError(number, "'usemtl' needs a material name")
+            current = line.split(None, 1)[1].strip()  # a name may hold spaces
+        elif keyword == "mtllib":
+            if len(fields) < 2:
+                raise ObjError(number, "'mtllib' needs a file name")
+            mtllibs.append(line.split(None, 1)[1].strip())
+        elif keyword not in SET_ASIDE:
+            skipped.setdefault(keyword, []).append(number)
+    for kind, pending in forward.items():
+        for line, i in pending:
+            if i > counts[kind]:
+                raise ObjError(line, f"'f': {kind} index {i} is out of range: the file has "
+                                     f"{counts[kind]} {kind}s")
+    vertices = np.array(coordinates, dtype=np.float64).reshape(-1, 3)
+    faces, owner, not_planar, crossing, departure = triangulate(vertices, polygons)
+    lines = np.array(polygon_lines, dtype=np.int64)
+    group = np.array(polygon_material + [0], dtype=np.int64)[owner]
+    return ObjMesh(vertices, faces, group, tuple(materials), len(polygons), tuple(mtllibs),
+                   tuple(lines[not_planar].tolist()), tuple(lines[crossing].tolist()),
+                   departure, tuple((k, len(v), v[0]) for k, v in skipped.items()))
+
+
+def _face(corners: list[str], line: int, counts: dict, forward: dict) -> list[int]:
+    """The 0-based vertex indices of an ``f`` statement's corners (texture and normal
+    indices checked, then set aside), a corner repeated in a row counted once."""
+    if len(corners) < 3:
+        raise ObjError(line, f"'f' needs at least 3 corners (v, v/vt, v//vn or v/vt/vn), got "
+                             f"{len(corners)}")
+    indices = []
+    for corner in corners:
+        parts = corner.split("/")
+        if len(parts) > 3 or not parts[0]:
+            raise ObjError(line, f"'f': expected a corner v, v/vt, v//vn or v/vt/vn, got "
+                                 f"{corner!r}")
+        v = _index(parts[0], counts["vertex"], line, "vertex", forward["vertex"])
+        if len(parts) > 1 and parts[1]:
+            _index(parts[1], counts["texture coordinate"], line, "texture coordinate",
+                   forward["texture coordinate"])
+        if len(parts) > 2 and parts[2]:
+            _index(parts[2], counts["normal"], line, "normal", forward["normal"])
+        if not indices or indices[-1] != v:
+            indices.append(v)
+    if len(indices) > 1 and indices[0] == indices[-1]:
+        indices.pop()  # a polygon closed by repeating its first corner
+    while len(indices) < 3:  # a face of one or two distinct corners: a degenerate triangle
+        indices.append(indices[-1])
+    return indices
+
+
+def triangulate(vertices: np.ndarray, polygons: list[list[int]]):
+    """Triangles of ``polygons`` (lists of indices into ``vertices`` (V, 3)).
+
+    Returns (faces (F, 3) int, owner (F,) int: each triangle's polygon, not_planar and
+    self_intersecting (P,) bool, the largest departure from planarity over polygon size).
+    Triangles stay in polygon order; a polygon's triangles keep its winding, and a convex
+    polygon is the fan from its first corner.
+    """
+    sizes = np.array([len(p) for p in polygons], dtype=np.int64)
+    count = sizes - 2
+    start = np.concatenate([[0], np.cumsum(count)[:-1]]) if len(polygons) else count
+    faces = np.zeros((int(count.sum()), 3), dtype=np.int64)
+    owner = np.repeat(np.arange(len(polygons)), count)
+    not_planar = np.zeros(len(polygons), dtype=bool)
+    crossing = np.zeros(len(polygons), dtype=bool)
+    departure = 0.0
+    for n in np.unique(sizes):
+        which = np.flatnonzero(sizes == n)
+        corners = np.array([polygons[k] for k in which], dtype=np.int64)
+        if n == 3:
+            faces[start[which]] = corners
+            continue
+        if n == 4:
+            tris, flat, crossed, worst = _quads(vertices, corners)
+            faces[start[which]], faces[start[which] + 1] = tris[:, 0], tris[:, 1]
+        else:
+            flat, crossed = np.ones(len(which), dtype=bool), np.zeros(len(which), dtype=bool)
+            worst = np.zeros(len(which))
+            for row, k in enumerate(which):
+                local, flat[row], crossed[row], worst[row] = _polygon(vertices[corners[row]])
+                faces[start[k]:start[k] + n - 2] = corners[row][local]
+        not_planar[which], crossing[which] = ~flat, crossed
+        departure = max(departure, float(worst.max(initial=0.0)))
+    return faces, owner, not_planar, crossing, departure
+
+
+def _quads(vertices: np.ndarray, corners: np.ndarray):
+    """Quads (Q, 4) split along the diagonal that lies inside them: 0-2 (the fan) unless its
+    two triangles face opposite ways (corner 1 or 3 is reflex), else 1-3.
+
+    Returns (triangles (Q, 2, 3), planar (Q,), self-intersecting (Q,), departure (Q,)): a
+    crossed (bow-tie) quad has no inside diagonal (both splits fold), and gets the fan."""
+    p = vertices[corners]
+
+    def normal(a, b, c):
+        return np.cross(p[:, b] - p[:, a], p[:, c] - p[:, a])
+
+    def agree(first, second):  # > 0: the two triangles face the same way
+        return np.einsum("ij,ij->i", first, second)
+
+    n012, n023, n123, n130 = normal(0, 1, 2), normal(0, 2, 3), normal(1, 2, 3), normal(1, 3, 0)
+    fan, other = agree(n012, n023), agree(n123, n130)
+    size2 = np.maximum(np.einsum("ij,ij->i", p[:, 2] - p[:, 0], p[:, 2] - p[:, 0]),
+                       np.einsum("ij,ij->i", p[:, 3] - p[:, 1], p[:, 3] - p[:, 1]))
+    tiny = 1e-24 * size2 ** 2  # a product of two doubled areas, negligible for the quad's size
+    use_other = (fan <= tiny) & (other > tiny)
+    c = corners
+    triangles = np.where(use_other[:, None, None],
+                         np.stack([c[:, [1, 2, 3]], c[:, [0, 1, 3]]], axis=1),
+                         np.stack([c[:, [0, 1, 2]], c[:, [0, 2, 3]]], axis=1))
+    crossed = (fan < -tiny) & (other < -tiny)
+    newell = np.cross(p[:, 2] - p[:, 0], p[:, 3] - p[:, 1])  # Newell's normal, for 4 corners
+    length = np.linalg.norm(newell, axis=1)
+    unit = newell / np.where(length > 0, length, 1.0)[:, None]
+    height = np.abs(np.einsum("ijk,ik->ij", p - p.mean(axis=1)[:, None], unit)).max(axis=1)
+    worst = np.where((length > 0) & (size2 > 0), height / np.sqrt(np.where(size2 > 0, size2, 1)),
+                     0.0)
+    return triangles, worst <= PLANAR_TOLERANCE, crossed, worst
+
+
+def _polygon(points: np.ndarray):
+    """One polygon's corners (n, 3) triangulated by ear clipping in its best-fit plane.
+
+    Returns (triangles (n-2, 3) local indices, planar, self-intersecting, departure)."""
+    n = len(points)
+    normal = np.cross(points, np.roll(points, -1, axis=0)).sum(axis=0)  # Newell's
+    length = float(np.linalg.norm(normal))
+    centre = points.mean(axis=0)
+    size = float(np.max(np.linalg.norm(points[:, None] - points[None], axis=2)))
+    if length == 0.0 or size == 0.0:  # no area: the fan, whose triangles are degenerate
+        return np.array([[0, i, i + 1] for i in range(1, n - 1)]), True, False, 0.0
+    unit = normal / length
+    worst = float(np.abs((points - centre) @ unit).max()) / size
+    axis = np.eye(3)[int(np.argmin(np.abs(unit)))]
+    u = np.cross(unit, axis)
+    u /= np.linalg.norm(u)
+    v = np.cross(unit, u)  # (u, v, normal) right-handed: the polygon runs counter-clockwise
+    flat = np.stack([(points - centre) @ u, (points - centre) @ v], axis=1) / size
+    return _ear_clip(flat), worst <= PLANAR_TOLERANCE, _crosses_itself(flat), worst
+
+
+def _cross2(o, a, b):
+    return (a[..., 0] - o[..., 0]) * (b[..., 1] - o[..., 1]) \
+        - (a[..., 1] - o[..., 1]) * (b[..., 0] - o[..., 0])
+
+
+def _ear_clip(p: np.ndarray) -> np.ndarray:
+    """Triangles (n-2, 3) of a counter-clockwise polygon ``p`` (n, 2), size ~1.
+
+    An ear is a convex corner whose triangle holds no other remaining corner (on its edges
+    counts as inside); each pass takes the first from the start, so a convex polygon is the
+    fan from corner 0. Without an ear (a polygon that crosses itself) the most convex
+    corner is cut, so every polygon still gives n-2 triangles."""
+    eps = 1e-12
+    remaining = list(range(len(p)))
+    triangles = []
+    while len(remaining) > 3:
+        m = len(remaining)
+        ring = np.array(remaining)
+        prev, ear, nxt = ring, np.roll(ring, -1), np.roll(ring, -2)
+        turn = _cross2(p[prev], p[ear], p[nxt])
+        chosen = None
+        for k in np.flatnonzero(turn > eps):
+            a, b, c = p[prev[k]], p[ear[k]], p[nxt[k]]
+            others = ring[(np.arange(m) != k) & (np.arange(m) != (k + 1) % m)
+                          & (np.arange(m) != (k + 2) % m)]
+            q = p[others]
+            # a corner at the same place as one of the ear's (a bridge to a hole) is not in it
+            q = q[~(np.all(q == a, axis=1) | np.all(q == b, axis=1) | np.all(q == c, axis=1))]
+            inside = (_cross2(a, b, q) >= -eps) & (_cross2(b, c, q) >= -eps) \
+                & (_cross2(c, a, q) >= -eps)
+            if not inside.any():
+                chosen = int(k)
+                break
+        if chosen is None:
+            chosen = int(np.argmax(turn))
+        triangles.append((prev[chosen], ear[chosen], nxt[chosen]))
+        remaining.pop((chosen + 1) % m)
+    triangles.append(tuple(remaining))
+    return np.array(triangles, dtype=np.int64)
+
+
+def _crosses_itself(p: np.ndarray) -> bool:
+    """Whether two edges of the closed polygon ``p`` (n, 2) that share no corner cross."""
+    n = len(p)
+    a, b = p, np.roll(p, -1, axis=0)
+    i, j = np.triu_indices(n, 2)
+    keep = ~((i == 0) & (j == n - 1))
+    i, j = i[keep], j[keep]
+    eps = 1e-12
+    d1, d2 = _cross2(a[i], b[i], a[j]), _cross2(a[i], b[i], b[j])
+    d3, d4 = _cross2(a[j], b[j], a[i]), _cross2(a[j], b[j], b[i])
+    apart_i = ((d1 > eps) & (d2 < -eps)) | ((d1 < -eps) & (d2 > eps))  # j's ends either side
+    apart_j = ((d3 > eps) & (d4 < -eps)) | ((d3 < -eps) & (d4 > eps))
+    return bool((apart_i & apart_j).any())
