@@ -41,6 +41,10 @@ FREE_FORM = frozenset({"cstype", "deg", "bmat", "step", "curv", "curv2", "surf",
 counted, so the mesh report can say what was skipped."""
 
 
+PLURAL = {"vertex": "vertices", "texture coordinate": "texture coordinates",
+          "normal": "normals"}
+
+
 class ObjError(ValueError):
     """A line of an OBJ text that cannot be read: ``line`` (1-based, the first physical line
     of a continued one) and ``problem`` (what was found, what was expected)."""
@@ -137,8 +141,8 @@ def _index(word: str, count: int, line: int, kind: str, forward: list) -> int:
         raise ObjError(line, f"'f': {kind} index 0: OBJ indices start at 1 (or -1 for the "
                              f"last {kind} read)")
     if -i > count:
-        raise ObjError(line, f"'f': {kind} index {i} is out of range: {count} {kind}s read so "
-                             f"far (relative indices -1..-{count})" if count else
+        raise ObjError(line, f"'f': {kind} index {i} is out of range: {count} {PLURAL[kind]} "
+                             f"read so far (relative indices -1..-{count})" if count else
                        f"'f': {kind} index {i} is out of range: no {kind} read so far")
     return count + i
 
@@ -189,7 +193,7 @@ def read_obj(text: str) -> ObjMesh:
         for line, i in pending:
             if i > counts[kind]:
                 raise ObjError(line, f"'f': {kind} index {i} is out of range: the file has "
-                                     f"{counts[kind]} {kind}s")
+                                     f"{counts[kind]} {PLURAL[kind]}")
     vertices = np.array(coordinates, dtype=np.float64).reshape(-1, 3)
     faces, owner, not_planar, crossing, departure = triangulate(vertices, polygons)
     lines = np.array(polygon_lines, dtype=np.int64)
