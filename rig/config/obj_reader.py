@@ -209,6 +209,15 @@ def _face(corners: list[str], line: int, counts: dict, forward: dict) -> list[in
     if len(corners) < 3:
         raise ObjError(line, f"'f' needs at least 3 corners (v, v/vt, v//vn or v/vt/vn), got "
                              f"{len(corners)}")
+    count = counts["vertex"]
+    try:  # the common case first: plain indices of vertices read so far
+        plain = [int(c) for c in corners if "/" not in c and "_" not in c]
+    except ValueError:
+        plain = []
+    if len(plain) == len(corners) and min(plain) > 0 and max(plain) <= count:
+        if len(plain) == 3 and plain[0] != plain[1] != plain[2] != plain[0]:
+            return [plain[0] - 1, plain[1] - 1, plain[2] - 1]
+        return _polygon_of([i - 1 for i in plain])
     indices = []
     for corner in corners:
         parts = corner.split("/")
@@ -221,6 +230,16 @@ def _face(corners: list[str], line: int, counts: dict, forward: dict) -> list[in
                    forward["texture coordinate"])
         if len(parts) > 2 and parts[2]:
             _index(parts[2], counts["normal"], line, "normal", forward["normal"])
+        indices.append(v)
+    return _polygon_of(indices)
+
+
+def _polygon_of(corners: list[int]) -> list[int]:
+    """A face's corners, one repeated in a row counted once (and a closing repeat of the
+    first dropped); a face of fewer than 3 distinct corners padded to a degenerate
+    triangle, which the loader counts."""
+    indices = []
+    for v in corners:
         if not indices or indices[-1] != v:
             indices.append(v)
     if len(indices) > 1 and indices[0] == indices[-1]:
@@ -256,9 +275,13 @@ def triangulate(vertices: np.ndarray, polygons: list[list[int]]):
             tris, flat, crossed, worst = _quads(vertices, corners)
             faces[start[which]], faces[start[which] + 1] = tris[:, 0], tris[:, 1]
         else:
-            flat, crossed = np.ones(len(which), dtype=bool), np.zeros(len(which), dtype=bool)
-            worst = np.zeros(len(which))
-            for row, k in enumerate(which):
+            convex, flat, worst = _convex(vertices[corners])
+            crossed = np.zeros(len(which), dtype=bool)
+            fan_of = np.array([[0, i, i + 1] for i in range(1, n - 1)])
+            faces[start[which[convex]][:, None] + np.arange(n - 2)] = \
+                corners[convex][:, fan_of]
+            for row in np.flatnonzero(~convex):
+                k = which[row]
                 local, flat[row], crossed[row], worst[row] = _polygon(vertices[corners[row]])
                 faces[start[k]:start[k] + n - 2] = corners[row][local]
         not_planar[which], crossing[which] = ~flat, crossed
@@ -298,6 +321,26 @@ def _quads(vertices: np.ndarray, corners: np.ndarray):
     worst = np.where((length > 0) & (size2 > 0), height / np.sqrt(np.where(size2 > 0, size2, 1)),
                      0.0)
     return triangles, worst <= PLANAR_TOLERANCE, crossed, worst
+
+
+def _convex(points: np.ndarray):
+    """Of polygons (P, n, 3): which are convex (each corner turns the same way about the
+    Newell normal, the turns summing to one full turn: a pentagram turns twice), which are
+    planar, and each one's departure from its plane over its size."""
+    normal = np.cross(points, np.roll(points, -1, axis=1)).sum(axis=1)
+    length = np.linalg.norm(normal, axis=1)
+    unit = normal / np.where(length > 0, length, 1.0)[:, None]
+    edge = np.roll(points, -1, axis=1) - points
+    before = np.roll(edge, 1, axis=1)
+    turn = np.arctan2(np.einsum("pij,pj->pi", np.cross(before, edge), unit),
+                      np.einsum("pij,pij->pi", before, edge))
+    convex = (length > 0) & (turn > 1e-9).all(axis=1) \
+        & (np.abs(turn.sum(axis=1) - 2 * np.pi) < 1e-6)
+    size = np.linalg.norm(points[:, :, None] - points[:, None], axis=3).max(axis=(1, 2))
+    height = np.abs(np.einsum("pij,pj->pi", points - points.mean(axis=1)[:, None], unit)).max(
+        axis=1)
+    worst = np.where((length > 0) & (size > 0), height / np.where(size > 0, size, 1.0), 0.0)
+    return convex, worst <= PLANAR_TOLERANCE, worst
 
 
 def _polygon(points: np.ndarray):

@@ -174,6 +174,15 @@ def test_star_polygons_of_any_size_keep_area_and_winding():
         assert (normals(mesh) @ rotation[:, 2] > 0).all(), n
 
 
+@pytest.mark.parametrize("n", [5, 6, 12, 64])
+def test_a_convex_polygon_is_the_fan_from_its_first_corner(n):
+    angle = np.arange(n) * 2 * np.pi / n
+    mesh = read_obj(obj_of(np.stack([np.cos(angle), np.sin(angle), np.ones(n)], axis=1),
+                           range(1, n + 1)))
+    assert mesh.faces.tolist() == [[0, i, i + 1] for i in range(1, n - 1)]
+    assert areas(mesh).sum() == pytest.approx(n / 2 * np.sin(2 * np.pi / n), rel=1e-12)
+
+
 def test_a_non_planar_or_crossed_polygon_is_reported_with_its_line():
     twisted = obj_of([(0, 0, 0), (1, 0, 0), (1, 1, 0.2), (0, 1, 0)], [1, 2, 3, 4])
     mesh = read_obj(twisted)
