@@ -6,7 +6,9 @@ read them. Units: metres, spectra on :data:`sim.colour.grid.CANONICAL_GRID`.
 
 Conventions:
 
-- materials are Lambertian and two-sided; ``reflectance`` is (W,) in 0..1;
+- materials are two-sided and Lambertian unless their ``model`` says otherwise
+  (:data:`MATERIAL_MODELS`, the BSDFs of :mod:`sim.render.bsdf`); ``reflectance``
+  is (W,) in 0..1;
   a material (or an emission) read from a scene's table also keeps that
   :class:`~sim.colour.tables.SpectralTable` (its points and the rule that
   joined them), so the rule can be reported and enters the transport key;
@@ -75,29 +77,123 @@ def _unit(value, name: str) -> np.ndarray:
     return vector / length
 
 
+MATERIAL_MODELS = ("diffuse", "plastic", "conductor", "mirror", "glass")
+"""The reflection models a material may be, each as Mitsuba 3 defines it (see
+:mod:`sim.render.bsdf`)."""
+
+MODEL_PARAMETERS = {
+    "diffuse": ("reflectance",),
+    "plastic": ("reflectance", "roughness", "ior"),
+    "conductor": ("roughness", "metal", "eta", "k"),
+    "mirror": ("reflectance",),
+    "glass": ("ior", "thin"),
+}
+"""Which of a material's parameters each model reads; giving any other is an error."""
+
+IOR_RANGE = (1.0, 4.0)
+"""Allowed interior indices (exclusive of 1: an index of 1 is no interface)."""
+
+
 @dataclass(frozen=True)
 class Material:
-    """A Lambertian two-sided material; ``reflectance`` (W,) in 0..1 on the canonical grid;
-    ``table``: the scene's table it was joined from, if any."""
+    """A two-sided material; ``reflectance`` (W,) in 0..1 on the canonical grid is the
+    diffuse rho (``diffuse``), the diffuse base under the coating (``plastic``) or the
+    mirror's reflectance (``mirror``), and all ones (unused) for ``conductor`` and ``glass``;
+    ``table``: the scene's table it was joined from, if any.
+
+    ``roughness`` is the GGX alpha of ``plastic`` and ``conductor`` (0 = smooth, at most 1);
+    ``ior`` the interior index of ``plastic`` and ``glass`` (the exterior is 1);
+    ``eta``, ``k`` (W,) the conductor's complex index, from the named ``metal`` (one of
+    :data:`sim.render.metals.METALS`) when not given; ``thin``: a glass pane.
+    """
 
     name: str
-    reflectance: np.ndarray
+    reflectance: np.ndarray = 1.0
     table: SpectralTable | None = None
+    model: str = "diffuse"
+    roughness: float = 0.0
+    ior: float = 1.5
+    eta: np.ndarray | None = None
+    k: np.ndarray | None = None
+    metal: str | None = None
+    thin: bool = False
 
     def __post_init__(self):
+        where = f"material {self.name!r}"
+        if self.model not in MATERIAL_MODELS:
+            raise SceneError(f"{where}: model {self.model!r}; allowed are "
+                             f"{', '.join(MATERIAL_MODELS)}")
         rho = np.asarray(self.reflectance, dtype=np.float64)
         if rho.ndim == 0:
             rho = np.full(CANONICAL_GRID.size, float(rho))
         if rho.shape != (CANONICAL_GRID.size,):
-            raise SceneError(f"material {self.name!r}: reflectance of shape {rho.shape}, "
+            raise SceneError(f"{where}: reflectance of shape {rho.shape}, "
                              f"expected ({CANONICAL_GRID.size},) on 380-780 nm at 1 nm")
         if not np.all(np.isfinite(rho)) or rho.min() < 0 or rho.max() > 1:
             bad = int(np.flatnonzero(~((rho >= 0) & (rho <= 1)))[0])
             raise SceneError(
-                f"material {self.name!r}: reflectance {rho[bad]} at "
+                f"{where}: reflectance {rho[bad]} at "
                 f"{CANONICAL_GRID.wavelengths_nm[bad]:g} nm; allowed are values in 0..1")
+        reads = MODEL_PARAMETERS[self.model]
+        given = {"reflectance": not np.all(rho == 1.0) or self.table is not None,
+                 "roughness": self.roughness != 0.0, "ior": self.ior != 1.5,
+                 "metal": self.metal is not None, "eta": self.eta is not None,
+                 "k": self.k is not None, "thin": bool(self.thin)}
+        for key, is_given in given.items():
+            if is_given and key not in reads:
+                raise SceneError(f"{where}: {key} does not apply to a {self.model} material; "
+                                 f"a {self.model} reads {', '.join(reads)}")
+        roughness = float(self.roughness)
+        if not 0.0 <= roughness <= 1.0:
+            raise SceneError(f"{where}: roughness {self.roughness!r}; allowed is a GGX alpha "
+                             "in 0..1 (0 = smooth)")
+        ior = float(self.ior)
+        if not IOR_RANGE[0] < ior <= IOR_RANGE[1]:
+            raise SceneError(f"{where}: ior {self.ior!r}; allowed is an index > "
+                             f"{IOR_RANGE[0]:g} and <= {IOR_RANGE[1]:g}")
+        eta, k = self._conductor_index(where)
         rho.setflags(write=False)
         object.__setattr__(self, "reflectance", rho)
+        object.__setattr__(self, "roughness", roughness)
+        object.__setattr__(self, "ior", ior)
+        object.__setattr__(self, "eta", eta)
+        object.__setattr__(self, "k", k)
+        object.__setattr__(self, "thin", bool(self.thin))
+
+    def _conductor_index(self, where: str):
+        if self.model != "conductor":
+            return None, None
+        if (self.eta is None) != (self.k is None):
+            raise SceneError(f"{where}: a conductor needs both eta and k, or neither and a "
+                             "named metal")
+        if self.eta is None:
+            if self.metal is None:
+                from sim.render.metals import METALS
+                raise SceneError(f"{where}: a conductor needs a metal (one of "
+                                 f"{', '.join(METALS)}) or eta and k")
+            from sim.render.metals import metal_eta_k
+            return metal_eta_k(self.metal)
+        arrays = []
+        for key, value, low in (("eta", self.eta, 0.0), ("k", self.k, 0.0)):
+            array = np.asarray(value, dtype=np.float64)
+            if array.ndim == 0:
+                array = np.full(CANONICAL_GRID.size, float(array))
+            if array.shape != (CANONICAL_GRID.size,):
+                raise SceneError(f"{where}: {key} of shape {array.shape}, expected "
+                                 f"({CANONICAL_GRID.size},) on 380-780 nm at 1 nm")
+            if not np.all(np.isfinite(array)) or (key == "eta" and array.min() <= low) \
+                    or array.min() < low:
+                allowed = "values > 0" if key == "eta" else "values >= 0"
+                raise SceneError(f"{where}: {key} has a value outside the allowed range; "
+                                 f"allowed are {allowed}")
+            array = array.copy()
+            array.setflags(write=False)
+            arrays.append(array)
+        return tuple(arrays)
+
+    @property
+    def is_diffuse(self) -> bool:
+        return self.model == "diffuse"
 
 
 @dataclass(frozen=True)
