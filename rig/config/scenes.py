@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from rig.config.materials import read_material
 from rig.config.meshes import MESH_KEYS, mesh_surface
 from rig.config.toml import TomlSection, read_toml
 from rig.errors import InputError
@@ -34,7 +35,6 @@ from sim.render.scene import (
     SCALE_KINDS,
     AreaLuminaire,
     Emission,
-    Material,
     PinholeCamera,
     PointLuminaire,
     Scene,
@@ -222,10 +222,8 @@ def load_scene(path: str | Path) -> Scene:
     materials, index = [], {}
     for material_name in materials_section.data:
         m = materials_section.table(material_name)
-        m.only(("reflectance", INTERPOLATION_KEY))
-        rho, table = reader.spectrum(m, "reflectance", reflectance=True)
         index[material_name] = len(materials)
-        materials.append(Material(material_name, rho, table))
+        materials.append(read_material(reader, m, material_name))
     if not materials:
         raise InputError(f"{path}: key 'materials': no material; define at least one")
 

@@ -136,11 +136,13 @@ def code_digest() -> str:
 def transport_key(scene: Scene, settings: TransportSettings, band_keep) -> str:
     """The hash of everything a solved transport depends on: the renderer's code
     (:func:`code_digest`), geometry, materials (with the rule that joined a scene table's
-    points), luminaires (their distributions and fixtures), camera, sensors, settings and
-    bands kept."""
+    points, and a non-diffuse material's model and parameters), luminaires (their
+    distributions and fixtures), camera, sensors, settings and bands kept."""
     parts = [scene.name, f"code {code_digest()}"]
     for m in scene.materials:
         parts += [m.name, m.reflectance, _interpolation(m.table)]
+        if not m.is_diffuse:  # a diffuse material keys as it always did
+            parts += [m.model, m.roughness, m.ior, m.eta, m.k, m.metal, m.thin]
     for s in scene.surfaces:
         parts += [s.name, s.triangles, s.material, s.one_sided]
     for lum in scene.luminaires:
