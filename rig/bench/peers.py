@@ -80,10 +80,44 @@ def _spectrum(values) -> dict:
             "values": ", ".join(f"{max(float(v), 0.0):.9g}" for v in values)}
 
 
+def mitsuba_bsdf(material, two_sided: bool) -> dict:
+    """The Mitsuba 3 BSDF dict of ``material`` (a :class:`sim.render.scene.Material`): each
+    model its Mitsuba plugin (``docs/bsdf.md``), ggx, ``ext_ior`` 1.0, spectra at 1 nm.
+    Mitsuba's BSDFs reflect on the front only: a two-sided surface's is wrapped in
+    ``twosided``, except glass, whose two sides are its inside and outside. A diffuse
+    material is always wrapped, as before materials had models (a one-sided surface's back
+    faces a closed interior no light reaches, so the wrap changes nothing there)."""
+    model, alpha, ior = material.model, material.roughness, material.ior
+    if model == "diffuse":
+        bsdf = {"type": "diffuse", "reflectance": _spectrum(material.reflectance)}
+    elif model == "plastic":
+        bsdf = {"type": "roughplastic" if alpha else "plastic", "int_ior": ior,
+                "ext_ior": 1.0, "nonlinear": False,
+                "diffuse_reflectance": _spectrum(material.reflectance)}
+        if alpha:
+            bsdf.update(distribution="ggx", alpha=alpha)
+    elif model == "conductor":
+        bsdf = {"type": "roughconductor", "distribution": "ggx", "alpha": alpha} if alpha \
+            else {"type": "conductor"}
+        if material.metal is not None:
+            bsdf["material"] = material.metal
+        else:
+            bsdf.update(eta=_spectrum(material.eta), k=_spectrum(material.k))
+    elif model == "mirror":
+        bsdf = {"type": "conductor", "material": "none",
+                "specular_reflectance": _spectrum(material.reflectance)}
+    elif model == "glass":
+        return {"type": "thindielectric" if material.thin else "dielectric", "int_ior": ior,
+                "ext_ior": 1.0}
+    else:
+        raise ValueError(f"material {material.name!r}: no Mitsuba BSDF for model {model!r}")
+    return {"type": "twosided", "material": bsdf} if two_sided or model == "diffuse" else bsdf
+
+
 def mitsuba_scene(scene, radiance_spectra: dict, folder: Path) -> dict:
     """A Mitsuba scene dict of ``scene``: each surface's triangles of one material as a PLY,
-    diffuse BSDFs with the 1 nm reflectances, area emitters with absolute radiance spectra
-    (W / (m^2 sr nm)), the pinhole camera, an XYZ film."""
+    each material's BSDF (:func:`mitsuba_bsdf`) with the 1 nm spectra, area emitters with
+    absolute radiance spectra (W / (m^2 sr nm)), the pinhole camera, an XYZ film."""
     import mitsuba as mi
 
     c = scene.camera
@@ -94,9 +128,7 @@ def mitsuba_scene(scene, radiance_spectra: dict, folder: Path) -> dict:
             _write_ply(path, surface.triangles[surface.material == m])
             shapes[f"s{s_index}_m{m}"] = {
                 "type": "ply", "filename": str(path), "face_normals": True,
-                "bsdf": {"type": "twosided", "material": {
-                    "type": "diffuse",
-                    "reflectance": _spectrum(scene.materials[m].reflectance)}}}
+                "bsdf": mitsuba_bsdf(scene.materials[m], not surface.one_sided)}
     for index, lum in enumerate(scene.luminaires):
         if not isinstance(lum, AreaLuminaire):
             raise NotImplementedError("the Mitsuba peer takes area luminaires only")

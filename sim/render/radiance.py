@@ -23,7 +23,10 @@ uses) and the light's colour is set per band, so the cross-check reads the
 file and places it independently of :mod:`sim.photometry`.
 
 The geometry is written as ``polygon`` primitives with ``plastic`` (no
-specular part) and ``light`` materials; one-sided surfaces keep their
+specular part) and ``light`` materials; a scene with a non-diffuse material is refused:
+Radiance's ``plastic``/``metal`` lobes (Ward's) and ``glass`` (polarised) are other models
+than Mitsuba's roughplastic, roughconductor and thindielectric, so a cross-check through
+them would compare different BSDFs; one-sided surfaces keep their
 winding (Radiance's polygon normal follows the right-hand rule, as ours).
 
 References
@@ -123,6 +126,12 @@ def scene_to_radiance(scene: Scene, spectra, bands: int = 9, ies2rad: dict | Non
     """
     if bands % 3:
         raise RenderError(f"bands = {bands}: expected a multiple of 3 (Radiance has 3 channels)")
+    for material in scene.materials:
+        if not material.is_diffuse:
+            raise RenderError(
+                f"material {material.name!r}: model {material.model!r} is not written for "
+                "Radiance (its plastic and metal lobes are Ward's, not GGX, and its glass is "
+                "polarised: a cross-check would compare other BSDFs); allowed models: diffuse")
     grid = CANONICAL_GRID
     split = SpectralBands(bands, grid)
     ybar = cmfs_on(grid)[:, 1] * grid.step_nm
