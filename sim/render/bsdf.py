@@ -71,6 +71,9 @@ from sim.render.microfacet import (
 TRANSMITTANCE_TABLE_SIZE = 64
 """Cosines of roughplastic's coating tables (Mitsuba's ``MI_ROUGH_TRANSMITTANCE_RES``)."""
 
+FRESNEL_TABLE_SIZE = 4097
+"""Cosines at which a conductor tabulates its exact Fresnel factor."""
+
 ALBEDO_NODES = 32
 """Gauss-Legendre nodes per axis of the sample square for a rough lobe's albedo."""
 
@@ -365,27 +368,36 @@ class ConductorBSDF(BSDF):
         self.delta = self.alpha == 0.0
         self._lobe = None if self.delta else _GGXLobe(self.alpha, self.fresnel)
 
-    @cached_property
-    def _distinct_index(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The distinct (eta, k) pairs of the 1 nm grid and the (U, S) matrix that spreads
-        them onto the spectral samples: a table constant over wavelength (or over a band)
-        needs its Fresnel factor once, not 401 times."""
+    def fresnel_exact(self, cos_theta: np.ndarray) -> np.ndarray:
+        """(n, S) the metal's Fresnel reflectance at ``cos_theta`` (n,), computed at 1 nm (at
+        each distinct eta, k: a table constant over wavelength needs it once) and averaged
+        over each band."""
         pairs, inverse = np.unique(np.stack([self.material.eta, self.material.k], axis=1),
                                    axis=0, return_inverse=True)
         inverse = inverse.ravel()
-        if self.spectral is None:
-            spread = np.zeros((len(pairs), CANONICAL_GRID.size))
-            spread[inverse, np.arange(CANONICAL_GRID.size)] = 1.0
-        else:
-            spread = np.zeros((len(pairs), self.samples))
-            np.add.at(spread, inverse, self.spectral.T)
-        return pairs[:, 0], pairs[:, 1], spread
+        spread = np.zeros((len(pairs), CANONICAL_GRID.size))
+        spread[inverse, np.arange(CANONICAL_GRID.size)] = 1.0
+        if self.spectral is not None:
+            spread = spread @ self.spectral.T
+        return fresnel_conductor(np.asarray(cos_theta)[:, None], pairs[:, 0], pairs[:, 1]) \
+            @ spread
+
+    @cached_property
+    def _fresnel_table(self) -> np.ndarray:
+        """(FRESNEL_TABLE_SIZE, S) the exact factor at cosines 0, 1/(N-1), ..., 1."""
+        return self.fresnel_exact(np.linspace(0.0, 1.0, FRESNEL_TABLE_SIZE))
 
     def fresnel(self, cos_theta: np.ndarray) -> np.ndarray:
-        """(n, S) the metal's Fresnel reflectance at ``cos_theta`` (n,), computed at 1 nm (at
-        each distinct eta, k) and averaged over each band."""
-        eta, k, spread = self._distinct_index
-        return fresnel_conductor(np.asarray(cos_theta)[:, None], eta, k) @ spread
+        """(n, S) the metal's Fresnel reflectance at ``cos_theta`` (n,): the exact factor
+        tabulated at :data:`FRESNEL_TABLE_SIZE` cosines and joined linearly (within 2e-6 of
+        :meth:`fresnel_exact`, tested; a ray then costs S products, not 401 complex
+        Fresnel equations)."""
+        x = np.clip(np.asarray(cos_theta, dtype=np.float64), 0.0, 1.0) \
+            * (FRESNEL_TABLE_SIZE - 1)
+        index = np.minimum(x.astype(np.int64), FRESNEL_TABLE_SIZE - 2)
+        w1 = (x - index)[:, None]
+        table = self._fresnel_table
+        return (1.0 - w1) * table[index] + w1 * table[index + 1]
 
     def eval(self, wo, wi):
         return super().eval(wo, wi) if self.delta else self._lobe.eval(wo, wi)
