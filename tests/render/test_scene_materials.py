@@ -103,3 +103,16 @@ def test_the_transport_key_of_a_diffuse_scene_is_todays(monkeypatch):
                       replace(white, model="plastic", roughness=0.2),
                       replace(white, model="plastic", roughness=0.2, ior=1.6))}
     assert len(keys) == 4
+
+
+def test_the_materials_example_of_docs_scenes_md_loads(tmp_path):
+    import re
+    from pathlib import Path
+
+    text = (Path(__file__).parents[2] / "docs" / "scenes.md").read_text()
+    section = text[text.index("`[materials.NAME]`"):text.index("`[[surfaces]]`")]
+    example = re.findall(r"```toml\n(.*?)```", section, flags=re.S)[0]
+    scene = load_scene(write(tmp_path, BASE.replace("[materials.white]\nreflectance = 0.5",
+                                                    "[materials.white]\nreflectance = 0.5\n"
+                                                    + example)))
+    assert [m.model for m in scene.materials] == ["diffuse", "plastic", "conductor", "glass"]
