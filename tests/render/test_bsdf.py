@@ -312,3 +312,18 @@ def test_the_tabulated_metal_fresnel_factor_is_the_exact_one(metal):
                                rtol=0, atol=2e-6)
     exact = fresnel_conductor(cos[:, None], conductor.material.eta, conductor.material.k)
     np.testing.assert_allclose(conductor.fresnel_exact(cos), exact, rtol=1e-12)
+
+
+def test_glass_sampling_picks_each_lobe_with_its_probability():
+    # over u0 in [0, 1), the mean weight is R * 1 + T * (n_i/n_t)^2: E[weight] is the lobes' sum
+    n = 1.5
+    glass = bsdf_of(Material("g", model="glass", ior=n), spectral=MEAN)
+    wo = np.repeat(direction([1.0]), 10000, axis=0)
+    u = np.zeros((10000, 3))
+    u[:, 0] = (np.arange(10000) + 0.5) / 10000
+    wi, weight, pdf, _ = glass.sample(wo, u)
+    (_, r), (_, t) = glass.delta_lobes(wo[:1])
+    assert weight[:, 0].mean() == pytest.approx(r[0, 0] + t[0, 0], abs=1e-4)
+    reflected = wi[:, 2] > 0
+    assert reflected.mean() == pytest.approx(r[0, 0], abs=1e-4)
+    np.testing.assert_allclose(pdf[reflected], r[0, 0])
