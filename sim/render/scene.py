@@ -45,6 +45,7 @@ from sim.colour.grid import CANONICAL_GRID
 from sim.colour.tables import SpectralTable
 from sim.errors import SceneError
 from sim.render.distribution import ISOTROPIC, Distribution
+from sim.render.metals import METALS, metal_eta_k
 
 CHANNELS_SPECTRUM = "channels"
 """The spectrum name of the characterised multi-channel luminaire."""
@@ -168,10 +169,8 @@ class Material:
                              "named metal")
         if self.eta is None:
             if self.metal is None:
-                from sim.render.metals import METALS
                 raise SceneError(f"{where}: a conductor needs a metal (one of "
                                  f"{', '.join(METALS)}) or eta and k")
-            from sim.render.metals import metal_eta_k
             return metal_eta_k(self.metal)
         arrays = []
         for key, value, low in (("eta", self.eta, 0.0), ("k", self.k, 0.0)):
