@@ -33,6 +33,13 @@ import numpy as np
 from sim.errors import RenderError
 from sim.render.bands import SpectralBands, negligible_bands
 from sim.render.geometry import Geometry, compile_scene
+from sim.render.glossy import (
+    CameraGlossy,
+    GlossyContext,
+    glossy_key_parts,
+    has_glossy,
+    merge_fragments,
+)
 from sim.render.lights import (
     components_of,
     direct_irradiance,
@@ -69,13 +76,16 @@ class TransportSettings:
     image: bool = True
     seed: int = 1
     threads: int | None = None
+    glossy_rays: int = 8
+    glossy_depth: int = 8
 
     def __post_init__(self):
         if self.method not in TRANSPORT_METHODS:
             raise RenderError(f"transport method {self.method!r}: allowed are "
                               f"{', '.join(TRANSPORT_METHODS)}")
         for key in ("bands", "form_factor_rays", "spp", "shadow_rays", "gather_rays",
-                    "sensor_shadow_rays", "sensor_gather_rays", "max_depth"):
+                    "sensor_shadow_rays", "sensor_gather_rays", "max_depth", "glossy_rays",
+                    "glossy_depth"):
             value = getattr(self, key)
             if int(value) != value or value < 1:
                 raise RenderError(f"{key} = {value!r}: expected a whole number >= 1")
@@ -94,6 +104,10 @@ class TransportSettings:
     def key_fields(self) -> dict:
         fields = asdict(self)
         fields.pop("threads")
+        # the glossy part's own fields enter the key only where a scene has a non-diffuse
+        # material (sim.render.glossy.glossy_key_parts): a diffuse scene keeps its key
+        fields.pop("glossy_rays")
+        fields.pop("glossy_depth")
         return fields
 
 
@@ -158,6 +172,7 @@ def transport_key(scene: Scene, settings: TransportSettings, band_keep) -> str:
     for s in scene.sensors:
         parts += [s.name, s.position, s.normal]
     parts += [sorted(settings.key_fields().items()), np.asarray(band_keep)]
+    parts += glossy_key_parts(scene, settings)
     return digest(*parts)
 
 
@@ -190,7 +205,8 @@ SAMPLES_PER_CHUNK = 8192
 """Camera samples per job of the pixel stage (a few hundred thousand rays)."""
 
 
-def _pixel_chunks(scene, settings, geometry, components, method, columns, keep, rng, report):
+def _pixel_chunks(scene, settings, geometry, components, method, columns, keep, rng, report,
+                  glossy=None):
     """The pixel stage in jobs of whole rows, run on the tracer's threads.
 
     Each job traces its camera rays, then for the samples that see a reflecting
@@ -226,7 +242,7 @@ def _pixel_chunks(scene, settings, geometry, components, method, columns, keep, 
         first = rows.start * width
         n_pixels = (rows.stop - rows.start) * width
         prim, _, u, v = geometry.tracer.intersect(origins, directions)
-        _, material, emitter, facing = geometry.resolve(prim, directions)
+        patch, material, emitter, facing = geometry.resolve(prim, directions)
         seen = [None] * len(components)
         for k, comp in enumerate(components):
             if has_emitters[k]:
@@ -234,7 +250,10 @@ def _pixel_chunks(scene, settings, geometry, components, method, columns, keep, 
                 seen[k] = (np.bincount(pixel - first, weights=radiance, minlength=n_pixels)
                            / spp).astype(np.float32)
         live = material != geometry.black
-        idx = np.flatnonzero(live)
+        if glossy is not None:  # non-diffuse hits: their own stage (sim.render.glossy)
+            idx = np.flatnonzero(live & ~glossy.ctx.glossy[material])
+        else:
+            idx = np.flatnonzero(live)
         key = material[idx].astype(np.int64) * (1 << 32) + pixel[idx]
         keys, fragment = np.unique(key, return_inverse=True)
         fragment = fragment.reshape(-1)
@@ -257,6 +276,11 @@ def _pixel_chunks(scene, settings, geometry, components, method, columns, keep, 
             np.multiply(indirect[k][:, _kept_columns(indirect[k], keep)], np.float32(1 / spp),
                         out=c[:, 1:])
             coefs.append(c)
+        if glossy is not None:
+            extra = glossy.fragments(camera.position, directions, pixel, prim, material,
+                                     patch, crng)
+            keys, coefs = merge_fragments([(keys, coefs), extra], len(components),
+                                          columns.size)
         counts = {"samples": int(prim.size), "background": int((prim < 0).sum()),
                   "black": int((~live).sum() - (prim < 0).sum())}
         done[0] += rows.stop - rows.start
@@ -318,8 +342,14 @@ def solve_transport(scene: Scene, settings: TransportSettings | None = None, *,
     rays_before = geometry.tracer.rays_traced
     tracing_before = geometry.tracer.seconds_tracing
     report("patches", 0, 1)
+    glossy_ctx = None
+    if has_glossy(scene):
+        if settings.method != "radiosity":
+            raise RenderError(f"scene {scene.name!r}: non-diffuse materials need transport "
+                              f"method \"radiosity\"; {settings.method!r} is diffuse only")
+        glossy_ctx = GlossyContext(scene, geometry, bands, keep, settings)
     method = TRANSPORT_METHODS[settings.method](geometry, scene, components, settings, bands,
-                                                keep, rng, progress)
+                                                keep, rng, progress, glossy=glossy_ctx)
     report("patches", 1, 1)
     t_patches = time.perf_counter() - started
     columns = np.concatenate([[0], 1 + np.flatnonzero(keep)])
@@ -335,6 +365,10 @@ def solve_transport(scene: Scene, settings: TransportSettings | None = None, *,
         indirect = method(points, normals, settings.sensor_gather_rays, rng)
         for k in range(len(components)):
             sensor_coef[k][:, 1:] = indirect[k][:, _kept_columns(indirect[k], keep)]
+        if glossy_ctx is not None:
+            extra = method.through_glossy(points, normals, settings.sensor_gather_rays, rng)
+            for k in range(len(components)):
+                sensor_coef[k][:, 1:] += extra[k]
     t_sensors = time.perf_counter() - started - t_patches
 
     camera = scene.camera if settings.image else None
@@ -343,8 +377,10 @@ def solve_transport(scene: Scene, settings: TransportSettings | None = None, *,
     emission = [np.zeros(width * height, np.float32) for _ in components]
     counts = {"samples": 0, "background": 0, "black": 0}
     if camera is not None:
+        glossy = None if glossy_ctx is None else CameraGlossy(glossy_ctx, method, components,
+                                                              settings.spp)
         for chunk in _pixel_chunks(scene, settings, geometry, components, method, columns,
-                                   keep, rng, report):
+                                   keep, rng, report, glossy):
             keys, coefs, seen, chunk_counts, pixels = chunk
             for key in counts:
                 counts[key] += chunk_counts[key]

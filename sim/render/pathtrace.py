@@ -37,7 +37,7 @@ class PathIndirect:
     name = "pathtrace"
 
     def __init__(self, geometry: Geometry, scene, components, settings, bands, keep, rng,
-                 progress=None):
+                 progress=None, glossy=None):
         self.geometry, self.scene, self.components = geometry, scene, components
         self.max_depth = int(settings.max_depth)
         self.stats: dict = {"paths": 0}

@@ -35,6 +35,7 @@ import numpy as np
 from scipy import sparse
 
 from sim.render.geometry import Geometry
+from sim.render.glossy import ExtendedFormFactors, through_glossy
 from sim.render.kernel import csr_times_dense
 from sim.render.lights import direct_irradiance, quad_samples
 from sim.render.sampling import SampleSets, cosine_hemisphere, frames_f32, stratified
@@ -157,7 +158,7 @@ def solve_field(F, E_direct: np.ndarray, rho: np.ndarray, areas: np.ndarray,
 
 
 def solve_fields(F, E_direct: np.ndarray, rho: np.ndarray, areas: np.ndarray,
-                 tolerance: float, max_iterations: int = 2000, matmul=None
+                 tolerance: float, max_iterations: int = 2000, matmul=None, E_bands=None
                  ) -> list[RadiosityField]:
     """Jacobi iteration of ``B_k = rho (E_k + F B_k)`` for every component ``k`` (the
     columns of ``E_direct`` (P, K)) and band at once: the components are right-hand sides
@@ -170,6 +171,9 @@ def solve_fields(F, E_direct: np.ndarray, rho: np.ndarray, areas: np.ndarray,
     iteration at its own stop (the last bounce under ``tolerance`` of its light in every
     band), so it is what solving it alone gives, bit for bit: the product's columns do
     not depend on one another, and the others iterate on without it.
+
+    ``E_bands`` (P, K, nb), optional: direct light per band added to ``E_direct`` (the
+    light reaching a patch through glossy chains, :mod:`sim.render.glossy`).
     """
     matmul = matmul or (lambda X: F @ X)
     E_direct = np.asarray(E_direct, np.float64)
@@ -178,6 +182,9 @@ def solve_fields(F, E_direct: np.ndarray, rho: np.ndarray, areas: np.ndarray,
     nb = rho32.shape[1]
     weight = np.asarray(areas, np.float64)
     first = [(rho * E_direct[:, k:k + 1]).astype(np.float32) for k in range(K)]
+    if E_bands is not None:
+        first = [(rho * (E_direct[:, k:k + 1] + E_bands[:, k])).astype(np.float32)
+                 for k in range(K)]
     totals = [b.astype(np.float64) for b in first]  # each component's own, (P, nb)
     references = [weight @ t for t in totals]
     previous: list = [None] * K
@@ -225,7 +232,7 @@ class RadiosityIndirect:
     name = "radiosity"
 
     def __init__(self, geometry: Geometry, scene, components, settings, bands, keep, rng,
-                 progress=None):
+                 progress=None, glossy=None):
         self.geometry = geometry
         self.stats: dict = {"patches": int(geometry.patch_count)}
         P = geometry.patch_count
@@ -242,6 +249,11 @@ class RadiosityIndirect:
         self.stats["clusters"] = int((geometry.patch_members > 1).sum())
         rho = bands.average(geometry.reflectances[geometry.material[geometry.patch_triangle]])
         rho = rho[:, keep]
+        extended = None
+        if glossy is not None:  # the diffuse base only; the rest by rays (sim.render.glossy)
+            rho = rho * glossy.albedo_scale[geometry.material[geometry.patch_triangle]][:, None]
+            extended = ExtendedFormFactors(glossy, components, rays, rng)
+            self.stats["extended_form_factors"] = extended.entries
         areas = geometry.patch_area
         bounds = np.linspace(0, P, max(1, geometry.tracer.threads) + 1).astype(int)
         blocks = [F[a:b] for a, b in zip(bounds[:-1], bounds[1:], strict=True) if b > a]
@@ -251,8 +263,11 @@ class RadiosityIndirect:
 
         def matmul(X):  # F @ X by row blocks on the tracer's threads (float32 for bounces)
             parts = F32 if X.dtype == np.float32 else blocks
-            return np.vstack(geometry.tracer.map_parallel(
+            out = np.vstack(geometry.tracer.map_parallel(
                 lambda block: csr_times_dense(block, X), parts))
+            if extended is not None:  # + G X, the exitance seen through glossy chains
+                out += extended.apply(X)
+            return out
 
         # direct light per patch: the mean over the first (spread-out) points of each
         # patch's stratified set, a few stratified shadow rays each
@@ -277,12 +292,21 @@ class RadiosityIndirect:
             lambda part, comp=comp: direct(part, comp),
             _parts(flat.shape[0], 1 << 15))).reshape(P, spots).mean(axis=1)
             for comp in components], axis=1)
-        self.fields = solve_fields(F, E, rho, areas, settings.bounce_tolerance, matmul=matmul)
+        E_bands = None if extended is None else extended.E_via
+        self.fields = solve_fields(F, E, rho, areas, settings.bounce_tolerance, matmul=matmul,
+                                   E_bands=E_bands)
         # the gather's table: each component's B and a zero row (a ray that hits no patch),
         # side by side, so that one product per gather serves every component
         self.B_ext = np.zeros((P + 1, len(components) * nb), np.float32)
         for k, f in enumerate(self.fields):
             self.B_ext[:P, k * nb:(k + 1) * nb] = f.B
+        if extended is not None:
+            # what reaches each patch through chains (G B + E_via): the camera's diffuse hits
+            # on a patch add it to their gather; sensors trace their own chains
+            self.glossy_irradiance = np.zeros_like(self.B_ext)
+            self.glossy_irradiance[:P] = extended.apply(self.B_ext[:P])
+            self.glossy_irradiance[:P] += extended.E_via.reshape(P, -1)
+            self._glossy, self._components = glossy, components
         self.stats["iterations"] = [f.iterations for f in self.fields]
         self.stats["tail_fraction"] = [f.tail_fraction for f in self.fields]
 
@@ -322,3 +346,9 @@ class RadiosityIndirect:
                                  shape=(rows, self.geometry.patch_count + 1))
         out = csr_times_dense(hits, self.B_ext)  # float32, as the bands' B
         return [out[:, k * nb:(k + 1) * nb] for k in range(K)]
+
+    def through_glossy(self, points, normals, rays: int, rng):
+        """Per component (n, nb): light reaching ``points`` through non-diffuse surfaces
+        (:func:`sim.render.glossy.through_glossy`), for the sensors."""
+        return through_glossy(self._glossy, self._components, self.B_ext, points, normals,
+                              rays, rng)
