@@ -130,7 +130,6 @@ class InterimBSDF:
             R = fresnel_dielectric(wo[:, 2], self.m.ior)
             if self.m.thin:
                 R = np.where(R < 1, 2 * R / (1 + R), 1.0)
-                T = 1 - R
                 reflect = u[:, 0] < R
                 wi = np.where(reflect[:, None], wo * [-1, -1, 1], -wo)
             else:

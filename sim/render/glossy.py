@@ -44,6 +44,9 @@ try:  # the issue-24 BSDF module; its interim stand-in until that branch is merg
 except ImportError:  # pragma: no cover - removed with the interim module
     from sim.render._interim_bsdf import bsdf_of
 
+BASE_POINTS = 16
+"""Points per luminaire (and directions) the diffuse base's weights are averaged over."""
+
 FLAT_TOLERANCE = 1e-6
 """A chain factor whose bands differ by less than this share is spectrally flat: its light
 goes to ``c0`` (1 nm exact) instead of the bands."""
@@ -119,13 +122,16 @@ class GlossyContext:
     # -- the diffuse base's weights ----------------------------------------------------
     def base_weights(self, material, wo_local, normals, points):
         """Weights of the diffuse base at points of plastic: per luminaire the BSDF's
-        ``diffuse_weight`` towards the luminaire's centre (the direct light's), and its
-        cosine-weighted mean over 16 directions (the interreflected light's). An
-        approximation of the per-ray weight, documented in docs/rendering.md."""
+        ``diffuse_weight`` averaged over :data:`BASE_POINTS` points of the luminaire, each
+        weighted by its unoccluded share of the irradiance (exact where the luminaire is
+        wholly seen; the shadow rays then scale the sum), and its cosine-weighted mean over
+        16 directions (the interreflected light's). An approximation of the per-ray weight,
+        documented in docs/rendering.md."""
         n = material.size
         lum_w = {i: np.ones(n) for i in range(len(self.scene.luminaires))}
         ind_w = np.ones(n)
-        cosine = cosine_hemisphere(stratified(1, 16, np.random.default_rng(7))[0])
+        grid = stratified(1, BASE_POINTS, np.random.default_rng(7))[0]
+        cosine = cosine_hemisphere(grid)
         for m in np.unique(material):
             if not self.plastic[m]:
                 continue
@@ -134,12 +140,22 @@ class GlossyContext:
             wo = wo_local[sel]
             ind_w[sel] = np.mean([b.diffuse_weight(wo, np.broadcast_to(c, wo.shape))
                                   for c in cosine], axis=0)
+            x, nrm = points[sel], normals[sel]
             for i, lum in enumerate(self.scene.luminaires):
-                centre = lum.corners.mean(axis=0) if isinstance(lum, AreaLuminaire) \
-                    else lum.position
-                d = centre - points[sel]
-                d /= np.linalg.norm(d, axis=1, keepdims=True)
-                lum_w[i][sel] = b.diffuse_weight(wo, to_local(d, normals[sel]))
+                targets = quad_samples(lum.corners, grid)[0] \
+                    if isinstance(lum, AreaLuminaire) else lum.position[None]
+                total, weighted = np.zeros(sel.size), np.zeros(sel.size)
+                for y in targets:
+                    d = y - x
+                    r2 = np.einsum("ij,ij->i", d, d)
+                    d /= np.sqrt(r2)[:, None]
+                    g = np.clip(np.einsum("ij,ij->i", d, nrm), 0, None) / r2
+                    if isinstance(lum, AreaLuminaire):
+                        g *= np.clip(-(d @ lum.normal), 0, None)
+                    total += g
+                    weighted += g * b.diffuse_weight(wo, to_local(d, nrm))
+                lum_w[i][sel] = np.where(total > 0, weighted / np.where(total > 0, total, 1),
+                                         ind_w[sel])
         return lum_w, ind_w
 
     def direct(self, comp, points, normals, lum_w, rng):
