@@ -35,14 +35,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from sim.render.bsdf import bsdf_of
 from sim.render.lights import Component, direct_irradiance, emitted_radiance, quad_samples
 from sim.render.sampling import cosine_hemisphere, stratified, tangent_frames
 from sim.render.scene import AreaLuminaire, PointLuminaire
-
-try:  # the issue-24 BSDF module; its interim stand-in until that branch is merged
-    from sim.render.bsdf import bsdf_of
-except ImportError:  # pragma: no cover - removed with the interim module
-    from sim.render._interim_bsdf import bsdf_of
 
 BASE_POINTS = 16
 """Points per luminaire (and directions) the diffuse base's weights are averaged over."""
@@ -233,7 +229,12 @@ class GlossyContext:
                 wo_l = to_local(wo[sel], facing[sel])
                 if nee and not b.delta:
                     self._nee(b, sel, points, facing, wo_l, t, own, components, nee_out, rng)
-                wi_l, weight, pdf, delta = b.sample(wo_l, rng.random((sel.size, 3)))
+                inside = None
+                if b.model == "glass" and not ctx_thin(self.scene.materials[int(m)]):
+                    # a closed solid's triangles face out: a back-face hit is from inside
+                    inside = np.einsum("ij,ij->i", facing[sel],
+                                       geometry.normals[prim[sel]]) < 0
+                wi_l, weight, pdf, delta = b.sample(wo_l, rng.random((sel.size, 3)), inside)
                 alive = np.flatnonzero(np.any(weight > 0, axis=1))
                 if alive.size == 0:
                     continue
@@ -331,6 +332,10 @@ class GlossyContext:
             if np.any(L_total > 0):
                 out[k][0].append(own[sel])
                 out[k][1].append(L_total * t[sel])
+
+
+def ctx_thin(material) -> bool:
+    return bool(getattr(material, "thin", False))
 
 
 def is_flat(values: np.ndarray) -> np.ndarray:

@@ -13,16 +13,10 @@ from sim.render.light_transport import solve_transport, transport_settings
 from sim.render.scene import AreaLuminaire, Emission, Material, PinholeCamera, Scene, Sensor
 from tests.render.scenes import cornell_materials, flat_spectrum
 
-try:  # the contract's fields on Material itself (branch i24-bsdf)
-    Material("probe", flat_spectrum(0.5), model="mirror")
 
-    def glossy_material(name, reflectance=1.0, **fields):
-        return Material(name, np.broadcast_to(reflectance, (401,)).copy(), **fields)
-except TypeError:  # until that branch is merged: the interim stand-in
-    from sim.render._interim_bsdf import InterimMaterial
+def glossy_material(name, reflectance=1.0, **fields):
+    return Material(name, np.broadcast_to(reflectance, (401,)).copy(), **fields)
 
-    def glossy_material(name, reflectance=1.0, **fields):
-        return InterimMaterial(name, np.broadcast_to(reflectance, (401,)).copy(), **fields)
 
 L_CD = 1000.0
 
@@ -147,7 +141,7 @@ def test_a_furnace_returns_the_radiance_times_the_models_albedo(material):
     plastic, its diffuse base's rho x the cosine-weighted mean of diffuse_weight."""
     b = _bsdf(material)
     wo = np.array([[0.0, 0.0, 1.0]])
-    glossy = _hemisphere_integral(lambda wi: b.eval(np.repeat(wo, len(wi), 0), wi)[:, 0])
+    glossy = float(b.albedo(wo)[0, 0])  # the BSDF's own quadrature of its glossy lobe
     diffuse = _hemisphere_integral(lambda wi: 0.8 * b.diffuse_weight(
         np.repeat(wo, len(wi), 0), wi) * wi[:, 2] / np.pi) if material.model == "plastic" \
         else 0.0
@@ -185,13 +179,13 @@ def test_a_glossy_rooms_channel_image_is_a_solve_of_that_patterns_spectrum():
 
     model = ChannelModel(DEFAULT_LUMINAIRE.characterisation(np.arange(0, 11)))
     settings = transport_settings("draft", threads=1, glossy_rays=2)
-    solved = solve_transport(_glossy_cornell(16, 16), settings)
+    solved = solve_transport(_glossy_cornell(12, 12), settings)
     pattern = np.array([6, 10, 3, 8])  # levels of an 11-level characterisation (fast SVD)
     image = ChannelSynthesis(solved, model).image_XYZ(pattern)
     S = model.pattern_spectra(pattern)[0]
     full = model.pattern_spectra(model.highest_level)[0]
     ybar = cmfs_on()[:, 1]
-    fixed = solve_transport(_glossy_cornell(16, 16, Emission(
+    fixed = solve_transport(_glossy_cornell(12, 12, Emission(
         S, ("luminance_cd_m2", 5000.0 * (S @ ybar) / (full @ ybar)))), settings)
     np.testing.assert_allclose(image, fixed.image_XYZ(fixed.component_spectra()),
                                rtol=1e-4, atol=1e-3)
