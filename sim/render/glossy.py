@@ -474,16 +474,16 @@ class ExtendedFormFactors:
             d = to_world(local, nrm)
             o = np.ascontiguousarray(points).reshape(-1, 3) + geometry.eps * nrm
             owner = np.repeat(np.arange(a, b), rays)
-            ends, emitted, _ = ctx.walk(o, d, np.ones((o.shape[0], nb)), owner, crng,
-                                        components, skip_first=True)
+            ends, emitted, nee = ctx.walk(o, d, np.ones((o.shape[0], nb)), owner, crng,
+                                          components, nee=True, skip_first=True)
             if ends["owner"] is not None:
                 rows.append(ends["owner"])
                 cols.append(ends["patch"])
                 factors.append(ends["throughput"] / rays)
             for k in range(K):
-                owner_k, L = emitted[k]
-                if owner_k.size:
-                    np.add.at(self.E_via[:, k], owner_k, np.pi * L / rays)
+                for owner_k, L in (emitted[k], nee[k]):
+                    if owner_k.size:
+                        np.add.at(self.E_via[:, k], owner_k, np.pi * L / rays)
         if rows:
             r, c, f = np.concatenate(rows), np.concatenate(cols), np.concatenate(factors)
             ok = c >= 0
@@ -522,13 +522,13 @@ def through_glossy(ctx: GlossyContext, components, B_ext, points, normals, rays:
     d = to_world(local, nrm)
     o = np.repeat(np.asarray(points, np.float64), rays, axis=0) + ctx.geometry.eps * nrm
     owner = np.repeat(np.arange(n), rays)
-    ends, emitted, _ = ctx.walk(o, d, np.ones((o.shape[0], nb)), owner, rng, components,
-                                skip_first=True)
+    ends, emitted, nee = ctx.walk(o, d, np.ones((o.shape[0], nb)), owner, rng, components,
+                                  nee=True, skip_first=True)
     for k in range(K):
         if ends["owner"] is not None:
             B = B_ext[np.where(ends["patch"] >= 0, ends["patch"], -1), k * nb:(k + 1) * nb]
             np.add.at(out[k], ends["owner"], B * ends["throughput"] / rays)
-        owner_k, L = emitted[k]
-        if owner_k.size:
-            np.add.at(out[k], owner_k, np.pi * L / rays)
+        for owner_k, L in (emitted[k], nee[k]):
+            if owner_k.size:
+                np.add.at(out[k], owner_k, np.pi * L / rays)
     return out
