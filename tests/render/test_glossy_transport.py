@@ -265,3 +265,33 @@ def test_a_mirror_floor_throws_a_lamps_light_onto_a_sensor_facing_it():
     # the lamp's L_CD cd/m^2 through the mirror gives E_v = rho x L_CD x (E / L)
     measured = solved.sensor_XYZ(solved.component_spectra())[0, 1]
     assert measured == pytest.approx(rho * L_CD * E[0], rel=0.03)
+
+
+def test_a_window_passes_a_lamps_light_with_the_thin_panes_transmittance():
+    """Between surfaces: a sensor under a thin pane sees the lamp above it only through
+    the pane: E / L = integral of T(theta) cos dOmega over the lamp, T the pane's
+    transmittance at each angle (its BSDF's transmitted Dirac lobe)."""
+    from sim.render.bsdf import bsdf_of
+
+    corners = np.array([[-1.0, 1.0, -1.0], [1.0, 1.0, -1.0], [1.0, 1.0, 1.0], [-1.0, 1.0, 1.0]])
+    lamp = AreaLuminaire("lamp", corners, [0, -1, 0],
+                         Emission(flat_spectrum(), ("luminance_cd_m2", L_CD)))
+    glass = glossy_material("pane", 1.0, model="glass", ior=1.5, thin=True)
+    pane = meshing.quad("pane", [[-5, 0.5, -5], [-5, 0.5, 5], [5, 0.5, 5], [5, 0.5, -5]], 0)
+    sensor = Sensor("under", [0.0, 0.0, 0.0], [0, 1, 0])
+    scene = Scene("window", (glass,), (pane,), (lamp,), None, (sensor,))
+    solved = solve_transport(scene, transport_settings(
+        "draft", threads=1, image=False, sensor_gather_rays=1 << 17))
+    # the closed form by quadrature over the lamp (midpoints of a 200 x 200 grid)
+    g = (np.arange(200) + 0.5) / 200 * 2 - 1
+    X, Z = np.meshgrid(g, g)
+    y = np.stack([X.ravel(), np.ones(X.size), Z.ravel()], axis=1)
+    r2 = np.einsum("ij,ij->i", y, y)
+    cos = y[:, 1] / np.sqrt(r2)
+    wo = np.stack([np.zeros_like(cos), np.sqrt(1 - cos ** 2), cos], axis=1)
+    lobes = bsdf_of(glass, spectral=np.full((1, 401), 1 / 401)).delta_lobes(wo)
+    T = sum(w[:, 0] * (wi[:, 2] < 0) for wi, w in lobes)
+    E_per_L = float(np.sum(T * cos * cos / r2) * (2 / 200) ** 2)
+    assert 0.8 < float(np.sum(T * cos * cos / r2) / np.sum(cos * cos / r2)) < 0.95
+    measured = solved.sensor_XYZ(solved.component_spectra())[0, 1]
+    assert measured == pytest.approx(L_CD * E_per_L, rel=0.01)
