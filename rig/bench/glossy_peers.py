@@ -1,14 +1,12 @@
 """The glossy Cornell box against Mitsuba 3 (issue 24, item 4): ``rig bench peers``'s
 comparison for rooms with non-diffuse materials.
 
-The scene (:func:`glossy_cornell`, the geometry of ``fixtures/scenes/cornell-box.toml``): a
+The scene (``fixtures/scenes/cornell-box-glossy.toml``, the geometry of ``cornell-box.toml``): a
 plastic floor (the white diffuse base, GGX roughness 0.1, ior 1.5), the block a rough
 aluminium conductor (roughness 0.2), and a mirror panel (reflectance 0.9) on the red wall.
-Mitsuba gets the same triangles with the BSDFs as it defines them (:func:`mitsuba_bsdf`:
-``roughplastic`` GGX ``nonlinear = false``, ``roughconductor`` GGX with the same 1 nm eta
-and k, ``conductor`` ``none`` for the mirror, each in ``twosided`` as our surfaces are;
-glass is not wrapped). Numbers: mean per-pixel ΔE00 and the worst 8x8 region (luminaire
-pixels grown by one left out) against Mitsuba at its highest spp, seconds, and each
+Mitsuba gets the same triangles with the BSDFs as it defines them
+(:func:`rig.bench.peers.mitsuba_bsdf`). Numbers: mean per-pixel ΔE00 and the worst 8x8
+region (luminaire pixels grown by one left out) against Mitsuba at its highest spp, seconds, and each
 sensor's illuminance against Mitsuba's irradiance, measured as a tiny white Lambertian disk
 at the sensor seen by a 1x1 camera (E = pi L; its ``irradiancemeter`` has no next-event
 estimation and converges slowly).
@@ -18,85 +16,28 @@ from __future__ import annotations
 
 import tempfile
 import time
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
-from rig.bench.peers import (
-    MITSUBA_VARIANT,
-    _agreement,
-    _spectrum,
-    mitsuba_scene,
-    radiance_spectra,
-)
-from rig.bench.render import PATTERN, channel_model, grown
+from rig.bench.peers import MITSUBA_VARIANT, _agreement, mitsuba_scene, radiance_spectra
+from rig.bench.render import PATTERN, channel_model, grown, scene_at
 from sim.colour.datasets import K_M_LM_PER_W
-from sim.render import meshing, solve_transport, transport_settings
-from sim.render.scene import Material
+from sim.render import solve_transport, transport_settings
 from sim.render.solved import ChannelSynthesis
 
 REGION = 8
 
 
 def glossy_cornell(width: int = 128, height: int = 128):
-    """The Cornell box of the fixture with a plastic floor, an aluminium block and a mirror
-    panel (see the module docstring)."""
-    from rig.bench.render import scene_at
-
-    base = scene_at("cornell-box", width, height)
-    white = base.materials[base.material_index("white")]
-    floor = Material("floor", white.reflectance, model="plastic", roughness=0.1, ior=1.5)
-    metal = Material("aluminium", np.ones(401), model="conductor", roughness=0.2, metal="Al")
-    mirror = Material("mirror", np.full(401, 0.9), model="mirror")
-    materials = base.materials + (floor, metal, mirror)
-    M = len(base.materials)
-    index = {m.name: i for i, m in enumerate(materials)}
-    room = meshing.box("room", [-1, -1, -1], [1, 1, 1], index["white"],
-                       {"left": index["red"], "right": index["green"], "front": None,
-                        "floor": M})
-    block = meshing.cube("block", [0.33, -0.7, 0.38], 0.6, M + 1, rotate_y_deg=-17)
-    panel = meshing.quad("mirror", [[-0.99, -0.6, -0.7], [-0.99, -0.6, 0.3],
-                                    [-0.99, 0.6, 0.3], [-0.99, 0.6, -0.7]], M + 2)
-    return replace(base, name="cornell-box-glossy", materials=materials,
-                   surfaces=(room, block, panel))
-
-
-def mitsuba_bsdf(material) -> dict:
-    """Mitsuba 3's BSDF of a material (the same model, see the module docstring)."""
-    model = getattr(material, "model", "diffuse")
-    if model == "diffuse":
-        inner = {"type": "diffuse", "reflectance": _spectrum(material.reflectance)}
-    elif model == "plastic":
-        inner = {"type": "roughplastic", "distribution": "ggx", "alpha": material.roughness,
-                 "int_ior": material.ior, "ext_ior": 1.0, "nonlinear": False,
-                 "diffuse_reflectance": _spectrum(material.reflectance)} \
-            if material.roughness > 0 else \
-            {"type": "plastic", "int_ior": material.ior, "ext_ior": 1.0, "nonlinear": False,
-             "diffuse_reflectance": _spectrum(material.reflectance)}
-    elif model == "conductor":
-        inner = {"type": "roughconductor", "distribution": "ggx", "alpha": material.roughness,
-                 "eta": _spectrum(material.eta), "k": _spectrum(material.k)} \
-            if material.roughness > 0 else \
-            {"type": "conductor", "eta": _spectrum(material.eta), "k": _spectrum(material.k)}
-    elif model == "mirror":
-        inner = {"type": "conductor", "material": "none",
-                 "specular_reflectance": _spectrum(material.reflectance)}
-    elif model == "glass":
-        return {"type": "thindielectric" if material.thin else "dielectric",
-                "int_ior": material.ior, "ext_ior": 1.0}
-    else:
-        raise ValueError(f"material {material.name!r}: model {model!r} has no Mitsuba BSDF")
-    return {"type": "twosided", "material": inner}
+    """``fixtures/scenes/cornell-box-glossy.toml`` at another image size."""
+    return scene_at("cornell-box-glossy", width, height)
 
 
 def mitsuba_glossy_scene(scene, spectra, folder: Path) -> dict:
-    """:func:`rig.bench.peers.mitsuba_scene` with each shape's BSDF its material's."""
-    description = mitsuba_scene(scene, radiance_spectra(scene, spectra), folder)
-    for key, shape in description.items():
-        if key.startswith("s") and "_m" in key:
-            shape["bsdf"] = mitsuba_bsdf(scene.materials[int(key.split("_m")[1])])
-    return description
+    """Mitsuba's scene dict (:func:`rig.bench.peers.mitsuba_scene`: each material's BSDF as
+    Mitsuba's plugin) with the luminaires' absolute radiance spectra."""
+    return mitsuba_scene(scene, radiance_spectra(scene, spectra), folder)
 
 
 def _mitsuba_scale(mi) -> float:

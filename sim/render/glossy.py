@@ -58,16 +58,12 @@ def has_glossy(scene) -> bool:
 
 
 def glossy_key_parts(scene, settings) -> list:
-    """What the non-diffuse part adds to the transport key (nothing for a diffuse scene)."""
+    """What the glossy stage's settings add to the transport key: nothing for a diffuse
+    scene (its key is today's); each material's model and parameters are in the key
+    already (:func:`sim.render.light_transport.transport_key`)."""
     if not has_glossy(scene):
         return []
-    parts = ["glossy", settings.glossy_rays, settings.glossy_depth]
-    for m in scene.materials:
-        if model_of(m) != "diffuse":
-            parts += [m.name, m.model, float(m.roughness), float(m.ior), bool(m.thin),
-                      m.metal, None if m.eta is None else np.asarray(m.eta),
-                      None if m.k is None else np.asarray(m.k)]
-    return parts
+    return ["glossy", settings.glossy_rays, settings.glossy_depth]
 
 
 def band_matrix(bands, keep) -> np.ndarray:
