@@ -7,10 +7,9 @@ aluminium conductor (roughness 0.2), and a mirror panel (reflectance 0.9) on the
 Mitsuba gets the same triangles with the BSDFs as it defines them
 (:func:`rig.bench.peers.mitsuba_bsdf`). Numbers: mean per-pixel ΔE00 and the worst 8x8
 region (luminaire pixels grown by one left out) against Mitsuba at its highest spp, seconds,
-and each
-sensor's illuminance against Mitsuba's irradiance, measured as a tiny white Lambertian disk
-at the sensor seen by a 1x1 camera (E = pi L; its ``irradiancemeter`` has no next-event
-estimation and converges slowly).
+and each sensor's illuminance against Mitsuba's irradiance, measured as a tiny white
+Lambertian disk at the sensor seen by a 1x1 camera (E = pi L; its ``irradiancemeter`` has
+no next-event estimation and converges slowly).
 """
 
 from __future__ import annotations
