@@ -26,7 +26,8 @@ from sim.colour.datasets import K_M_LM_PER_W
 from sim.render import solve_transport, transport_settings
 from sim.render.solved import ChannelSynthesis
 
-REGION = 8
+GLOSSY_SPP = 4096
+"""Mitsuba's samples per pixel for the comparison (``rig bench peers --glossy``)."""
 
 
 def glossy_cornell(width: int = 128, height: int = 128):
@@ -89,7 +90,7 @@ def mitsuba_sensor_lx(scene, spectra, spp: int = 1 << 16) -> np.ndarray:
     return np.array(out)
 
 
-def compare(quality: str = "normal", mitsuba_spp: int = 4096, size: int = 128,
+def compare(quality: str = "normal", mitsuba_spp: int = GLOSSY_SPP, size: int = 128,
             sensor_spp: int = 1 << 16, progress=print) -> dict:
     """Ours at ``quality`` against Mitsuba at ``mitsuba_spp`` on :func:`glossy_cornell`."""
     model = channel_model()
@@ -115,3 +116,19 @@ def compare(quality: str = "normal", mitsuba_spp: int = 4096, size: int = 128,
             "mitsuba_lx": theirs_lx.tolist(),
             "sensor_ratio": (ours_lx / theirs_lx).tolist(), "stats": solved.stats,
             "images": (ours, theirs)}
+
+
+def format_glossy(result: dict) -> str:
+    """The comparison as text."""
+    lines = [f"glossy Cornell box {result['size']} x {result['size']}: ours "
+             f"({result['quality']}) {result['seconds']:.1f} s, Mitsuba "
+             f"{result['mitsuba_spp']} spp {result['mitsuba_seconds']:.1f} s",
+             f"mean ΔE00 {result['mean_dE00']:.2f}, worst 8x8 region "
+             f"{result['worst_region_dE00']:.2f} (p95 {result['p95_region_dE00']:.2f}, "
+             f"{result['regions_over_half']} of {result['regions']} over 0.5), mean Y ratio "
+             f"{result['mean_Y_ratio']:.4f}"]
+    for name, ours, theirs in zip(result["sensors"], result["ours_lx"], result["mitsuba_lx"],
+                                  strict=True):
+        lines.append(f"sensor {name}: ours {ours:.1f} lx, Mitsuba {theirs:.1f} lx "
+                     f"({100 * (ours / theirs - 1):+.2f} %)")
+    return "\n".join(lines)

@@ -91,6 +91,11 @@ def register(subparsers) -> None:
                               help="instead: the Cornell box's 9 published points joined "
                                    "linearly and by the cubic spline against Mitsuba given "
                                    "them joined linearly (mean and worst 8x8-region ΔE00)")
+    peers_parser.add_argument("--glossy", action="store_true",
+                              help="instead: the glossy Cornell box (cornell-box-glossy.toml: "
+                                   "plastic floor, aluminium block, mirror) at 128 x 128 "
+                                   "against Mitsuba at one spp (default 4096): ΔE00, worst "
+                                   "8x8 region, seconds, sensors against its irradiance")
     peers_parser.set_defaults(func=run_peers)
     startup_parser = which.add_parser(
         "startup", help="how long the lab PC's commands take to answer --help, each in a "
@@ -130,6 +135,8 @@ def register(subparsers) -> None:
 
 
 def run_peers(args) -> int:
+    from rig.bench.glossy_peers import GLOSSY_SPP, format_glossy
+    from rig.bench.glossy_peers import compare as compare_glossy
     from rig.bench.peers import (
         MITSUBA_AGREEMENT_SPP,
         MITSUBA_SPP,
@@ -140,15 +147,22 @@ def run_peers(args) -> int:
     )
     from rig.errors import InputError
 
+    glossy = getattr(args, "glossy", False)
     text = args.spp or ",".join(map(str, (MITSUBA_AGREEMENT_SPP,) if args.tables
-                                    else MITSUBA_SPP[1:]))
+                                    else (GLOSSY_SPP,) if glossy else MITSUBA_SPP[1:]))
     try:
         spp = tuple(int(v) for v in text.split(","))
     except ValueError:
         raise InputError(f"--spp {text!r}: expected whole numbers such as "
                          "256,1024,4096") from None
-    if not spp or min(spp) < 1 or (args.tables and len(spp) != 1):
-        raise InputError(f"--spp {text!r}: expected whole numbers >= 1 (one with --tables)")
+    if not spp or min(spp) < 1 or ((args.tables or glossy) and len(spp) != 1):
+        raise InputError(f"--spp {text!r}: expected whole numbers >= 1 (one with --tables "
+                         "or --glossy)")
+    if glossy:
+        result = compare_glossy(args.quality, spp[0], progress=lambda line: print(
+            f"rig bench peers: {line}", file=sys.stderr, flush=True))
+        result.pop("images")
+        return show(args, result, "synthetic RGBY channels", format_glossy)
     if args.tables:
         result = table_agreement(spp[0], progress=lambda line: print(
             f"rig bench peers: {line}", file=sys.stderr, flush=True))

@@ -66,6 +66,31 @@ def glossy_key_parts(scene, settings) -> list:
     return ["glossy", settings.glossy_rays, settings.glossy_depth]
 
 
+FRESNEL_TABLE = 1024
+"""Intervals of cos theta in a conductor's tabulated Fresnel factor (:func:`tabulate_fresnel`):
+linear interpolation of the smooth factor, off by < 1e-5 (Al: 9e-6 at worst)."""
+
+
+def tabulate_fresnel(bsdf) -> None:
+    """Give a conductor's BSDF a tabulated Fresnel factor: its own computes the complex
+    Fresnel equations at every 1 nm wavelength and averages them per band, for each of the
+    transport's millions of evaluations (half a minute of a normal solve of a room with a
+    metal block). The table is that same factor at ``FRESNEL_TABLE + 1`` cosines. This sets
+    the BSDF's ``fresnel`` and its GGX lobe's (sim/render/bsdf.py's structure)."""
+    nodes = np.linspace(0.0, 1.0, FRESNEL_TABLE + 1)
+    table = bsdf.fresnel(nodes)  # (nodes, S)
+
+    def fresnel(cos_theta):
+        x = np.clip(np.asarray(cos_theta, np.float64), 0.0, 1.0) * FRESNEL_TABLE
+        i = np.minimum(x.astype(np.int64), FRESNEL_TABLE - 1)
+        f = (x - i)[:, None]
+        return table[i] * (1.0 - f) + table[i + 1] * f
+
+    bsdf.fresnel = fresnel
+    if getattr(bsdf, "_lobe", None) is not None:
+        bsdf._lobe.fresnel = fresnel
+
+
 def band_matrix(bands, keep) -> np.ndarray:
     """(kept, 401) averaging weights of the kept bands (rows sum to 1)."""
     which = bands.band_of_sample
@@ -102,6 +127,8 @@ class GlossyContext:
             if model_of(m) == "diffuse":
                 continue
             b = bsdf_of(m, spectral=matrix)
+            if m.model == "conductor":
+                tabulate_fresnel(b)
             self.bsdfs[i] = b
             self.glossy[i] = True
             self.albedo_scale[i] = b.diffuse_albedo_scale() if m.model == "plastic" else 0.0
