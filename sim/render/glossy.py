@@ -189,7 +189,7 @@ class GlossyContext:
 
     # -- chains ----------------------------------------------------------------------
     def walk(self, origins, directions, throughput, owner, rng, components, nee=False,
-             skip_first=False):
+             skip_first=False, exitance=False):
         """Follow rays (n, 3) with band factors ``throughput`` (n, nb) through non-diffuse
         surfaces, up to ``glossy_depth`` vertices.
 
@@ -235,12 +235,15 @@ class GlossyContext:
             points = geometry.hit_points(prim, u, v)
             wo = -d
             based = np.flatnonzero(hit & self.base[material])
-            if based.size and not (skip_first and depth == 0):
+            t_end = t
+            if exitance and based.size:
+                based, t_end = self._exitance_ends(based, depth, material, wo, facing, t)
+            if based.size and not (skip_first and depth == 0 and not exitance):
                 ends["ray"].append(ray[based])
                 ends["depth"].append(np.full(based.size, depth))
                 for key, value in (("owner", own), ("point", points), ("normal", facing),
                                    ("wo", wo), ("material", material), ("patch", patch),
-                                   ("throughput", t)):
+                                   ("throughput", t_end)):
                     ends[key].append(value[based])
             go = np.flatnonzero(hit & self.glossy[material])
             if go.size == 0 or depth == self.settings.glossy_depth:
@@ -282,6 +285,37 @@ class GlossyContext:
         nees = [(np.concatenate(a) if a else np.zeros(0, int),
                  np.concatenate(b) if b else np.zeros((0, self.nb))) for a, b in nee_out]
         return ends, join, nees
+
+    def exit_ratio(self, material, wo_local):
+        """(n,) a plastic patch's diffuse radiance towards ``wo`` over its Lambertian mean:
+        the cosine-weighted mean of ``diffuse_weight(wo, .)`` over ``albedo_scale`` (1 for
+        diffuse). The radiosity's B spreads a patch's exitance evenly; plastic sends more of
+        it near the normal (1.05x at normal incidence for ior 1.5), which lights a ceiling
+        above a plastic floor 5 % more than B says."""
+        ratio = np.ones(material.size)
+        grid = cosine_hemisphere(stratified(1, BASE_POINTS, np.random.default_rng(7))[0])
+        for m in np.unique(material):
+            if not self.plastic[m]:
+                continue
+            sel = np.flatnonzero(material == m)
+            b = self.bsdfs[int(m)]
+            mean = np.mean([b.diffuse_weight(wo_local[sel], np.broadcast_to(c, (sel.size, 3)))
+                            for c in grid], axis=0)
+            ratio[sel] = mean / self.albedo_scale[m]
+        return ratio
+
+    def _exitance_ends(self, based, depth, material, wo, facing, t):
+        """Ends whose patch's exitance is read (form factors, sensors): their throughput
+        times :meth:`exit_ratio`; at depth 0 (the ray's own first hit, counted in the form
+        factors at its Lambertian B) only plastic's, with the ratio's excess (ratio - 1)."""
+        if depth == 0:
+            based = based[self.plastic[material[based]]]
+        if based.size == 0:
+            return based, t
+        ratio = self.exit_ratio(material[based], to_local(wo[based], facing[based]))
+        t_end = t.copy()  # the chain goes on with t: only the ends' copy is weighted
+        t_end[based] *= (ratio - 1.0 if depth == 0 else ratio)[:, None]
+        return based, t_end
 
     def _light_pdf(self, index, origin, target, cos_l):
         """Solid-angle pdf of uniform area sampling of luminaire ``index``."""
@@ -498,7 +532,8 @@ class ExtendedFormFactors:
             o = np.ascontiguousarray(points).reshape(-1, 3) + geometry.eps * nrm
             owner = np.repeat(np.arange(a, b), rays)
             ends, emitted, nee = ctx.walk(o, d, np.ones((o.shape[0], nb)), owner, crng,
-                                          components, nee=True, skip_first=True)
+                                          components, nee=True, skip_first=True,
+                                          exitance=True)
             if ends["owner"] is not None:
                 rows.append(ends["owner"])
                 cols.append(ends["patch"])
@@ -546,7 +581,7 @@ def through_glossy(ctx: GlossyContext, components, B_ext, points, normals, rays:
     o = np.repeat(np.asarray(points, np.float64), rays, axis=0) + ctx.geometry.eps * nrm
     owner = np.repeat(np.arange(n), rays)
     ends, emitted, nee = ctx.walk(o, d, np.ones((o.shape[0], nb)), owner, rng, components,
-                                  nee=True, skip_first=True)
+                                  nee=True, skip_first=True, exitance=True)
     for k in range(K):
         if ends["owner"] is not None:
             B = B_ext[np.where(ends["patch"] >= 0, ends["patch"], -1), k * nb:(k + 1) * nb]
