@@ -66,9 +66,9 @@ def glossy_key_parts(scene, settings) -> list:
     return ["glossy", settings.glossy_rays, settings.glossy_depth]
 
 
-FRESNEL_TABLE = 1024
+FRESNEL_TABLE = 4096
 """Intervals of cos theta in a conductor's tabulated Fresnel factor (:func:`tabulate_fresnel`):
-linear interpolation of the smooth factor, off by < 1e-5 (Al: 9e-6 at worst)."""
+linear interpolation of the smooth factor, off by < 1e-6 for the named metals."""
 
 
 def tabulate_fresnel(bsdf) -> None:

@@ -295,3 +295,37 @@ def test_a_window_passes_a_lamps_light_with_the_thin_panes_transmittance():
     assert 0.8 < float(np.sum(T * cos * cos / r2) / np.sum(cos * cos / r2)) < 0.95
     measured = solved.sensor_XYZ(solved.component_spectra())[0, 1]
     assert measured == pytest.approx(L_CD * E_per_L, rel=0.01)
+
+
+@pytest.mark.parametrize("metal", ["Al", "Ag", "Au", "Cu", "Cr"])
+def test_the_tabulated_conductor_fresnel_is_the_bsdfs_own_to_1e_6(metal):
+    from sim.render.bsdf import bsdf_of
+    from sim.render.glossy import tabulate_fresnel
+
+    m = glossy_material(metal, model="conductor", roughness=0.2, metal=metal)
+    exact, table = bsdf_of(m), bsdf_of(m)
+    tabulate_fresnel(table)
+    cos = np.random.default_rng(3).random(2000)
+    np.testing.assert_allclose(table.fresnel(cos), exact.fresnel(cos), atol=1e-6)
+    wo = np.tile([[0.6, 0.0, 0.8]], (500, 1))
+    u = np.random.default_rng(4).random((500, 3))
+    np.testing.assert_allclose(table.sample(wo, u)[1], exact.sample(wo, u)[1], atol=1e-6)
+
+
+def test_a_plastic_patchs_exitance_ratio_averages_to_one_and_peaks_at_the_normal():
+    """The angular factor the form factors give a plastic patch's B: its cosine-weighted
+    mean over wo is 1 (energy is the radiosity's) and it is above 1 near the normal."""
+    from sim.render.bands import SpectralBands
+    from sim.render.glossy import GlossyContext
+    from sim.render.sampling import cosine_hemisphere, stratified
+
+    plastic = glossy_material("p", 0.7, model="plastic", roughness=0.1, ior=1.5)
+    scene = Scene("p", (plastic,), (meshing.quad("q", [[0, 0, 0], [1, 0, 0], [1, 1, 0],
+                                                       [0, 1, 0]], 0),), (_lamp(),), None, ())
+    ctx = GlossyContext(scene, None, SpectralBands(40), np.ones(40, bool),
+                        transport_settings("draft"))
+    wo = cosine_hemisphere(stratified(1, 4096, np.random.default_rng(5))[0])
+    ratio = ctx.exit_ratio(np.zeros(len(wo), int), wo)
+    assert ratio.mean() == pytest.approx(1.0, abs=0.01)
+    normal = ctx.exit_ratio(np.zeros(1, int), np.array([[0.0, 0.0, 1.0]]))[0]
+    assert 1.03 < normal < 1.07
