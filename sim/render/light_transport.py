@@ -203,6 +203,11 @@ def camera_rays(camera, spp: int, rows: slice, rng: np.random.Generator):
     return origins, d, np.repeat(pixel, spp)
 
 
+SENSOR_GLOSSY_RAYS = 16
+"""A sensor's rays through non-diffuse surfaces, in gather rays: a luminaire's image in a
+mirror (Dirac: no next-event estimation) is met by a few in a thousand of them, and a
+sensor's reading should hold to 1 %; a few sensors make them cheap."""
+
 SAMPLES_PER_CHUNK = 8192
 """Camera samples per job of the pixel stage (a few hundred thousand rays)."""
 
@@ -368,7 +373,8 @@ def solve_transport(scene: Scene, settings: TransportSettings | None = None, *,
         for k in range(len(components)):
             sensor_coef[k][:, 1:] = indirect[k][:, _kept_columns(indirect[k], keep)]
         if glossy_ctx is not None:
-            extra = method.through_glossy(points, normals, settings.sensor_gather_rays, rng)
+            extra = method.through_glossy(points, normals,
+                                          SENSOR_GLOSSY_RAYS * settings.sensor_gather_rays, rng)
             for k in range(len(components)):
                 sensor_coef[k][:, 1:] += extra[k]
     t_sensors = time.perf_counter() - started - t_patches
