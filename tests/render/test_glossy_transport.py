@@ -210,11 +210,14 @@ def test_two_components_transports_are_each_their_own_solve():
     parts = [both.component_image(k, S).reshape(12, 12, 3)
              for k, S in enumerate(both.component_spectra())]
     np.testing.assert_allclose(image, parts[0] + parts[1], rtol=1e-6)
-    # each component's coefficients hold light of its own luminaire only
+    # each component's coefficients hold light of its own luminaire only: its sensors read
+    # what a solve of that luminaire alone reads (other rays: to their noise; the left-wall
+    # sensor, in the gap behind the mirror panel's edge, sees only interreflected light)
     alone = solve_transport(replace(scene, luminaires=(a,)), settings)
-    Ya, Yboth = alone.image_XYZ(alone.component_spectra())[..., 1], parts[0][..., 1]
-    lit = ~(alone.luminaire_pixels() | both.luminaire_pixels())  # a draft's edge pixels differ
-    assert Ya[lit].mean() == pytest.approx(Yboth[lit].mean(), rel=0.05)
+    S_both = both.component_spectra()
+    zero = np.zeros_like(S_both[1])
+    np.testing.assert_allclose(both.sensor_XYZ([S_both[0], zero])[:2, 1],
+                               alone.sensor_XYZ(alone.component_spectra())[:2, 1], rtol=0.02)
 
 
 def test_a_diffuse_scene_never_builds_the_glossy_part(monkeypatch):
@@ -257,7 +260,7 @@ def test_a_mirror_floor_throws_a_lamps_light_onto_a_sensor_facing_it():
     scene = Scene("mirror-floor", (glossy_material("m", rho, model="mirror"),), (floor,),
                   (lamp,), None, (sensor,))
     solved = solve_transport(scene, transport_settings(
-        "draft", threads=1, image=False, sensor_gather_rays=1 << 18))
+        "draft", threads=1, image=False, sensor_gather_rays=1 << 14))
     image_corners = corners * [1, -1, 1]
     E, ok, _ = polygon_irradiance(image_corners, np.array([[1.5, 1.0, 0.0]]),
                                   np.array([[0.0, -1.0, 0.0]]))
@@ -281,7 +284,7 @@ def test_a_window_passes_a_lamps_light_with_the_thin_panes_transmittance():
     sensor = Sensor("under", [0.0, 0.0, 0.0], [0, 1, 0])
     scene = Scene("window", (glass,), (pane,), (lamp,), None, (sensor,))
     solved = solve_transport(scene, transport_settings(
-        "draft", threads=1, image=False, sensor_gather_rays=1 << 17))
+        "draft", threads=1, image=False, sensor_gather_rays=1 << 13))
     # the closed form by quadrature over the lamp (midpoints of a 200 x 200 grid)
     g = (np.arange(200) + 0.5) / 200 * 2 - 1
     X, Z = np.meshgrid(g, g)
