@@ -59,7 +59,7 @@ def mitsuba_image(scene, spectra, spp: int, seed: int = 0):
         return time.perf_counter() - started, XYZ * _mitsuba_scale(mi)
 
 
-def mitsuba_sensor_lx(scene, spectra, spp: int = 1 << 16) -> np.ndarray:
+def mitsuba_sensor_lx(scene, spectra, spp: int = 1 << 20) -> np.ndarray:
     """(S,) illuminance at each sensor: a white disk of 2 mm radius at the sensor, seen
     from 2 cm along its normal by a 1x1 camera: E = pi L_Y (rendering-facts.md)."""
     import mitsuba as mi
@@ -91,7 +91,7 @@ def mitsuba_sensor_lx(scene, spectra, spp: int = 1 << 16) -> np.ndarray:
 
 
 def compare(quality: str = "normal", mitsuba_spp: int = GLOSSY_SPP, size: int = 128,
-            sensor_spp: int = 1 << 16, progress=print) -> dict:
+            sensor_spp: int = 1 << 20, progress=print) -> dict:
     """Ours at ``quality`` against Mitsuba at ``mitsuba_spp`` on :func:`glossy_cornell`."""
     model = channel_model()
     scene = glossy_cornell(size, size)
