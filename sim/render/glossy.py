@@ -232,7 +232,8 @@ class GlossyContext:
                     if np.any(L > 0):
                         emitted[k][0].append(own[lit])
                         emitted[k][1].append(L[:, None] * t[lit])
-            points = geometry.hit_points(prim, u, v)
+            # a miss's barycentrics are Embree's leftovers (maybe NaN): zero before use
+            points = geometry.hit_points(prim, np.where(hit, u, 0), np.where(hit, v, 0))
             wo = -d
             based = np.flatnonzero(hit & self.base[material])
             t_end = t
