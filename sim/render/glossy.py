@@ -63,7 +63,7 @@ def glossy_key_parts(scene, settings) -> list:
     already (:func:`sim.render.light_transport.transport_key`)."""
     if not has_glossy(scene):
         return []
-    return ["glossy", settings.glossy_rays, settings.glossy_depth]
+    return ["glossy", settings.glossy_rays, settings.glossy_depth, settings.glossy_patch_rays]
 
 
 FRESNEL_TABLE = 4096

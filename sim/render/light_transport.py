@@ -78,6 +78,7 @@ class TransportSettings:
     threads: int | None = None
     glossy_rays: int = 8
     glossy_depth: int = 8
+    glossy_patch_rays: int = 512
 
     def __post_init__(self):
         if self.method not in TRANSPORT_METHODS:
@@ -85,7 +86,7 @@ class TransportSettings:
                               f"{', '.join(TRANSPORT_METHODS)}")
         for key in ("bands", "form_factor_rays", "spp", "shadow_rays", "gather_rays",
                     "sensor_shadow_rays", "sensor_gather_rays", "max_depth", "glossy_rays",
-                    "glossy_depth"):
+                    "glossy_depth", "glossy_patch_rays"):
             value = getattr(self, key)
             if int(value) != value or value < 1:
                 raise RenderError(f"{key} = {value!r}: expected a whole number >= 1")
@@ -106,8 +107,8 @@ class TransportSettings:
         fields.pop("threads")
         # the glossy part's own fields enter the key only where a scene has a non-diffuse
         # material (sim.render.glossy.glossy_key_parts): a diffuse scene keeps its key
-        fields.pop("glossy_rays")
-        fields.pop("glossy_depth")
+        for key in ("glossy_rays", "glossy_depth", "glossy_patch_rays"):
+            fields.pop(key)
         return fields
 
 
@@ -117,7 +118,7 @@ QUALITY = {
                                sensor_gather_rays=4096, bounce_tolerance=1e-3),
     "normal": TransportSettings(),
     "high": TransportSettings(spp=16, shadow_rays=16, gather_rays=32, form_factor_rays=256,
-                              patches_per_extent=40),
+                              patches_per_extent=40, glossy_patch_rays=2048),
 }
 """Named settings for the CLI's ``--quality``; ``rig bench render`` measures each."""
 

@@ -62,11 +62,6 @@ DIRECT_POINTS = 32
 """Points per patch of its direct light (each with form_factor_rays / 32 shadow rays)."""
 
 
-EXTENDED_RAYS = 4
-"""Rays per patch of the extended form factors, in form-factor rays: only those that meet a
-non-diffuse surface go on, and their light (a luminaire's image in a mirror or a glossy
-floor) has a small solid angle, so it needs more rays than the diffuse form factors."""
-
 PARTS_MULTIPLE = 8
 """Jobs come in multiples of this (the most threads a tracer uses), equal in size: no
 thread is left with a remnant while the others wait, and the jobs (whose random draws
@@ -257,7 +252,7 @@ class RadiosityIndirect:
         extended = None
         if glossy is not None:  # the diffuse base only; the rest by rays (sim.render.glossy)
             rho = rho * glossy.albedo_scale[geometry.material[geometry.patch_triangle]][:, None]
-            extended = ExtendedFormFactors(glossy, components, EXTENDED_RAYS * rays, rng)
+            extended = ExtendedFormFactors(glossy, components, settings.glossy_patch_rays, rng)
             self.stats["extended_form_factors"] = extended.entries
         areas = geometry.patch_area
         bounds = np.linspace(0, P, max(1, geometry.tracer.threads) + 1).astype(int)
