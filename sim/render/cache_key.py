@@ -101,6 +101,7 @@ def transport_key(scene, settings, band_keep) -> str:
     (:func:`code_digest`), geometry, materials (with the rule that joined a scene table's
     points, and a non-diffuse material's model and parameters), luminaires (their
     distributions and fixtures), camera, sensors, settings and bands kept."""
+    from sim.render.glossy import glossy_key_parts
     from sim.render.scene import AreaLuminaire
     from sim.render.solved import digest
 
@@ -126,6 +127,7 @@ def transport_key(scene, settings, band_keep) -> str:
     for s in scene.sensors:
         parts += [s.name, s.position, s.normal]
     parts += [sorted(settings.key_fields().items()), np.asarray(band_keep)]
+    parts += glossy_key_parts(scene, settings)
     return digest(*parts)
 
 

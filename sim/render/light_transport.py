@@ -32,6 +32,12 @@ from sim.render.bands import SpectralBands, negligible_bands
 from sim.render.cache_key import transport_key
 from sim.render.camera import camera_rays
 from sim.render.geometry import Geometry, compile_scene
+from sim.render.glossy import (
+    CameraGlossy,
+    GlossyContext,
+    has_glossy,
+    merge_fragments,
+)
 from sim.render.lights import (
     components_of,
     direct_irradiance,
@@ -68,13 +74,17 @@ class TransportSettings:
     image: bool = True
     seed: int = 1
     threads: int | None = None
+    glossy_rays: int = 8
+    glossy_depth: int = 8
+    glossy_patch_rays: int = 512
 
     def __post_init__(self):
         if self.method not in TRANSPORT_METHODS:
             raise RenderError(f"transport method {self.method!r}: allowed are "
                               f"{', '.join(TRANSPORT_METHODS)}")
         for key in ("bands", "form_factor_rays", "spp", "shadow_rays", "gather_rays",
-                    "sensor_shadow_rays", "sensor_gather_rays", "max_depth"):
+                    "sensor_shadow_rays", "sensor_gather_rays", "max_depth", "glossy_rays",
+                    "glossy_depth", "glossy_patch_rays"):
             value = getattr(self, key)
             if int(value) != value or value < 1:
                 raise RenderError(f"{key} = {value!r}: expected a whole number >= 1")
@@ -93,6 +103,10 @@ class TransportSettings:
     def key_fields(self) -> dict:
         fields = asdict(self)
         fields.pop("threads")
+        # the glossy part's own fields enter the key only where a scene has a non-diffuse
+        # material (sim.render.glossy.glossy_key_parts): a diffuse scene keeps its key
+        for key in ("glossy_rays", "glossy_depth", "glossy_patch_rays"):
+            fields.pop(key)
         return fields
 
 
@@ -102,7 +116,7 @@ QUALITY = {
                                sensor_gather_rays=4096, bounce_tolerance=1e-3),
     "normal": TransportSettings(),
     "high": TransportSettings(spp=16, shadow_rays=16, gather_rays=32, form_factor_rays=256,
-                              patches_per_extent=40),
+                              patches_per_extent=40, glossy_patch_rays=2048),
 }
 """Named settings for the CLI's ``--quality``; ``rig bench render`` measures each."""
 
@@ -114,11 +128,17 @@ def transport_settings(quality: str = "normal", **overrides) -> TransportSetting
     return replace(QUALITY[quality], **overrides)
 
 
+SENSOR_GLOSSY_RAYS = 16
+"""A sensor's rays through non-diffuse surfaces, in gather rays: a luminaire's image in a
+mirror (Dirac: no next-event estimation) is met by a few in a thousand of them, and a
+sensor's reading should hold to 1 %; a few sensors make them cheap."""
+
 SAMPLES_PER_CHUNK = 8192
 """Camera samples per job of the pixel stage (a few hundred thousand rays)."""
 
 
-def _pixel_chunks(scene, settings, geometry, components, method, columns, keep, rng, report):
+def _pixel_chunks(scene, settings, geometry, components, method, columns, keep, rng, report,
+                  glossy=None):
     """The pixel stage in jobs of whole rows, run on the tracer's threads.
 
     Each job traces its camera rays, then for the samples that see a reflecting
@@ -154,7 +174,7 @@ def _pixel_chunks(scene, settings, geometry, components, method, columns, keep, 
         first = rows.start * width
         n_pixels = (rows.stop - rows.start) * width
         prim, _, u, v = geometry.tracer.intersect(origins, directions)
-        _, material, emitter, facing = geometry.resolve(prim, directions)
+        patch, material, emitter, facing = geometry.resolve(prim, directions)
         seen = [None] * len(components)
         for k, comp in enumerate(components):
             if has_emitters[k]:
@@ -162,7 +182,10 @@ def _pixel_chunks(scene, settings, geometry, components, method, columns, keep, 
                 seen[k] = (np.bincount(pixel - first, weights=radiance, minlength=n_pixels)
                            / spp).astype(np.float32)
         live = material != geometry.black
-        idx = np.flatnonzero(live)
+        if glossy is not None:  # non-diffuse hits: their own stage (sim.render.glossy)
+            idx = np.flatnonzero(live & ~glossy.ctx.glossy[material])
+        else:
+            idx = np.flatnonzero(live)
         key = material[idx].astype(np.int64) * (1 << 32) + pixel[idx]
         keys, fragment = np.unique(key, return_inverse=True)
         fragment = fragment.reshape(-1)
@@ -185,6 +208,11 @@ def _pixel_chunks(scene, settings, geometry, components, method, columns, keep, 
             np.multiply(indirect[k][:, _kept_columns(indirect[k], keep)], np.float32(1 / spp),
                         out=c[:, 1:])
             coefs.append(c)
+        if glossy is not None:
+            extra = glossy.fragments(camera.position, directions, pixel, prim, material,
+                                     patch, crng)
+            keys, coefs = merge_fragments([(keys, coefs), extra], len(components),
+                                          columns.size)
         counts = {"samples": int(prim.size), "background": int((prim < 0).sum()),
                   "black": int((~live).sum() - (prim < 0).sum())}
         done[0] += rows.stop - rows.start
@@ -246,8 +274,14 @@ def solve_transport(scene: Scene, settings: TransportSettings | None = None, *,
     rays_before = geometry.tracer.rays_traced
     tracing_before = geometry.tracer.seconds_tracing
     report("patches", 0, 1)
+    glossy_ctx = None
+    if has_glossy(scene):
+        if settings.method != "radiosity":
+            raise RenderError(f"scene {scene.name!r}: non-diffuse materials need transport "
+                              f"method \"radiosity\"; {settings.method!r} is diffuse only")
+        glossy_ctx = GlossyContext(scene, geometry, bands, keep, settings)
     method = TRANSPORT_METHODS[settings.method](geometry, scene, components, settings, bands,
-                                                keep, rng, progress)
+                                                keep, rng, progress, glossy=glossy_ctx)
     report("patches", 1, 1)
     t_patches = time.perf_counter() - started
     columns = np.concatenate([[0], 1 + np.flatnonzero(keep)])
@@ -263,6 +297,11 @@ def solve_transport(scene: Scene, settings: TransportSettings | None = None, *,
         indirect = method(points, normals, settings.sensor_gather_rays, rng)
         for k in range(len(components)):
             sensor_coef[k][:, 1:] = indirect[k][:, _kept_columns(indirect[k], keep)]
+        if glossy_ctx is not None:
+            extra = method.through_glossy(points, normals,
+                                          SENSOR_GLOSSY_RAYS * settings.sensor_gather_rays, rng)
+            for k in range(len(components)):
+                sensor_coef[k][:, 1:] += extra[k]
     t_sensors = time.perf_counter() - started - t_patches
 
     camera = scene.camera if settings.image else None
@@ -271,8 +310,10 @@ def solve_transport(scene: Scene, settings: TransportSettings | None = None, *,
     emission = [np.zeros(width * height, np.float32) for _ in components]
     counts = {"samples": 0, "background": 0, "black": 0}
     if camera is not None:
+        glossy = None if glossy_ctx is None else CameraGlossy(glossy_ctx, method, components,
+                                                              settings.spp)
         for chunk in _pixel_chunks(scene, settings, geometry, components, method, columns,
-                                   keep, rng, report):
+                                   keep, rng, report, glossy):
             keys, coefs, seen, chunk_counts, pixels = chunk
             for key in counts:
                 counts[key] += chunk_counts[key]
