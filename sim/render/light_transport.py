@@ -113,7 +113,8 @@ class TransportSettings:
 QUALITY = {
     "draft": TransportSettings(spp=1, shadow_rays=16, gather_rays=16, form_factor_rays=64,
                                patches_per_extent=16, sensor_shadow_rays=1024,
-                               sensor_gather_rays=4096, bounce_tolerance=1e-3),
+                               sensor_gather_rays=4096, bounce_tolerance=1e-3,
+                               glossy_rays=2, glossy_patch_rays=64),
     "normal": TransportSettings(),
     "high": TransportSettings(spp=16, shadow_rays=16, gather_rays=32, form_factor_rays=256,
                               patches_per_extent=40, glossy_patch_rays=2048),
