@@ -64,6 +64,7 @@ class TransportSettings:
     sensor_shadow_rays: int = 4096
     sensor_gather_rays: int = 16384
     bounce_tolerance: float = 1e-4
+    refine_contacts: bool = True  # radiosity's gather near concave contacts (refinement.py)
     band_tolerance: float = 0.0
     max_depth: int = 100
     image: bool = True
@@ -100,7 +101,8 @@ class TransportSettings:
 QUALITY = {
     "draft": TransportSettings(spp=1, shadow_rays=16, gather_rays=16, form_factor_rays=64,
                                patches_per_extent=16, sensor_shadow_rays=1024,
-                               sensor_gather_rays=4096, bounce_tolerance=1e-3),
+                               sensor_gather_rays=4096, bounce_tolerance=1e-3,
+                               refine_contacts=False),
     "normal": TransportSettings(),
     "high": TransportSettings(spp=16, shadow_rays=16, gather_rays=32, form_factor_rays=256,
                               patches_per_extent=40),

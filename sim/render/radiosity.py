@@ -37,6 +37,7 @@ from scipy import sparse
 from sim.render.geometry import Geometry
 from sim.render.kernel import csr_times_dense
 from sim.render.lights import direct_irradiance, quad_samples
+from sim.render.refinement import ContactRefinement, near_sums
 from sim.render.sampling import SampleSets, cosine_hemisphere, frames_f32, stratified
 from sim.render.scene import AreaLuminaire
 
@@ -232,6 +233,7 @@ class RadiosityIndirect:
         nb = int(keep.sum())
         self.fields = []
         self.bands = nb
+        self.refinement = None
         if P == 0:
             self.B_ext = np.zeros((1, len(components) * nb), np.float32)
             return
@@ -285,6 +287,11 @@ class RadiosityIndirect:
             self.B_ext[:P, k * nb:(k + 1) * nb] = f.B
         self.stats["iterations"] = [f.iterations for f in self.fields]
         self.stats["tail_fraction"] = [f.tail_fraction for f in self.fields]
+        if getattr(settings, "refine_contacts", False):  # near concave contacts: cells' B
+            size = settings.patch_size_m or geometry.extent / settings.patches_per_extent
+            self.refinement = ContactRefinement(geometry, scene, components, rho, self.B_ext,
+                                                size, rng)
+            self.stats["refinement"] = self.refinement.stats
 
     def __call__(self, points, normals, rays: int, rng, owner=None, owners: int = 0,
                  local=None, pick=None):
@@ -296,7 +303,9 @@ class RadiosityIndirect:
 
         The mean of ``B`` over each point's rays is one sparse product for every component
         at once: a row per point (or owner) with ``1 / rays`` at each patch hit, times the
-        components' ``B`` side by side, never a (rays, bands) array per point.
+        components' ``B`` side by side, never a (rays, bands) array per point. With the
+        contact refinement on, a ray that lands near on a patch by a contact reads the
+        exitance of the cell it landed in instead (:mod:`sim.render.refinement`).
         """
         n = points.shape[0]
         rows = n if owner is None else int(owners)
@@ -308,9 +317,14 @@ class RadiosityIndirect:
             local, pick = cosine_hemisphere(stratified(n, rays, rng)).astype(np.float32), None
         rays = local.shape[1]
         origins = (points + self.geometry.eps * normals).astype(np.float32)
-        patch = self.geometry.tracer.gather(origins, frames_f32(normals), local, pick,
+        frames = frames_f32(normals)
+        patch = self.geometry.tracer.gather(origins, frames, local, pick,
                                             self.geometry.side_patches,
                                             self.geometry.patch_count).reshape(-1)
+        near = None
+        if self.refinement is not None:
+            near = self.refinement.near_rays(origins, frames, local, pick)
+            patch[near[0]] = self.geometry.patch_count  # their B comes from near_sums
         # CSR rows straight from the rays, grouped by owner: no sort of the entries
         if owner is None:
             indptr = np.arange(0, n * rays + 1, rays)
@@ -321,4 +335,6 @@ class RadiosityIndirect:
         hits = sparse.csr_matrix((np.full(n * rays, 1.0 / rays, np.float32), patch, indptr),
                                  shape=(rows, self.geometry.patch_count + 1))
         out = csr_times_dense(hits, self.B_ext)  # float32, as the bands' B
+        if near is not None and near[0].size:
+            out += near_sums(near[0], near[1], rays, rows, owner)
         return [out[:, k * nb:(k + 1) * nb] for k in range(K)]
