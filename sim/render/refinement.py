@@ -1,4 +1,4 @@
-"""A one-level refinement of the final gather where radiosity varies: near concave contacts.
+"""A refinement of the final gather where radiosity varies: near concave contacts.
 
 Radiosity holds one exitance ``B`` per patch. The final gather at a pixel's point ``x``
 reads, for each of its rays, the ``B`` of the patch the ray lands on: good where that patch
@@ -6,31 +6,28 @@ is small as seen from ``x``, wrong where ``x`` stands next to it, as on the floo
 block stands on it or on a wall where it meets the floor. There the patch's ``B`` averages
 a darkening (the corner's own shadow, the block's, the hemisphere half filled by the other
 surface) over a patch as large as the distance to it, and the gather sees the corner too
-bright (2-4 % in Y in the Cornell box at ``normal``, docs/benchmarks.md).
+bright (the block's foot in the Cornell box up to 18 % in Y at ``normal``,
+docs/benchmarks.md).
 
-So a gather ray that lands within :data:`NEAR_PATCHES` patch sizes of its origin takes,
-instead of its patch's constant ``B``, the exitance at the point ``y`` it landed on:
-
-    B(y) = rho(y) (E_direct(y) + E_indirect(y))
-
-with ``E_direct`` from shadow rays at ``y`` (each component's, per unit spectrum, as the
-patches' own) and ``E_indirect`` from a gather at ``y`` over the patches' constant ``B``:
-a second bounce ray-traced where it matters, the classic two-level final gather
-(Christensen 2000 uses the same distance test for photon maps; Cohen and Wallace 1993,
-ch. 9.3, the same idea for radiosity's "reconstruction"). Far rays keep the patch's ``B``.
-It is linear in each component's spectrum (``rho`` band-averaged as in the solve) and
-deterministic: its draws come from a child of the gather's generator (:func:`child`), so the
-draws the caller makes after the gather are those it makes without the refinement.
-
-Which points to try: only those in a voxel where a probe found a surface near
-(:func:`contact_voxels`): the near test needs each ray's hit distance, which the gather's
-kernel does not return, so the rays of the points that can have near hits (a few percent
-of a room's image) are traced once more with a short ``tmax``.
+So the patches by a contact (a surface within :data:`NEAR_PATCHES` patch sizes of one of
+their probe points, :func:`probe_contacts`) get cells: the patch's triangle split ``k x k``
+(:data:`CELLS_PER_SIDE`), each cell with its own direct light (shadow rays from a few
+stratified points, each component's, per unit spectrum as the patches' own) and a gather
+from the same points over the patches' ``B`` and the cells' own, iterated a few times: a
+finer radiosity, local to the contacts (discontinuity-driven subdivision, Cohen and Wallace
+1993, ch. 8, with the cells solved against the coarse solution, not in it). A cell under a
+block is dark and never seen, so a floor patch the block stands on no longer lends its
+hidden part to the visible one. In the final gather, a ray that lands within that distance
+on a contact patch reads the cell it landed in instead of the patch's constant ``B``; the
+test needs each ray's hit distance and barycentrics, which the gather's kernel does not
+return, so the rays of the points in a voxel near a contact (:attr:`ContactRefinement.voxels`)
+are traced once more, to that distance only. It is linear in each component's spectrum
+(``rho`` band-averaged as in the solve) and deterministic: its draws come from a child of
+the solve's generator (:func:`child`), so every other draw is what it is without the
+refinement; the gather's lookups draw nothing.
 
 References
 ----------
-Christensen, P. H. (2000). Faster photon map global illumination. Journal of Graphics
-Tools, 4(3), 1-10.
 Cohen, M. F., Wallace, J. R. (1993). Radiosity and Realistic Image Synthesis. Academic
 Press.
 """
@@ -41,25 +38,28 @@ import numpy as np
 from scipy import sparse
 
 from sim.render.geometry import Geometry
+from sim.render.kernel import csr_times_dense
 from sim.render.lights import direct_irradiance
 from sim.render.raytrace import gather_rays
 from sim.render.sampling import cosine_hemisphere, frames_f32, stratified
 
 NEAR_PATCHES = 1.0
 """A gather ray is near when it lands within this many patch sizes of its origin: where its
-patch is about as large as its distance, the patch's constant ``B`` stands for a region that
-the point sees at very different angles."""
-CELLS_PER_SIDE = 4
+patch is larger than its distance, the patch's constant ``B`` stands for a region that the
+point sees at very different angles (one patch: the two rows of patches along a contact's
+edge; half a patch left the Cornell box's block foot at ΔE00 1.3)."""
+CELLS_PER_SIDE = 3
 """A contact patch's cells: its triangle split ``k x k`` (``k`` this), ``k^2`` cells."""
-CELL_POINTS = 4
+CELL_POINTS = 3
 """Stratified points per cell, each with its shadow and gather rays."""
 CELL_GATHER_RAYS = 16
 """Cosine-weighted gather rays per cell point."""
 CELL_SHADOW_RAYS = 4
 """Shadow rays per area luminaire per cell point."""
-CELL_BOUNCES = 8
-"""Jacobi iterations of the cells' exitance (a cell's rays reach other cells with at most
-about half of their weight, times ``rho``: 8 leave well under 1 % of the first)."""
+CELL_BOUNCES = 4
+"""Jacobi iterations of the cells' exitance, from the patches' ``B`` (a cell's rays reach
+other cells with about a third of their weight, times ``rho``: 4 leave some 0.3 % of the
+first correction)."""
 VOXEL_SHARE = 0.25
 """The side of the voxels that mark where a pixel's gather can land near, as a share of the
 near distance: smaller voxels mark a narrower band around each contact."""
@@ -187,8 +187,8 @@ class ContactRefinement:
         direct = np.stack([direct_irradiance(g, scene, comp, points, normals,
                                              CELL_SHADOW_RAYS, rng)
                            for comp in components], axis=1)  # (n, K)
-        E = np.zeros((C * slots, len(components)))
-        np.add.at(E, owner, direct / CELL_POINTS)
+        E = np.stack([np.bincount(owner, weights=d, minlength=C * slots)
+                      for d in direct.T], axis=1) / CELL_POINTS
         # the gather's rays: a hit on a contact patch reads its cell, any other its patch
         origins = (points + g.eps * normals).astype(np.float32)
         local = cosine_hemisphere(stratified(points.shape[0], CELL_GATHER_RAYS, rng))
@@ -208,9 +208,10 @@ class ContactRefinement:
         rho_cells = np.tile(rho[np.repeat(self.contact, slots)], (1, K_nb // nb))
         E_bands = np.repeat(E, nb, axis=1).astype(np.float32)
         B = np.repeat(B_ext[self.contact], slots, axis=0)  # start from the patches' B
+        table = np.vstack([B_ext, B])
         for _ in range(CELL_BOUNCES):
-            B = rho_cells * (E_bands + np.asarray(H @ np.vstack([B_ext, B]), np.float32))
-        return B
+            table[P + 1:] = rho_cells * (E_bands + csr_times_dense(H, table))
+        return table[P + 1:]
 
     def candidates(self, points: np.ndarray) -> np.ndarray:
         """Indices of the points (n, 3) in a contact voxel."""
