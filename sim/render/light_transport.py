@@ -69,6 +69,7 @@ class TransportSettings:
     sensor_shadow_rays: int = 4096
     sensor_gather_rays: int = 16384
     bounce_tolerance: float = 1e-4
+    refine_contacts: bool = True  # radiosity's gather near concave contacts (refinement.py)
     band_tolerance: float = 0.0
     max_depth: int = 100
     image: bool = True
@@ -107,6 +108,8 @@ class TransportSettings:
         # material (sim.render.glossy.glossy_key_parts): a diffuse scene keeps its key
         for key in ("glossy_rays", "glossy_depth", "glossy_patch_rays"):
             fields.pop(key)
+        if not fields["refine_contacts"]:  # off, the solve is the one before it existed
+            fields.pop("refine_contacts")
         return fields
 
 
@@ -114,7 +117,7 @@ QUALITY = {
     "draft": TransportSettings(spp=1, shadow_rays=16, gather_rays=16, form_factor_rays=64,
                                patches_per_extent=16, sensor_shadow_rays=1024,
                                sensor_gather_rays=4096, bounce_tolerance=1e-3,
-                               glossy_rays=2, glossy_patch_rays=64),
+                               glossy_rays=2, glossy_patch_rays=64, refine_contacts=False),
     "normal": TransportSettings(),
     "high": TransportSettings(spp=16, shadow_rays=16, gather_rays=32, form_factor_rays=256,
                               patches_per_extent=40, glossy_patch_rays=2048),
