@@ -2,11 +2,16 @@
 
 - :mod:`sim.render.scene`: the scene model (plain dataclasses);
 - :mod:`sim.render.camera`: the pinhole camera and its rays;
+- :mod:`sim.render.bsdf`: the materials' reflection models, one interface;
+- :mod:`sim.render.lights`: luminaires as emission components, direct light;
 - :mod:`sim.render.meshing`: shapes as triangles;
 - :mod:`sim.render.distribution`: luminaires' angular distributions;
 - :mod:`sim.render.bands`: spectral bands with exact colour weights;
 - :mod:`sim.render.light_transport`: the methods' registry and dispatcher
-  (:func:`solve_transport`), their settings and named qualities;
+  (:func:`solve_transport`), their settings and named qualities; the integrators:
+  :mod:`sim.render.radiosity` (with its gather and :mod:`sim.render.refinement` near
+  contacts), :mod:`sim.render.glossy` (the non-diffuse part), :mod:`sim.render.pathtrace`,
+  apart from the pixel stage they share (:mod:`sim.render.pixel_stage`);
 - :mod:`sim.render.solved`: the solved transport;
 - :mod:`sim.render.cache_key`: its key, over the scene, the settings and every source that
   reaches it;

@@ -8,9 +8,10 @@
 - ``pathtrace``: full spectrum at 1 nm, unbiased, noisier; for validation
   and for what radiosity's patches cannot resolve (:mod:`sim.render.pathtrace`).
 
-Both share everything else, done by :func:`solve_transport`: the camera's
-first hits, the emitted light seen, and the direct light at 1 nm with shadow
-rays; both give a :class:`~sim.render.solved.SolvedTransport`.
+Both share everything else, done by :func:`solve_transport`: the sensors, and the pixel
+stage (:mod:`sim.render.pixel_stage`: the camera's first hits, the emitted light seen, the
+direct light at 1 nm with shadow rays, the glossy part of :mod:`sim.render.glossy`); both
+give a :class:`~sim.render.solved.SolvedTransport`.
 
 What a scene does not need is skipped: pixels whose ray leaves the scene or
 lands on a black side get no shadow or gather ray; patches of black
@@ -30,24 +31,20 @@ import numpy as np
 from sim.errors import RenderError
 from sim.render.bands import SpectralBands, negligible_bands
 from sim.render.cache_key import transport_key
-from sim.render.camera import camera_rays
 from sim.render.geometry import Geometry, compile_scene
 from sim.render.glossy import (
     CameraGlossy,
     GlossyContext,
     has_glossy,
-    merge_fragments,
 )
 from sim.render.lights import (
     components_of,
     direct_irradiance,
-    emitted_radiance,
-    quad_samples,
 )
 from sim.render.pathtrace import PathIndirect
+from sim.render.pixel_stage import kept_columns, pixel_chunks
 from sim.render.radiosity import RadiosityIndirect
-from sim.render.sampling import SampleSets
-from sim.render.scene import AreaLuminaire, Scene
+from sim.render.scene import Scene
 from sim.render.solved import ComponentTransport, SolvedTransport
 
 TRANSPORT_METHODS = {"radiosity": RadiosityIndirect, "pathtrace": PathIndirect}
@@ -137,100 +134,6 @@ SENSOR_GLOSSY_RAYS = 16
 mirror (Dirac: no next-event estimation) is met by a few in a thousand of them, and a
 sensor's reading should hold to 1 %; a few sensors make them cheap."""
 
-SAMPLES_PER_CHUNK = 8192
-"""Camera samples per job of the pixel stage (a few hundred thousand rays)."""
-
-
-def _pixel_chunks(scene, settings, geometry, components, method, columns, keep, rng, report,
-                  glossy=None):
-    """The pixel stage in jobs of whole rows, run on the tracer's threads.
-
-    Each job traces its camera rays, then for the samples that see a reflecting
-    side: the direct light (shadow rays) and the interreflected light (gather
-    rays), both summed straight into (pixel, material) fragments. A pixel's
-    samples draw their shadow and gather rays from one precomputed set
-    (:class:`~sim.render.sampling.SampleSets`), stratified across the samples.
-    Each job has its own generator, seeded from the solve's seed and the job's
-    index, so the result does not depend on which thread ran it.
-    """
-    camera, spp = scene.camera, settings.spp
-    width, height = camera.width, camera.height
-    gather_sets = SampleSets(spp, settings.gather_rays, rng)
-    gather_local = gather_sets.cosine_directions().reshape(-1, settings.gather_rays, 3)
-    light_sets = SampleSets(spp, settings.shadow_rays, rng)
-    light_uv = light_sets.uv.reshape(-1, settings.shadow_rays, 2)
-    light_points = {}
-    for i, lum in enumerate(scene.luminaires):
-        if isinstance(lum, AreaLuminaire):
-            y, J = quad_samples(lum.corners, light_uv)
-            light_points[i] = (y.astype(np.float32), J)
-    seed = int(rng.integers(1 << 62))
-    rows_per_chunk = int(max(1, min(height, SAMPLES_PER_CHUNK // max(1, width * spp))))
-    chunks = [slice(a, min(height, a + rows_per_chunk)) for a in range(0, height, rows_per_chunk)]
-    has_emitters = _emitter_components(scene, components)
-    sample_in_pixel = np.tile(np.arange(spp), width * rows_per_chunk)
-    done = [0]
-
-    def job(item):
-        index, rows = item
-        crng = np.random.default_rng([seed, index])
-        origins, directions, pixel = camera_rays(camera, spp, rows, crng)
-        first = rows.start * width
-        n_pixels = (rows.stop - rows.start) * width
-        prim, _, u, v = geometry.tracer.intersect(origins, directions)
-        patch, material, emitter, facing = geometry.resolve(prim, directions)
-        seen = [None] * len(components)
-        for k, comp in enumerate(components):
-            if has_emitters[k]:
-                radiance = emitted_radiance(scene, comp, emitter, directions)
-                seen[k] = (np.bincount(pixel - first, weights=radiance, minlength=n_pixels)
-                           / spp).astype(np.float32)
-        live = material != geometry.black
-        if glossy is not None:  # non-diffuse hits: their own stage (sim.render.glossy)
-            idx = np.flatnonzero(live & ~glossy.ctx.glossy[material])
-        else:
-            idx = np.flatnonzero(live)
-        key = material[idx].astype(np.int64) * (1 << 32) + pixel[idx]
-        keys, fragment = np.unique(key, return_inverse=True)
-        fragment = fragment.reshape(-1)
-        points = geometry.hit_points(prim[idx], u[idx], v[idx])
-        normals = facing[idx]
-        local_pixel = pixel[idx] - first
-        sub = sample_in_pixel[idx]
-        gather_pick = gather_sets.pick(n_pixels, 0, crng)[local_pixel] + sub
-        light_pick = light_sets.pick(n_pixels, 0, crng)[local_pixel] + sub
-        indirect = method(points, normals, settings.gather_rays, crng, owner=fragment,
-                          owners=keys.size, local=gather_local, pick=gather_pick)
-        coefs = []
-        for k, comp in enumerate(components):
-            samples = {i: (light_points[i][0][light_pick], light_points[i][1][light_pick])
-                       for i in comp.luminaires if i in light_points}
-            direct = direct_irradiance(geometry, scene, comp, points, normals,
-                                       settings.shadow_rays, crng, light_samples=samples)
-            c = np.empty((keys.size, columns.size), np.float32)
-            c[:, 0] = np.bincount(fragment, weights=direct, minlength=keys.size) / spp
-            np.multiply(indirect[k][:, _kept_columns(indirect[k], keep)], np.float32(1 / spp),
-                        out=c[:, 1:])
-            coefs.append(c)
-        if glossy is not None:
-            extra = glossy.fragments(camera.position, directions, pixel, prim, material,
-                                     patch, crng)
-            keys, coefs = merge_fragments([(keys, coefs), extra], len(components),
-                                          columns.size)
-        counts = {"samples": int(prim.size), "background": int((prim < 0).sum()),
-                  "black": int((~live).sum() - (prim < 0).sum())}
-        done[0] += rows.stop - rows.start
-        report("pixels", done[0], height)
-        return keys, coefs, seen, counts, slice(first, first + n_pixels)
-
-    return geometry.tracer.map_parallel(job, enumerate(chunks))
-
-
-def _emitter_components(scene, components):
-    return [any(isinstance(scene.luminaires[i], AreaLuminaire) for i in c.luminaires)
-            for c in components]
-
-
 def solve_transport(scene: Scene, settings: TransportSettings | None = None, *,
                     channel_spectra=None, progress=None,
                     geometry: Geometry | None = None) -> SolvedTransport:
@@ -300,7 +203,7 @@ def solve_transport(scene: Scene, settings: TransportSettings | None = None, *,
                                                      settings.sensor_shadow_rays, rng)
         indirect = method(points, normals, settings.sensor_gather_rays, rng)
         for k in range(len(components)):
-            sensor_coef[k][:, 1:] = indirect[k][:, _kept_columns(indirect[k], keep)]
+            sensor_coef[k][:, 1:] = indirect[k][:, kept_columns(indirect[k], keep)]
         if glossy_ctx is not None:
             extra = method.through_glossy(points, normals,
                                           SENSOR_GLOSSY_RAYS * settings.sensor_gather_rays, rng)
@@ -316,7 +219,7 @@ def solve_transport(scene: Scene, settings: TransportSettings | None = None, *,
     if camera is not None:
         glossy = None if glossy_ctx is None else CameraGlossy(glossy_ctx, method, components,
                                                               settings.spp)
-        for chunk in _pixel_chunks(scene, settings, geometry, components, method, columns,
+        for chunk in pixel_chunks(scene, settings, geometry, components, method, columns,
                                    keep, rng, report, glossy):
             keys, coefs, seen, chunk_counts, pixels = chunk
             for key in counts:
@@ -359,8 +262,3 @@ def solve_transport(scene: Scene, settings: TransportSettings | None = None, *,
         material_names=geometry.material_names, width=width, height=height,
         sensor_names=tuple(s.name for s in scene.sensors), components=solved_components,
         stats=stats)
-
-
-def _kept_columns(values: np.ndarray, keep: np.ndarray):
-    """Columns of an indirect result to keep: all if it was computed for kept bands only."""
-    return slice(None) if values.shape[1] == int(keep.sum()) else np.flatnonzero(keep)
