@@ -38,10 +38,10 @@ import numpy as np
 from scipy import sparse
 
 from sim.render.geometry import Geometry
-from sim.render.kernel import csr_times_dense
 from sim.render.lights import direct_irradiance
 from sim.render.raytrace import gather_rays
 from sim.render.sampling import cosine_hemisphere, frames_f32, stratified
+from sim.render.sparse import csr_times_dense
 
 NEAR_PATCHES = 1.0
 """A gather ray is near when it lands within this many patch sizes of its origin: where its
