@@ -17,7 +17,7 @@
 - :func:`solved_transport` solves a scene's transport once and keeps it in
   the cache folder (:func:`cache_folder`), keyed by the transport's hash, so a
   second render of the same scene with another pattern traces no ray. The hash
-  covers the renderer's own sources (:func:`sim.render.light_transport.code_digest`),
+  covers every source that reaches a transport (:func:`sim.render.cache_key.code_digest`),
   and each file holds its key, compared on load: an entry written by other code,
   or copied under another name, is solved again, never served.
 """
@@ -38,7 +38,8 @@ from rig.errors import InputError
 from sim.colour.grid import resample_spectra
 from sim.instruments.channel_model import CHANNELS, ChannelModel
 from sim.render import SolvedTransport, solve_transport
-from sim.render.light_transport import TransportSettings, transport_key
+from sim.render.cache_key import transport_key
+from sim.render.light_transport import TransportSettings
 
 LEVEL_COLUMN = re.compile(r"^([A-Za-z]+)@(\d+)$")
 
@@ -270,7 +271,7 @@ def scene_fixture_models(scene, channels_by_fixture: Mapping[str, Channels],
     :meth:`~sim.render.scene.Scene.fixtures`, None for the ``"channels"`` luminaires that
     name none), as :func:`scene_channel_model` makes each: ``channels_by_fixture[fixture]``,
     else ``default``. Fixtures of one :class:`Channels` share one model object (so a
-    :class:`~sim.render.synthesis.FixtureSynthesis` takes its SVD once). A fixture the
+    :class:`~sim.synthesis.channels.FixtureSynthesis` takes its SVD once). A fixture the
     scene does not have, or one with neither, is refused with one line."""
     fixtures = scene.fixtures()
     unknown = [f for f in channels_by_fixture if f not in fixtures]

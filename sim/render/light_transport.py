@@ -8,9 +8,10 @@
 - ``pathtrace``: full spectrum at 1 nm, unbiased, noisier; for validation
   and for what radiosity's patches cannot resolve (:mod:`sim.render.pathtrace`).
 
-Both share everything else, done by :func:`solve_transport`: the camera's
-first hits, the emitted light seen, and the direct light at 1 nm with shadow
-rays; both give a :class:`~sim.render.solved.SolvedTransport`.
+Both share everything else, done by :func:`solve_transport`: the sensors, and the pixel
+stage (:mod:`sim.render.pixel_stage`: the camera's first hits, the emitted light seen, the
+direct light at 1 nm with shadow rays, the glossy part of :mod:`sim.render.glossy`); both
+give a :class:`~sim.render.solved.SolvedTransport`.
 
 What a scene does not need is skipped: pixels whose ray leaves the scene or
 lands on a black side get no shadow or gather ray; patches of black
@@ -22,28 +23,29 @@ dropped (see :func:`sim.render.bands.negligible_bands` for the bound).
 
 from __future__ import annotations
 
-import functools
-import hashlib
 import time
 from dataclasses import asdict, dataclass, replace
-from pathlib import Path
 
 import numpy as np
 
 from sim.errors import RenderError
 from sim.render.bands import SpectralBands, negligible_bands
+from sim.render.cache_key import transport_key
 from sim.render.geometry import Geometry, compile_scene
+from sim.render.glossy import (
+    CameraGlossy,
+    GlossyContext,
+    has_glossy,
+)
 from sim.render.lights import (
     components_of,
     direct_irradiance,
-    emitted_radiance,
-    quad_samples,
 )
 from sim.render.pathtrace import PathIndirect
+from sim.render.pixel_stage import kept_columns, pixel_chunks
 from sim.render.radiosity import RadiosityIndirect
-from sim.render.sampling import SampleSets, stratified
-from sim.render.scene import AreaLuminaire, Scene
-from sim.render.solved import ComponentTransport, SolvedTransport, digest
+from sim.render.scene import Scene
+from sim.render.solved import ComponentTransport, SolvedTransport
 
 TRANSPORT_METHODS = {"radiosity": RadiosityIndirect, "pathtrace": PathIndirect}
 """Methods of the interreflected light, by name."""
@@ -64,18 +66,23 @@ class TransportSettings:
     sensor_shadow_rays: int = 4096
     sensor_gather_rays: int = 16384
     bounce_tolerance: float = 1e-4
+    refine_contacts: bool = True  # radiosity's gather near concave contacts (refinement.py)
     band_tolerance: float = 0.0
     max_depth: int = 100
     image: bool = True
     seed: int = 1
     threads: int | None = None
+    glossy_rays: int = 8
+    glossy_depth: int = 8
+    glossy_patch_rays: int = 512
 
     def __post_init__(self):
         if self.method not in TRANSPORT_METHODS:
             raise RenderError(f"transport method {self.method!r}: allowed are "
                               f"{', '.join(TRANSPORT_METHODS)}")
         for key in ("bands", "form_factor_rays", "spp", "shadow_rays", "gather_rays",
-                    "sensor_shadow_rays", "sensor_gather_rays", "max_depth"):
+                    "sensor_shadow_rays", "sensor_gather_rays", "max_depth", "glossy_rays",
+                    "glossy_depth", "glossy_patch_rays"):
             value = getattr(self, key)
             if int(value) != value or value < 1:
                 raise RenderError(f"{key} = {value!r}: expected a whole number >= 1")
@@ -94,16 +101,23 @@ class TransportSettings:
     def key_fields(self) -> dict:
         fields = asdict(self)
         fields.pop("threads")
+        # the glossy part's own fields enter the key only where a scene has a non-diffuse
+        # material (sim.render.glossy.glossy_key_parts): a diffuse scene keeps its key
+        for key in ("glossy_rays", "glossy_depth", "glossy_patch_rays"):
+            fields.pop(key)
+        if not fields["refine_contacts"]:  # off, the solve is the one before it existed
+            fields.pop("refine_contacts")
         return fields
 
 
 QUALITY = {
     "draft": TransportSettings(spp=1, shadow_rays=16, gather_rays=16, form_factor_rays=64,
                                patches_per_extent=16, sensor_shadow_rays=1024,
-                               sensor_gather_rays=4096, bounce_tolerance=1e-3),
+                               sensor_gather_rays=4096, bounce_tolerance=1e-3,
+                               glossy_rays=2, glossy_patch_rays=64, refine_contacts=False),
     "normal": TransportSettings(),
     "high": TransportSettings(spp=16, shadow_rays=16, gather_rays=32, form_factor_rays=256,
-                              patches_per_extent=40),
+                              patches_per_extent=40, glossy_patch_rays=2048),
 }
 """Named settings for the CLI's ``--quality``; ``rig bench render`` measures each."""
 
@@ -115,161 +129,10 @@ def transport_settings(quality: str = "normal", **overrides) -> TransportSetting
     return replace(QUALITY[quality], **overrides)
 
 
-RENDER_SOURCES = Path(__file__).resolve().parent
-"""The renderer's sources, hashed by :func:`code_digest`."""
-
-
-@functools.cache
-def code_digest() -> str:
-    """SHA-256 of the renderer's own sources (every ``.py`` and ``.c`` under ``sim/render``,
-    by name and content): part of :func:`transport_key`, so that a transport cached by other
-    code (an older release, an edited checkout) is solved again, never served."""
-    h = hashlib.sha256()
-    for path in sorted(p for p in RENDER_SOURCES.rglob("*")
-                       if p.suffix in (".py", ".c") and "__pycache__" not in p.parts):
-        h.update(path.relative_to(RENDER_SOURCES).as_posix().encode() + b"\0")
-        h.update(path.read_bytes() + b"\0")
-    return h.hexdigest()
-
-
-
-def transport_key(scene: Scene, settings: TransportSettings, band_keep) -> str:
-    """The hash of everything a solved transport depends on: the renderer's code
-    (:func:`code_digest`), geometry, materials (with the rule that joined a scene table's
-    points), luminaires (their distributions and fixtures), camera, sensors, settings and
-    bands kept."""
-    parts = [scene.name, f"code {code_digest()}"]
-    for m in scene.materials:
-        parts += [m.name, m.reflectance, _interpolation(m.table)]
-    for s in scene.surfaces:
-        parts += [s.name, s.triangles, s.material, s.one_sided]
-    for lum in scene.luminaires:
-        e = lum.emission
-        parts += [type(lum).__name__, lum.name, lum.distribution.key(),
-                  e.spectrum if isinstance(e.spectrum, str) else np.asarray(e.spectrum), e.scale,
-                  _interpolation(e.table), e.fixture]
-        if isinstance(lum, AreaLuminaire):
-            parts += [lum.corners, lum.normal]
-        else:
-            parts += [lum.position, lum.axis, lum.reference]
-    c = scene.camera
-    if c is not None and settings.image:
-        parts += [c.position, c.look_at, c.up, c.fov_deg, c.width, c.height]
-    for s in scene.sensors:
-        parts += [s.name, s.position, s.normal]
-    parts += [sorted(settings.key_fields().items()), np.asarray(band_keep)]
-    return digest(*parts)
-
-
-def _interpolation(table) -> str:
-    """A scene table's joining rule for the key ("" for a spectrum given on the grid)."""
-    return "" if table is None else table.interpolation
-
-
-def camera_rays(camera, spp: int, rows: slice, rng: np.random.Generator):
-    """Origins, directions (n, 3) and pixel indices (n,) for image rows ``rows``; the
-    samples of a pixel are consecutive and stratified over its area."""
-    W, H = camera.width, camera.height
-    right, up, forward = camera.basis()
-    scale = np.tan(np.radians(camera.fov_deg) / 2.0) / (min(W, H) / 2.0)
-    r = np.arange(rows.start, rows.stop)
-    pixel = (r[:, None] * W + np.arange(W)[None, :]).reshape(-1)
-    jitter = stratified(pixel.size, spp, rng)  # (n_pixels, spp, 2)
-    # float32 from here, as Embree takes the rays
-    x = (((pixel % W)[:, None] + jitter[..., 0]) - W / 2.0).astype(np.float32) * np.float32(scale)
-    y = (H / 2.0 - ((pixel // W)[:, None] + jitter[..., 1])).astype(np.float32) \
-        * np.float32(scale)
-    basis = np.stack([right, up, forward]).astype(np.float32)
-    d = np.stack([x, y, np.ones_like(x)], axis=-1).reshape(-1, 3) @ basis
-    d /= np.sqrt(np.einsum("ij,ij->i", d, d))[:, None]
-    origins = np.broadcast_to(camera.position.astype(np.float32), d.shape)
-    return origins, d, np.repeat(pixel, spp)
-
-
-SAMPLES_PER_CHUNK = 8192
-"""Camera samples per job of the pixel stage (a few hundred thousand rays)."""
-
-
-def _pixel_chunks(scene, settings, geometry, components, method, columns, keep, rng, report):
-    """The pixel stage in jobs of whole rows, run on the tracer's threads.
-
-    Each job traces its camera rays, then for the samples that see a reflecting
-    side: the direct light (shadow rays) and the interreflected light (gather
-    rays), both summed straight into (pixel, material) fragments. A pixel's
-    samples draw their shadow and gather rays from one precomputed set
-    (:class:`~sim.render.sampling.SampleSets`), stratified across the samples.
-    Each job has its own generator, seeded from the solve's seed and the job's
-    index, so the result does not depend on which thread ran it.
-    """
-    camera, spp = scene.camera, settings.spp
-    width, height = camera.width, camera.height
-    gather_sets = SampleSets(spp, settings.gather_rays, rng)
-    gather_local = gather_sets.cosine_directions().reshape(-1, settings.gather_rays, 3)
-    light_sets = SampleSets(spp, settings.shadow_rays, rng)
-    light_uv = light_sets.uv.reshape(-1, settings.shadow_rays, 2)
-    light_points = {}
-    for i, lum in enumerate(scene.luminaires):
-        if isinstance(lum, AreaLuminaire):
-            y, J = quad_samples(lum.corners, light_uv)
-            light_points[i] = (y.astype(np.float32), J)
-    seed = int(rng.integers(1 << 62))
-    rows_per_chunk = int(max(1, min(height, SAMPLES_PER_CHUNK // max(1, width * spp))))
-    chunks = [slice(a, min(height, a + rows_per_chunk)) for a in range(0, height, rows_per_chunk)]
-    has_emitters = _emitter_components(scene, components)
-    sample_in_pixel = np.tile(np.arange(spp), width * rows_per_chunk)
-    done = [0]
-
-    def job(item):
-        index, rows = item
-        crng = np.random.default_rng([seed, index])
-        origins, directions, pixel = camera_rays(camera, spp, rows, crng)
-        first = rows.start * width
-        n_pixels = (rows.stop - rows.start) * width
-        prim, _, u, v = geometry.tracer.intersect(origins, directions)
-        _, material, emitter, facing = geometry.resolve(prim, directions)
-        seen = [None] * len(components)
-        for k, comp in enumerate(components):
-            if has_emitters[k]:
-                radiance = emitted_radiance(scene, comp, emitter, directions)
-                seen[k] = (np.bincount(pixel - first, weights=radiance, minlength=n_pixels)
-                           / spp).astype(np.float32)
-        live = material != geometry.black
-        idx = np.flatnonzero(live)
-        key = material[idx].astype(np.int64) * (1 << 32) + pixel[idx]
-        keys, fragment = np.unique(key, return_inverse=True)
-        fragment = fragment.reshape(-1)
-        points = geometry.hit_points(prim[idx], u[idx], v[idx])
-        normals = facing[idx]
-        local_pixel = pixel[idx] - first
-        sub = sample_in_pixel[idx]
-        gather_pick = gather_sets.pick(n_pixels, 0, crng)[local_pixel] + sub
-        light_pick = light_sets.pick(n_pixels, 0, crng)[local_pixel] + sub
-        indirect = method(points, normals, settings.gather_rays, crng, owner=fragment,
-                          owners=keys.size, local=gather_local, pick=gather_pick)
-        coefs = []
-        for k, comp in enumerate(components):
-            samples = {i: (light_points[i][0][light_pick], light_points[i][1][light_pick])
-                       for i in comp.luminaires if i in light_points}
-            direct = direct_irradiance(geometry, scene, comp, points, normals,
-                                       settings.shadow_rays, crng, light_samples=samples)
-            c = np.empty((keys.size, columns.size), np.float32)
-            c[:, 0] = np.bincount(fragment, weights=direct, minlength=keys.size) / spp
-            np.multiply(indirect[k][:, _kept_columns(indirect[k], keep)], np.float32(1 / spp),
-                        out=c[:, 1:])
-            coefs.append(c)
-        counts = {"samples": int(prim.size), "background": int((prim < 0).sum()),
-                  "black": int((~live).sum() - (prim < 0).sum())}
-        done[0] += rows.stop - rows.start
-        report("pixels", done[0], height)
-        return keys, coefs, seen, counts, slice(first, first + n_pixels)
-
-    return geometry.tracer.map_parallel(job, enumerate(chunks))
-
-
-def _emitter_components(scene, components):
-    return [any(isinstance(scene.luminaires[i], AreaLuminaire) for i in c.luminaires)
-            for c in components]
-
+SENSOR_GLOSSY_RAYS = 16
+"""A sensor's rays through non-diffuse surfaces, in gather rays: a luminaire's image in a
+mirror (Dirac: no next-event estimation) is met by a few in a thousand of them, and a
+sensor's reading should hold to 1 %; a few sensors make them cheap."""
 
 def solve_transport(scene: Scene, settings: TransportSettings | None = None, *,
                     channel_spectra=None, progress=None,
@@ -318,8 +181,14 @@ def solve_transport(scene: Scene, settings: TransportSettings | None = None, *,
     rays_before = geometry.tracer.rays_traced
     tracing_before = geometry.tracer.seconds_tracing
     report("patches", 0, 1)
+    glossy_ctx = None
+    if has_glossy(scene):
+        if settings.method != "radiosity":
+            raise RenderError(f"scene {scene.name!r}: non-diffuse materials need transport "
+                              f"method \"radiosity\"; {settings.method!r} is diffuse only")
+        glossy_ctx = GlossyContext(scene, geometry, bands, keep, settings)
     method = TRANSPORT_METHODS[settings.method](geometry, scene, components, settings, bands,
-                                                keep, rng, progress)
+                                                keep, rng, progress, glossy=glossy_ctx)
     report("patches", 1, 1)
     t_patches = time.perf_counter() - started
     columns = np.concatenate([[0], 1 + np.flatnonzero(keep)])
@@ -334,7 +203,12 @@ def solve_transport(scene: Scene, settings: TransportSettings | None = None, *,
                                                      settings.sensor_shadow_rays, rng)
         indirect = method(points, normals, settings.sensor_gather_rays, rng)
         for k in range(len(components)):
-            sensor_coef[k][:, 1:] = indirect[k][:, _kept_columns(indirect[k], keep)]
+            sensor_coef[k][:, 1:] = indirect[k][:, kept_columns(indirect[k], keep)]
+        if glossy_ctx is not None:
+            extra = method.through_glossy(points, normals,
+                                          SENSOR_GLOSSY_RAYS * settings.sensor_gather_rays, rng)
+            for k in range(len(components)):
+                sensor_coef[k][:, 1:] += extra[k]
     t_sensors = time.perf_counter() - started - t_patches
 
     camera = scene.camera if settings.image else None
@@ -343,8 +217,10 @@ def solve_transport(scene: Scene, settings: TransportSettings | None = None, *,
     emission = [np.zeros(width * height, np.float32) for _ in components]
     counts = {"samples": 0, "background": 0, "black": 0}
     if camera is not None:
-        for chunk in _pixel_chunks(scene, settings, geometry, components, method, columns,
-                                   keep, rng, report):
+        glossy = None if glossy_ctx is None else CameraGlossy(glossy_ctx, method, components,
+                                                              settings.spp)
+        for chunk in pixel_chunks(scene, settings, geometry, components, method, columns,
+                                   keep, rng, report, glossy):
             keys, coefs, seen, chunk_counts, pixels = chunk
             for key in counts:
                 counts[key] += chunk_counts[key]
@@ -386,8 +262,3 @@ def solve_transport(scene: Scene, settings: TransportSettings | None = None, *,
         material_names=geometry.material_names, width=width, height=height,
         sensor_names=tuple(s.name for s in scene.sensors), components=solved_components,
         stats=stats)
-
-
-def _kept_columns(values: np.ndarray, keep: np.ndarray):
-    """Columns of an indirect result to keep: all if it was computed for kept bands only."""
-    return slice(None) if values.shape[1] == int(keep.sum()) else np.flatnonzero(keep)

@@ -14,11 +14,11 @@ from sim.errors import RenderError, SceneError
 from sim.instruments.channel_model import ChannelModel
 from sim.instruments.luminaire import DEFAULT_LUMINAIRE
 from sim.render import SolvedTransport, solve_transport, transport_settings
-from sim.render.light_transport import transport_key
+from sim.render.cache_key import transport_key
 from sim.render.lights import components_of
 from sim.render.radiosity import solve_field, solve_fields
 from sim.render.scene import Emission, PointLuminaire
-from sim.render.synthesis import ChannelSynthesis, FixtureSynthesis
+from sim.synthesis.channels import ChannelSynthesis, FixtureSynthesis
 
 from .scenes import cornell_box, fixture_room
 
