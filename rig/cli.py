@@ -122,10 +122,24 @@ def _disarm() -> None:
         _timer_armed.clear()
 
 
+def _on_sigterm(handler):
+    """Install ``handler`` for SIGTERM; return the one it replaces (None off the main
+    thread, where no handler can be set)."""
+    if handler is None:
+        return None
+    try:
+        return signal.signal(signal.SIGTERM, handler)
+    except ValueError:
+        return None
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     previous = sys.unraisablehook
     sys.unraisablehook = _interrupting(previous)
+    # SIGTERM ends a command as Ctrl-C does (a run or a tune stops and leaves the
+    # luminaires safe) instead of killing it where it stands
+    terminate = _on_sigterm(_interrupt)
     try:
         return _run(argv)
     except KeyboardInterrupt:
@@ -145,6 +159,7 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         sys.unraisablehook = previous
         _disarm()
+        _on_sigterm(terminate)
 
 
 if __name__ == "__main__":

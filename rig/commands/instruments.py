@@ -35,6 +35,7 @@ from rig.errors import InputError, OutputError
 from rig.io.json_output import print_json
 from rig.io.output import check_output_path
 from rig.run.devices import record_url
+from rig.run.safe_state import report_unsafe
 from sim.colour.sources import illuminant_A_XYZ, planck_spectrum
 
 WAVELENGTH_RANGE_NM = (200, 1100)
@@ -161,6 +162,7 @@ def _dimmer(args: argparse.Namespace) -> Dimmer:
     if args.tcp and line:
         raise ConfigError(f"--{'/--'.join(line)}: settings of a serial (Modbus RTU, --port) "
                           "dimmer; Modbus TCP has none")
+    report_unsafe("dimmer", ports=[args.port or args.tcp])
     port = _recorded(args.port, args.record) if args.port else None
     return Dimmer(port, tcp=args.tcp, device_id=args.device_id, max_level=args.max_level,
                   timeout_s=args.timeout, retries=args.retries, identity=args.identity,

@@ -92,6 +92,15 @@ class RigConfig:
     """The room the rig stands in (a built-in scene or a path relative to the rig file)."""
     single: bool = True
     """Written in the one-luminaire ``[dimmer]`` form."""
+    safe_levels: tuple[tuple[str, tuple[int, ...]], ...] = ()
+    """(luminaire, levels) that every ending of a run or a tune leaves each luminaire at
+    (``safe_levels`` in the TOML; default all 0): :meth:`safe_setting`."""
+
+    def safe_setting(self) -> tuple[tuple[str, tuple[int, ...]], ...]:
+        """Every luminaire's safe levels, in the rig's order (all 0 where none are given)."""
+        given = dict(self.safe_levels)
+        return tuple((lum.name, given.get(lum.name, (0,) * len(lum.channels)))
+                     for lum in self.luminaires)
 
     @property
     def dimmer(self) -> DimmerConfig:
@@ -162,7 +171,7 @@ def rig_from_toml(text: str, source: Path | str, data: dict | None = None) -> Ri
     the text already parsed, when the caller has it."""
     top = TomlSection(source, parse_toml(text, source) if data is None else data)
     top.only(("name", "description", "scene", "dimmer", "buses", "luminaires", "meter",
-              "spectrometer"))
+              "spectrometer", "safe_levels"))
     single = top.has("dimmer")
     if not single and not top.has("luminaires"):
         raise InputError(f"{source}: missing key 'dimmer'; expected a table [dimmer] (one "
@@ -182,7 +191,8 @@ def rig_from_toml(text: str, source: Path | str, data: dict | None = None) -> Ri
                     if top.has("spectrometer") else None)
     scene = top.string("scene") if top.has("scene") else None
     rig = RigConfig(str(source), top.string("name"), top.string("description", "", non_empty=False),
-                    luminaires, meters, spectrometer, text, scene, single)
+                    luminaires, meters, spectrometer, text, scene, single,
+                    _safe_levels(top, luminaires))
     ports = {f"luminaires[{i}].dimmer" if not single else "dimmer": lum.dimmer.port
              for i, lum in enumerate(luminaires)}
     ports.update({("meter" if len(meters) == 1 else f"meter[{i}]"): m.port
@@ -199,6 +209,31 @@ def rig_from_toml(text: str, source: Path | str, data: dict | None = None) -> Ri
             f"{VIRTUAL_PORT!r} or none"
         )
     return rig
+
+
+def _safe_levels(top: TomlSection, luminaires: tuple[LuminaireConfig, ...]
+                 ) -> tuple[tuple[str, tuple[int, ...]], ...]:
+    """``[safe_levels]``: one table of channel levels for every luminaire (``R = 0, ...``;
+    a luminaire takes the channels it has), or one table per luminaire
+    (``[safe_levels.<luminaire>]``); a channel not given is 0."""
+    if not top.has("safe_levels"):
+        return ()
+    section = top.table("safe_levels")
+    names = tuple(lum.name for lum in luminaires)
+    if section.data and all(isinstance(v, dict) for v in section.data.values()):
+        section.only(names)
+        return tuple((lum.name, _channel_levels(section.table(lum.name), lum))
+                     for lum in luminaires if section.has(lum.name))
+    channels = tuple(dict.fromkeys(c for lum in luminaires for c in lum.channels))
+    section.only(channels)
+    return tuple((lum.name, _channel_levels(section, lum, only=False)) for lum in luminaires)
+
+
+def _channel_levels(section: TomlSection, lum: LuminaireConfig, only: bool = True
+                    ) -> tuple[int, ...]:
+    if only:
+        section.only(lum.channels)
+    return tuple(section.integer(c, 0, lum.max_level, default=0) for c in lum.channels)
 
 
 def _meters(top: TomlSection) -> tuple[InstrumentConfig, ...]:

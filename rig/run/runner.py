@@ -215,22 +215,27 @@ class Runner:
 
 
 class stop_on_sigint:
-    """While running, Ctrl-C requests a stop after the current step instead of raising."""
+    """While running, Ctrl-C (SIGINT) or SIGTERM requests a stop instead of raising: the
+    wait in progress ends at once (:meth:`Runner._wait`), a measurement in progress is
+    finished and stored. A second Ctrl-C raises KeyboardInterrupt at once."""
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
     def __init__(self, request_stop: Callable[[], None]):
         self.request_stop = request_stop
-        self.previous = None
+        self.previous: dict = {}
 
     def __enter__(self):
         if threading.current_thread() is threading.main_thread():
-            self.previous = signal.signal(signal.SIGINT, self._handle)
+            self.previous = {s: signal.signal(s, self._handle) for s in self.SIGNALS}
         return self
 
     def _handle(self, signum, frame) -> None:
-        log.warning("Ctrl-C: stopping after the current step (press again to abort at once)")
+        name = "SIGTERM" if signum == signal.SIGTERM else "Ctrl-C"
+        log.warning("%s: stopping (press Ctrl-C again to abort at once)", name)
         self.request_stop()
-        signal.signal(signal.SIGINT, self.previous or signal.default_int_handler)
+        signal.signal(signal.SIGINT, signal.default_int_handler)
 
     def __exit__(self, *exc) -> None:
-        if self.previous is not None:
-            signal.signal(signal.SIGINT, self.previous)
+        for number, previous in self.previous.items():
+            signal.signal(number, previous if previous is not None else signal.SIG_DFL)

@@ -22,6 +22,7 @@ from rig.config.rigs import RigConfig, rig_from_toml
 from rig.errors import RigError
 from rig.run.devices import open_devices
 from rig.run.runner import Runner, RunOutcome
+from rig.run.safe_state import SafeState, report_unsafe, shutdown
 from rig.store.store import Store
 
 if TYPE_CHECKING:
@@ -64,6 +65,7 @@ def _measure(store: Store, campaign: Campaign, rig: RigConfig,
     lab = None
     if rig.virtual:  # imported here: a real rig's run needs none of the simulated physics
         lab = virtual_lab_for(rig, lab_config, faults)
+    report_unsafe("resume" if run_id is not None else "run", rig)
     with lab if lab is not None else nullcontext():
         try:
             devices = open_devices(rig, lab.ports if lab else None, record_dir,
@@ -74,8 +76,11 @@ def _measure(store: Store, campaign: Campaign, rig: RigConfig,
                 store.finish_run(run_id, "failed", f"devices could not be opened: {error}")
             raise
         outcome = None
+        safe = None
         try:
+            safe = SafeState(rig, devices, "resume" if run_id is not None else "run").begin()
             if run_id is not None:
+                safe.attach(store, run_id)
                 return (outcome := _run(store, run_id, campaign, devices, lab, progress))
             identities = devices.identities()
             virtual = rig.virtual or any("EMULATED" in i for i in identities.values())
@@ -84,10 +89,12 @@ def _measure(store: Store, campaign: Campaign, rig: RigConfig,
                 rig_toml=rig.toml_text, streams=campaign.instruments, virtual=virtual,
                 device_identities=identities, plan_steps=campaign.step_count(),
                 lab_toml=lab_config.toml_text if lab else None)
+            safe.attach(store, run_id)
             with store.lock_run(run_id):
                 return (outcome := _run(store, run_id, campaign, devices, lab, progress))
         finally:
-            devices.close(strict=outcome is not None and outcome.status == "completed")
+            # every ending: the luminaires to their safe levels, read back, then the ports
+            shutdown(safe, devices, strict=outcome is not None and outcome.status == "completed")
 
 
 def _run(store, run_id, campaign, devices, lab, progress) -> RunOutcome:

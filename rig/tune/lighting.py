@@ -575,6 +575,7 @@ def start_many(db, requests: list[TargetsRequest], rig: RigConfig, *, lab_path=N
         for request, mine, first, elapsed in planned:
             run_id = start_tune_run(store, devices, rig, request, lab_config if lab else None,
                                     f"tune {request.label}")
+            state["safe"].attach(store, run_id)
             with store.lock_run(run_id):
                 outcome = _run(store, run_id, request, mine, devices, lab, first, elapsed,
                                progress, rig)
@@ -627,6 +628,7 @@ def resume(db, run_id: int, record, *, faults=None, progress=sys.stderr):
 
         with _opened_lab(rig, lab_config, None, faults, on_open_error=failed) as opened:
             devices, lab, state = opened
+            state["safe"].attach(store, run_id)
             outcome = _run(store, run_id, request, model, devices, lab, None, None, progress,
                            rig)
             state["ok"] = outcome.status == "completed"

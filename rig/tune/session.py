@@ -16,6 +16,7 @@ from typing import TextIO
 from rig.config.rigs import RigConfig, rig_from_toml
 from rig.errors import InputError, RigError
 from rig.run.devices import open_devices
+from rig.run.safe_state import SafeState, report_unsafe, shutdown
 from rig.run.session import lab_config_for
 from rig.store.store import Store
 from rig.tune.loop import TuneLoop, TuneOutcome
@@ -54,6 +55,7 @@ def _opened_lab(rig: RigConfig, lab_config, record_dir=None, faults=None, on_ope
     """(devices, lab or None, state) for the block: the virtual lab serving (the simulated
     room for a rig of several luminaires), the meters and the dimmers open;
     ``on_open_error(error)`` is told when they cannot be opened."""
+    report_unsafe("tune", rig)
     lab = None
     if rig.virtual:  # the simulated physics only for a virtual rig
         from rig.run.session import virtual_lab_for
@@ -68,11 +70,13 @@ def _opened_lab(rig: RigConfig, lab_config, record_dir=None, faults=None, on_ope
             if on_open_error is not None:
                 on_open_error(error)
             raise
-        state = {"ok": False}
+        state = {"ok": False, "safe": None}
         try:
+            state["safe"] = SafeState(rig, devices, "tune").begin()
             yield devices, lab, state
         finally:
-            devices.close(strict=state["ok"])
+            # every ending: the luminaires to their safe levels, read back, then the ports
+            shutdown(state["safe"], devices, strict=state["ok"])
 
 
 def _tune(store: Store, opened, request: TuneRequest, rig: RigConfig, lab_config,
@@ -84,6 +88,7 @@ def _tune(store: Store, opened, request: TuneRequest, rig: RigConfig, lab_config
     if new:
         run_id = start_tune_run(store, devices, rig, request, lab_config if lab else None,
                                 f"tune {request.target}")
+    state["safe"].attach(store, run_id)
     with store.lock_run(run_id) if new else nullcontext():
         if progress is not None:
             label = " on the VIRTUAL lab (simulated instruments)" if lab else ""

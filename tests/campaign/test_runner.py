@@ -44,6 +44,14 @@ def test_a_run_stores_one_row_per_step_and_its_whole_record(reference_run):
     assert (meter["kind"] == "reference").sum() == 2 * (1 + 5)
 
 
+def test_a_virtual_run_ends_at_its_safe_levels_read_back(reference_run):
+    with Store(reference_run) as store:
+        messages = [message for _, message in store.run_log(1)]
+    assert messages[1] == "safe state pending: driving the luminaires (safe levels " \
+                          "luminaire 0 0 0 0)"
+    assert messages[-2:] == ["completed", "safe state confirmed: luminaire 0 0 0 0 read back"]
+
+
 def test_readings_follow_the_light(reference_run):
     with Store(reference_run) as store:
         meter = meter_frame(store, 1)

@@ -215,6 +215,12 @@ def test_a_tune_stopped_by_a_device_error_resumes_to_its_targets(room, rig, tmp_
     assert first.status == "failed" and len(first.steps) == 1
     status, out, err = rig("resume", "--db", store, first.run_id)
     assert status == 0, err
+    # both endings, the failure and the completion, left every luminaire at 0, read back
+    with Store.existing(store) as s:
+        safe = [m for _, m in s.run_log(first.run_id) if m.startswith("safe state")]
+    assert safe == ["safe state pending: driving the luminaires (safe levels A 0 0 0 0; "
+                    "B 0 0 0 0; C 0 0 0 0)",
+                    "safe state confirmed: A 0 0 0 0; B 0 0 0 0; C 0 0 0 0 read back"] * 2
     with Store.existing(store) as s:
         record = s.run(first.run_id)
         _, rows = s.rows("SELECT step_index, repeat, head FROM meter_readings WHERE run_id = ?",

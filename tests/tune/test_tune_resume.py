@@ -21,6 +21,15 @@ NEVER = ("--tolerance-de", "0.001", "--max-steps", "4", "--warmup-s", "1800", "-
 """A tolerance no reading meets: four steps of 16 readings each, all of them run."""
 
 
+def safe_state_log(db, run_id=2) -> list[str]:
+    with Store(db) as store:
+        return [m for _, m in store.run_log(run_id) if m.startswith("safe state")]
+
+
+PENDING = "safe state pending: driving the luminaires (safe levels luminaire 0 0 0 0)"
+CONFIRMED = "safe state confirmed: luminaire 0 0 0 0 read back"
+
+
 def steps_of(db, run_id=2):
     with Store(db) as store:
         tune, meter = stored_steps(store, run_id)
@@ -37,6 +46,7 @@ def whole(char_store, tmp_path_factory):
                           settle_s=0.0)
     outcome = session.start(db, request, load_rig("virtual"), progress=None)
     assert outcome.status == "completed" and not outcome.converged and len(outcome.steps) == 4
+    assert safe_state_log(db) == [PENDING, CONFIRMED]
     return db
 
 
@@ -78,6 +88,7 @@ def test_a_device_failure_stops_the_tune_and_resume_finishes_it(char_store, whol
     assert failures == [(1, "meter")]
     resumed = session.resume(db, outcome.run_id, progress=None)
     assert resumed.status == "completed" and len(resumed.steps) == 4
+    assert safe_state_log(db) == [PENDING, CONFIRMED] * 2  # the failure's ending, the resume's
     assert steps_of(db)[:2] == steps_of(whole)[:2]
 
 
@@ -99,6 +110,7 @@ def test_ctrl_c_stops_after_the_step_and_says_how_to_resume(char_store, whole, t
     assert record.status == "interrupted" and len(tune) == 2  # step 1 finished, then stopped
     assert all(len(readings) == 16 for readings in meter.values())
     assert tune == steps_of(whole)[0][:2]  # what the uninterrupted tune's first two are
+    assert safe_state_log(db) == [PENDING, CONFIRMED]
 
 
 def test_a_tune_syncs_to_and_runs_on_a_postgresql_store(char_store, whole, pg_url, rig):
