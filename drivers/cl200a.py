@@ -14,7 +14,6 @@ them with one ``994021  `` and then reads each head in turn (docs/drivers.md, "H
 from __future__ import annotations
 
 import logging
-import time
 from dataclasses import dataclass, field
 from functools import reduce
 from operator import xor
@@ -36,6 +35,7 @@ from drivers.serial_link import (
     with_retries,
     write_command,
 )
+from drivers.waits import StopCheck, pause
 
 log = logging.getLogger("drivers.cl200a")
 
@@ -258,6 +258,8 @@ class CL200A:
         self.url, self.timeout_s, self.retries, self.identity = url, timeout_s, retries, identity
         self.pc_mode_gap_s, self.hold_settle_s = pc_mode_gap_s, hold_settle_s
         self.integration_s = integration_s
+        self.stop_check: StopCheck | None = None
+        """Polled in the waits (:mod:`drivers.waits`): a caller's stop cuts them short."""
         self.name = f"{identity} on {url}"
         self.heads = check_heads(heads, self.name)
         if baudrate != SETTINGS["baudrate"]:
@@ -307,7 +309,7 @@ class CL200A:
         mode on each head."""
         pc_mode = addressed(PC_MODE, self.heads[0])
         self._ask(pc_mode)
-        time.sleep(self.pc_mode_gap_s)
+        pause(self.pc_mode_gap_s, self.stop_check, "the PC-mode gap")
         self._ask(pc_mode)
         self._hold_and_ext()
 
@@ -316,7 +318,7 @@ class CL200A:
         mode (code 4) means hold did not take: hold all again, then EXT on every head."""
         for attempt in range(1, self.retries + 2):
             self._send(HOLD)
-            time.sleep(self.hold_settle_s)
+            pause(self.hold_settle_s, self.stop_check, "the hold settle")
             refused = []
             for head in self.heads:
                 body, _ = self._ask(addressed(EXT_MODE, head))
@@ -361,7 +363,7 @@ class CL200A:
     def _measure(self, heads: tuple[int, ...]) -> dict[int, MeterReading]:
         for attempt in range(1, self.retries + 2):
             self._send(TRIGGER)
-            time.sleep(self.integration_s)
+            pause(self.integration_s, self.stop_check, "the meter's integration")
             replies = {head: (self._read_values(addressed(READ_XYZ, head)),
                               self._read_values(addressed(READ_EVXY, head)))
                        for head in heads}

@@ -68,3 +68,8 @@ class DimmerError(DeviceError):
 
 class DimmerVerifyError(DeviceError):
     """The dimmer's levels read back differ from those written, after re-applying."""
+
+
+class WaitInterrupted(Exception):
+    """A wait (an integration, a protocol gap) cut short by the caller's stop check
+    (:mod:`drivers.waits`): no device failed, so it is not a :class:`DriverError`."""

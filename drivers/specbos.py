@@ -35,6 +35,7 @@ from drivers.serial_link import (
     with_retries,
     write_command,
 )
+from drivers.waits import POLL_S, StopCheck, check
 
 log = logging.getLogger("drivers.specbos")
 
@@ -228,6 +229,9 @@ class Specbos:
         self.max_integration_ms = 1000.0
         self.averages = 1
         self._busy_until = 0.0
+        self.stop_check: StopCheck | None = None
+        """Polled while a measurement runs (:mod:`drivers.waits`): a caller's stop ends the
+        wait; the next command still waits the measurement out."""
         self._tint_query_refused = False
         self._port = open_port(url, self.name, baudrate=baudrate or BAUDRATES[0], bytesize=8,
                                parity="N", stopbits=1, timeout=timeout_s)
@@ -390,12 +394,28 @@ class Specbos:
             log.info("%s: discarded %r while waiting", self.name, bytes(came))
 
     def _run_measurement(self) -> None:
-        """``*init``: ACK, then BEL within the measurement window."""
+        """``*init``: ACK, then BEL within the measurement window; with a stop check, the
+        port is read in :data:`drivers.waits.POLL_S` slices, so a stop lands promptly."""
+        if self.stop_check is None:
+            self._measurement()
+            return
+        timeout = self._port.timeout
+        self._port.timeout = min(timeout, POLL_S) if timeout is not None else POLL_S
+        try:
+            self._measurement()
+        finally:
+            try:
+                self._port.timeout = timeout
+            except Exception as error:  # noqa: BLE001 - the port failed: its error is raised
+                log.info("%s: the read timeout could not be restored: %s", self.name, error)
+
+    def _measurement(self) -> None:
         window_s = self.measurement_window_s()
         self._write("*init")
         self._busy_until = time.monotonic() + window_s
         acknowledged = False
         while time.monotonic() < self._busy_until:
+            check(self.stop_check, "the spectroradiometer's measurement")
             byte = self._read_byte("'*init'")
             if not byte or byte == ENQ:
                 continue

@@ -2,8 +2,11 @@
 
 - Steps already stored (``Store.done_steps``) are skipped, so a resume after
   Ctrl-C, ``kill -9`` or a power cut measures each step exactly once.
-- Ctrl-C (SIGINT) asks for a stop: the step in progress is finished and
-  stored, then the run is marked ``interrupted``.
+- Ctrl-C (SIGINT) or SIGTERM asks for a stop, which lands within a second: a
+  wait in progress (the warm-up, a settle, an instrument's integration) ends at
+  once, a step not whole is left for the resume, and the run is marked
+  ``interrupted``. A warm-up cut short stores what was left of it in the run's
+  log (:data:`WARMUP_LEFT`), and the resume warms up for that long only.
 - A device error follows the campaign's ``on_device_error`` policy:
   ``retry`` the whole step up to ``retries`` times (then ``after_retries``),
   ``skip`` (record the failure, go on) or ``stop`` (the run is marked
@@ -14,14 +17,16 @@
 from __future__ import annotations
 
 import logging
+import re
 import signal
 import threading
 import time
 from collections.abc import Callable
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import TextIO
 
-from drivers.errors import DriverError, ReplayMismatch
+from drivers.errors import DriverError, ReplayMismatch, WaitInterrupted
 from rig.campaign.plan import Campaign, Step
 from rig.run.devices import Devices
 from rig.run.events import EVENT_DATA
@@ -29,6 +34,14 @@ from rig.store.settings import setting_json
 from rig.store.store import Store
 
 log = logging.getLogger(__name__)
+
+WARMUP_LEFT = re.compile(r"^warm-up stopped: (\d+(?:\.\d+)?) s left$")
+"""The run-log line a stopped warm-up leaves (what a resume warms up for)."""
+WARMUP_DONE = "warm-up done"
+
+
+class _Stopped(Exception):
+    """A wait of the runner's own cut short by a stop request."""
 
 
 @dataclass(frozen=True)
@@ -80,11 +93,13 @@ class Progress:
 
 class Runner:
     def __init__(self, store: Store, run_id: int, campaign: Campaign, devices: Devices, *,
-                 sleep: Callable[[float], None] = time.sleep,
+                 sleep: Callable[[float], None] | None = None,
                  begin_step: Callable[[Step], None] | None = None,
                  progress: TextIO | None = None) -> None:
         self.store, self.run_id, self.campaign, self.devices = store, run_id, campaign, devices
         self.sleep = sleep
+        """How to wait (the virtual lab's virtual time); None: real time, on the stop
+        request, so that a stop ends the wait at once."""
         self.begin_step = begin_step or (lambda step: None)
         self.progress_out = progress
         self._stop_requested = threading.Event()
@@ -103,8 +118,12 @@ class Runner:
         todo = [s for s in self.campaign.plan() if (s.index, s.repeat) not in done]
         progress = Progress(self.campaign.step_count(), len(done), self.progress_out)
         measured = skipped = 0
-        with stop_on_sigint(self.request_stop):
-            self._warm_up()
+        with stop_on_sigint(self.request_stop), self._stops_drivers():
+            try:
+                self._warm_up()
+            except (_Stopped, WaitInterrupted):
+                return self._finish("interrupted", measured, skipped,
+                                    "stopped by the user during the warm-up")
             for step in todo:
                 if self._stop_requested.is_set():
                     return self._finish("interrupted", measured, skipped,
@@ -112,6 +131,9 @@ class Runner:
                 try:
                     self._measure_with_policy(step)
                     measured += 1
+                except (_Stopped, WaitInterrupted):
+                    return self._finish("interrupted", measured, skipped,
+                                        f"stopped by the user during step {step.index}")
                 except StepFailed as failure:
                     self.store.record_failure(self.run_id, step, device=failure.device,
                                               command=failure.command, message=str(failure.error))
@@ -136,6 +158,39 @@ class Runner:
         policy = self.campaign.on_device_error
         return self.campaign.after_retries if policy == "retry" else policy
 
+    def _wait(self, seconds: float) -> None:
+        """Wait ``seconds`` (virtual time where a ``sleep`` was given); raise
+        :class:`_Stopped` as soon as a stop is requested."""
+        if self.sleep is not None:
+            self.sleep(seconds)
+        elif seconds > 0:
+            self._stop_requested.wait(seconds)
+        if self._stop_requested.is_set():
+            raise _Stopped
+
+    @contextmanager
+    def _stops_drivers(self):
+        """The instruments' waits (integration, protocol gaps) polled for a stop too."""
+        instruments = [d for d in (self.devices.spectrometer, *self.devices.meters.values(),
+                                   self.devices.meter) if d is not None]
+        for device in instruments:
+            device.stop_check = self._stop_requested.is_set
+        try:
+            yield
+        finally:
+            for device in instruments:
+                device.stop_check = None
+
+    def _warmup_left_s(self) -> float:
+        """The warm-up to do: all of it, or what a stopped one left (from the run log)."""
+        left = self.campaign.warmup_s
+        for _, message in self.store.run_log(self.run_id):
+            if (match := WARMUP_LEFT.match(message)) is not None:
+                left = min(float(match.group(1)), self.campaign.warmup_s)
+            elif message == WARMUP_DONE or message.startswith("completed"):
+                left = self.campaign.warmup_s  # done: a later resume warms up afresh
+        return left
+
     def _warm_up(self) -> None:
         if self.campaign.warmup_s > 0 and self.campaign.warmup_levels is not None:
             if self.campaign.lights is not None:
@@ -147,9 +202,19 @@ class Runner:
             else:
                 self._call("dimmer", "set levels (warm-up)",
                            lambda: self.devices.dimmer.set_levels(*self.campaign.warmup_levels))
+            left = self._warmup_left_s()
+            rest = "" if left == self.campaign.warmup_s else \
+                f" (the rest of the {self.campaign.warmup_s:g} s stopped earlier)"
             self.store.log(self.run_id, f"warm-up at {self.campaign.warmup_levels} for "
-                                        f"{self.campaign.warmup_s:g} s")
-            self.sleep(self.campaign.warmup_s)
+                                        f"{left:g} s{rest}")
+            started = time.monotonic()
+            try:
+                self._wait(left)
+            except _Stopped:
+                remaining = max(left - (time.monotonic() - started), 0.0)
+                self.store.log(self.run_id, f"warm-up stopped: {remaining:.3f} s left")
+                raise
+            self.store.log(self.run_id, WARMUP_DONE)
 
     def _measure_with_policy(self, step: Step) -> None:
         attempts = 1 + (self.campaign.retries if self.campaign.on_device_error == "retry" else 0)
@@ -169,7 +234,7 @@ class Runner:
         if step.setting is None:
             self._call("dimmer", "set levels",
                        lambda: self.devices.dimmer.set_levels(*step.levels))
-            self.sleep(self.campaign.settle_s)
+            self._wait(self.campaign.settle_s)
             for instrument in self.campaign.instruments:
                 reading = self._call(instrument, "measure",
                                      self.devices.instrument(instrument).measure)
@@ -177,7 +242,7 @@ class Runner:
                                         EVENT_DATA[instrument](reading))
             return
         self._set_setting(step.setting, "set levels")
-        self.sleep(self.campaign.settle_s)
+        self._wait(self.campaign.settle_s)
         setting = setting_json(step.setting, dict(self.campaign.lights))
         for instrument in self.campaign.instruments:
             if instrument == "meter":
