@@ -39,6 +39,10 @@ def register(subparsers) -> None:
     resume.add_argument("--db", required=True, metavar="DB", help=DB_HELP)
     resume.add_argument("run", nargs="?", type=RUN_ID, metavar="RUN",
                         help="run id (default: the latest run not completed)")
+    resume.add_argument("--accept-device-change", action="store_true",
+                        help="resume on other instruments than the run began with (another "
+                             "serial, firmware, an emulator): recorded in the run, and the "
+                             "report marks the steps measured after it")
     _add_fault_option(resume)
     resume.set_defaults(func=resume_campaign)
 
@@ -118,8 +122,9 @@ def resume_campaign(args) -> int:
 
         if faults:
             raise InputError("--faults: a tune is resumed without injected faults")
-        return resume_tune(args.db, run_id)
-    return _report(session.resume(args.db, run_id, faults=faults), args.db)
+        return resume_tune(args.db, run_id, accept_device_change=args.accept_device_change)
+    return _report(session.resume(args.db, run_id, faults=faults,
+                                  accept_device_change=args.accept_device_change), args.db)
 
 
 def list_runs(args) -> int:

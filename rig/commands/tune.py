@@ -156,7 +156,8 @@ def report_lighting(db, model, outcome, request, virtual: bool, json_out: bool) 
     return 0 if outcome.converged else {"interrupted": 130}.get(outcome.status, 1)
 
 
-def resume_tune(db, run_id: int, json_out: bool = False) -> int:
+def resume_tune(db, run_id: int, json_out: bool = False,
+                accept_device_change: bool = False) -> int:
     from rig.store.store import Store
     from rig.tune import session
     from rig.tune.request import request_from_toml
@@ -169,10 +170,12 @@ def resume_tune(db, run_id: int, json_out: bool = False) -> int:
         from rig.tune.targets import targets_request_from_toml
 
         model, outcome = lighting.resume(db, run_id, record,
-                                         progress=None if json_out else sys.stderr)
+                                         progress=None if json_out else sys.stderr,
+                                         accept_device_change=accept_device_change)
         request = targets_request_from_toml(record.campaign_toml, f"run {run_id}")
         return report_lighting(db, model, outcome, request, record.virtual, json_out)
-    outcome = session.resume(db, run_id, progress=None if json_out else sys.stderr)
+    outcome = session.resume(db, run_id, progress=None if json_out else sys.stderr,
+                             accept_device_change=accept_device_change)
     request = request_from_toml(record.campaign_toml, f"run {run_id}")
     return report_outcome(db, outcome, request, json_out)
 

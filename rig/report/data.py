@@ -15,6 +15,7 @@ import pandas as pd
 
 from rig.analysis.comparison import RunComparison, compare_run
 from rig.errors import InputError, StoreError
+from rig.store.device_changes import device_changes, steps_after
 from rig.store.readers import meter_frame, simulated_frame
 from rig.store.schema import LEVEL_COLUMNS
 from rig.store.store import RunRecord, Store
@@ -35,6 +36,9 @@ class ReportData:
     references: pd.DataFrame
     """The grid run's kind == 'reference' meter readings, by step (may be empty)."""
     simulation_software_version: str
+    device_changes: tuple = ()
+    """The grid run's accepted device changes (``rig resume --accept-device-change``), each
+    with the steps measured after it (:func:`rig.store.device_changes.steps_after`)."""
 
     @property
     def virtual(self) -> bool:
@@ -98,7 +102,10 @@ def load_report_data(store_path: str | Path, grid_run_id: int,
             compared = compare_run(store, grid_run_id, char_run_id, white=WHITE)
         readings = meter_frame(store, grid_run_id)
         simulated = simulated_frame(store, grid_run_id, char_run_id)
+        changes = device_changes(store.run_log(grid_run_id))
     references = readings[readings["kind"] == "reference"].reset_index(drop=True)
     versions = sorted(set(simulated["software_version"]))
+    measured = list(zip(readings["step_index"].tolist(),
+                        readings["measured_at"].dt.to_pydatetime(), strict=True))
     return ReportData(store_path, grid, characterization, compared, references,
-                      ", ".join(versions))
+                      ", ".join(versions), tuple(steps_after(changes, measured)))

@@ -97,9 +97,24 @@ def runs_table(runs) -> str:
                       text_columns=9)
 
 
+def device_changes_html(run: dict) -> str:
+    """A warning paragraph per accepted device change, naming the steps measured after it."""
+    out = []
+    for change in run.get("device_changes", ()):
+        what = "; ".join(f"{escape(name)}: {escape(str(was))} &rarr; {escape(str(now))}"
+                         for name, (was, now) in sorted(change["changed"].items()))
+        steps = change["steps_after"]
+        listed = ", ".join(map(str, steps)) if steps else "none"
+        out.append(f'<p class="device-change"><strong>Devices changed</strong> at '
+                   f"{escape(change['at'])} (resumed with --accept-device-change): {what}. "
+                   f"{len(steps)} step(s) measured after it: {listed}.</p>")
+    return "".join(out)
+
+
 def metadata_section(summary: dict) -> str:
     return (runs_table((("grid run", summary["grid_run"]),
                         ("characterisation run", summary["characterization_run"])))
+            + device_changes_html(summary["grid_run"])
             + f"<p>Simulation by spectral-rig {escape(summary['simulation_software_version'])};"
             f" report by spectral-rig {escape(summary['report_software_version'])}. Colours "
             f"compared {escape(summary['comparison']['mode'])}, CIELAB white "

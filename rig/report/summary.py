@@ -119,6 +119,8 @@ def build_summary(data: ReportData, gamut_outside: dict[str, int] | None = None)
     }
     if gamut_outside is not None:
         summary["srgb_gamut_outside"] = gamut_outside
+    if data.device_changes:  # only then: a run on its own instruments keeps its summary
+        summary["grid_run"]["device_changes"] = list(data.device_changes)
     return summary
 
 

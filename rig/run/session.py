@@ -21,6 +21,7 @@ from rig.config.campaigns import campaign_from_toml, check_campaign_rig
 from rig.config.rigs import RigConfig, rig_from_toml
 from rig.errors import RigError
 from rig.run.devices import open_devices
+from rig.run.identities import resume_on_same_devices
 from rig.run.runner import Runner, RunOutcome
 from rig.run.safe_state import SafeState, report_unsafe, shutdown
 from rig.store.store import Store
@@ -40,7 +41,7 @@ def run_lock(db: str | Path, run_id: int):
 def _execute(db: str | Path, campaign: Campaign, rig: RigConfig,
              lab_config: VirtualLabConfig | None,
              run_id: int | None, record_dir: Path | None, faults: dict[str, str] | None,
-             progress: TextIO | None) -> RunOutcome:
+             progress: TextIO | None, accept_device_change: bool = False) -> RunOutcome:
     """Open the store first (a bad one is refused before any device starts), take a resumed
     run's lock before its devices open, then measure."""
     campaign = check_campaign_rig(campaign, rig)
@@ -53,15 +54,19 @@ def _execute(db: str | Path, campaign: Campaign, rig: RigConfig,
             return _measure(store, campaign, rig, lab_config, None, record_dir, faults,
                             progress)
         with store.lock_run(run_id):
+            was = store.run(run_id)
             store.resume_run(run_id)
             return _measure(store, campaign, rig, lab_config, run_id, record_dir, faults,
-                            progress)
+                            progress, (was, accept_device_change))
 
 
 def _measure(store: Store, campaign: Campaign, rig: RigConfig,
              lab_config: VirtualLabConfig | None, run_id: int | None,
              record_dir: Path | None,
-             faults: dict[str, str] | None, progress: TextIO | None) -> RunOutcome:
+             faults: dict[str, str] | None, progress: TextIO | None,
+             resuming: tuple | None = None) -> RunOutcome:
+    """``resuming``: (the run's record before the resume, whether a change of devices is
+    accepted) for a resumed run."""
     lab = None
     if rig.virtual:  # imported here: a real rig's run needs none of the simulated physics
         lab = virtual_lab_for(rig, lab_config, faults)
@@ -81,6 +86,9 @@ def _measure(store: Store, campaign: Campaign, rig: RigConfig,
             safe = SafeState(rig, devices, "resume" if run_id is not None else "run").begin()
             if run_id is not None:
                 safe.attach(store, run_id)
+                was, accept = resuming
+                resume_on_same_devices(store, run_id, rig.name, was, devices.identities(),
+                                       accept)
                 return (outcome := _run(store, run_id, campaign, devices, lab, progress))
             identities = devices.identities()
             virtual = rig.virtual or any("EMULATED" in i for i in identities.values())
@@ -151,7 +159,9 @@ def start(db_path, campaign: Campaign, rig: RigConfig, *, lab_path=None,
 
 
 def resume(db_path, run_id: int | None = None, *, faults: dict[str, str] | None = None,
-           progress: TextIO | None = STDERR) -> RunOutcome:
+           progress: TextIO | None = STDERR, accept_device_change: bool = False) -> RunOutcome:
+    """Continue run ``run_id`` (default: the latest not completed) on the devices it began
+    with; other devices are refused unless ``accept_device_change`` (rig/run/identities.py)."""
     with Store.existing(db_path) as store:
         if run_id is None:
             unfinished = [r for r in store.runs() if r.status != "completed"]
@@ -165,4 +175,4 @@ def resume(db_path, run_id: int | None = None, *, faults: dict[str, str] | None 
     rig = rig_from_toml(record.rig_toml, f"run {run_id} rig")
     lab = lab_config_for(rig, lab_toml=record.lab_toml, source=f"run {run_id} virtual lab")
     return _execute(db_path, campaign, rig, lab, run_id, None, faults,
-                    _progress_stream(progress))
+                    _progress_stream(progress), accept_device_change)

@@ -610,7 +610,8 @@ def _run(store, run_id, request, model, devices, lab, first, elapsed, progress, 
     return loop.run()
 
 
-def resume(db, run_id: int, record, *, faults=None, progress=sys.stderr):
+def resume(db, run_id: int, record, *, faults=None, progress=sys.stderr,
+           accept_device_change: bool = False):
     from rig.config.rigs import rig_from_toml
     from rig.run.session import lab_config_for
     from rig.tune.session import _opened_lab
@@ -629,6 +630,10 @@ def resume(db, run_id: int, record, *, faults=None, progress=sys.stderr):
         with _opened_lab(rig, lab_config, None, faults, on_open_error=failed) as opened:
             devices, lab, state = opened
             state["safe"].attach(store, run_id)
+            from rig.run.identities import resume_on_same_devices
+
+            resume_on_same_devices(store, run_id, rig.name, record, devices.identities(),
+                                   accept_device_change)
             outcome = _run(store, run_id, request, model, devices, lab, None, None, progress,
                            rig)
             state["ok"] = outcome.status == "completed"

@@ -16,6 +16,7 @@ from typing import TextIO
 from rig.config.rigs import RigConfig, rig_from_toml
 from rig.errors import InputError, RigError
 from rig.run.devices import open_devices
+from rig.run.identities import resume_on_same_devices
 from rig.run.safe_state import SafeState, report_unsafe, shutdown
 from rig.run.session import lab_config_for
 from rig.store.store import Store
@@ -80,15 +81,20 @@ def _opened_lab(rig: RigConfig, lab_config, record_dir=None, faults=None, on_ope
 
 
 def _tune(store: Store, opened, request: TuneRequest, rig: RigConfig, lab_config,
-          model: TuneModel, run_id: int | None, progress, first=None) -> TuneOutcome:
+          model: TuneModel, run_id: int | None, progress, first=None,
+          resuming: tuple | None = None) -> TuneOutcome:
     """Measure one tune: a new run (``run_id`` None) is started and locked here; a resumed
-    one comes locked."""
+    one comes locked, with ``resuming`` (its record before the resume, whether a change of
+    devices is accepted)."""
     devices, lab, state = opened
     new = run_id is None
     if new:
         run_id = start_tune_run(store, devices, rig, request, lab_config if lab else None,
                                 f"tune {request.target}")
     state["safe"].attach(store, run_id)
+    if not new:
+        was, accept = resuming
+        resume_on_same_devices(store, run_id, rig.name, was, devices.identities(), accept)
     with store.lock_run(run_id) if new else nullcontext():
         if progress is not None:
             label = " on the VIRTUAL lab (simulated instruments)" if lab else ""
@@ -150,9 +156,10 @@ def start_many(db, requests: list[TuneRequest], rig: RigConfig, *, lab_path=None
                 for request, model, first in planned]
 
 
-def resume(db, run_id: int, *, faults=None, progress: TextIO | None = sys.stderr
-           ) -> TuneOutcome:
-    """Continue tune run ``run_id`` from its stored steps."""
+def resume(db, run_id: int, *, faults=None, progress: TextIO | None = sys.stderr,
+           accept_device_change: bool = False) -> TuneOutcome:
+    """Continue tune run ``run_id`` from its stored steps, on the devices it began with
+    (other devices: only with ``accept_device_change``, rig/run/identities.py)."""
     with Store.existing(db) as store:
         record = store.run(run_id)
     if record.run_kind != "tune":
@@ -164,7 +171,8 @@ def resume(db, run_id: int, *, faults=None, progress: TextIO | None = sys.stderr
     if is_targets_request(record.campaign_toml):
         from rig.tune import lighting
 
-        return lighting.resume(db, run_id, record, faults=faults, progress=progress)[1]
+        return lighting.resume(db, run_id, record, faults=faults, progress=progress,
+                               accept_device_change=accept_device_change)[1]
     request = request_from_toml(record.campaign_toml, f"run {run_id} tune request")
     rig = rig_from_toml(record.rig_toml, f"run {run_id} rig")
     lab_config = lab_config_for(rig, lab_toml=record.lab_toml, source=f"run {run_id} virtual lab")
@@ -175,4 +183,5 @@ def resume(db, run_id: int, *, faults=None, progress: TextIO | None = sys.stderr
             store.finish_run(run_id, "failed", f"devices could not be opened: {error}")
 
         with _opened_lab(rig, lab_config, None, faults, on_open_error=failed) as opened:
-            return _tune(store, opened, request, rig, lab_config, model, run_id, progress)
+            return _tune(store, opened, request, rig, lab_config, model, run_id, progress,
+                         resuming=(record, accept_device_change))

@@ -92,6 +92,37 @@ def test_a_device_failure_stops_the_tune_and_resume_finishes_it(char_store, whol
     assert steps_of(db)[:2] == steps_of(whole)[:2]
 
 
+def test_a_tune_resumed_on_another_meter_is_refused_unless_accepted(char_store, tmp_path):
+    import json
+    import sqlite3
+
+    from rig.run.identities import DeviceChangeError
+    from rig.store.device_changes import device_changes
+
+    db = tmp_path / "changed.sqlite"
+    shutil.copy(char_store, db)
+    request = TuneRequest(TARGET, 1, tolerance_de=0.001, max_steps=2, warmup_s=0.0,
+                          settle_s=0.0)
+    outcome = session.start(db, request, load_rig("virtual"), faults={"meter": "error=1@xyz#20"},
+                            progress=None)
+    assert outcome.status == "failed"
+    with Store(db) as store:
+        opened = store.run(2).device_identities
+    began = {**opened, "meter": "Konica Minolta CL-200A"}  # a real meter's declared identity
+    with sqlite3.connect(db) as connection:
+        connection.execute("UPDATE runs SET device_identities = ? WHERE run_id = 2",
+                           (json.dumps(began),))
+    with pytest.raises(DeviceChangeError, match="run 2 began on rig 'virtual': dimmer .*, "
+                                                "meter Konica Minolta CL-200A; opened now"):
+        session.resume(db, 2, progress=None)
+    assert steps_of(db)[2].status == "failed"
+    resumed = session.resume(db, 2, progress=None, accept_device_change=True)
+    assert resumed.status == "completed"
+    with Store(db) as store:
+        [(_, changed)] = device_changes(store.run_log(2))
+    assert changed == {"meter": ["Konica Minolta CL-200A", opened["meter"]]}
+
+
 def test_ctrl_c_stops_after_the_step_and_says_how_to_resume(char_store, whole, tmp_path):
     db = tmp_path / "stopped.sqlite"
     shutil.copy(char_store, db)
