@@ -3,9 +3,10 @@
 - Steps already stored (``Store.done_steps``) are skipped, so a resume after
   Ctrl-C, ``kill -9`` or a power cut measures each step exactly once.
 - Ctrl-C (SIGINT) or SIGTERM asks for a stop, which lands within a second: a
-  wait in progress (the warm-up, a settle, an instrument's integration) ends at
-  once, a step not whole is left for the resume, and the run is marked
-  ``interrupted``. A warm-up cut short stores what was left of it in the run's
+  wait in progress (the warm-up, a settle) ends at once, a measurement in
+  progress is finished if it is within :data:`FINISH_GRACE_S`, else its
+  instrument's wait (an integration) is cut and the step left for the resume;
+  the run is marked ``interrupted``. A warm-up cut short stores what was left of it in the run's
   log (:data:`WARMUP_LEFT`), and the resume warms up for that long only.
 - A device error follows the campaign's ``on_device_error`` policy:
   ``retry`` the whole step up to ``retries`` times (then ``after_retries``),
@@ -38,6 +39,10 @@ log = logging.getLogger(__name__)
 WARMUP_LEFT = re.compile(r"^warm-up stopped: (\d+(?:\.\d+)?) s left$")
 """The run-log line a stopped warm-up leaves (what a resume warms up for)."""
 WARMUP_DONE = "warm-up done"
+FINISH_GRACE_S = 0.25
+"""A stop lets a measurement in progress finish if it does within this; after it, the
+instruments' waits are cut (the step then stays undone for the resume). Settles and the
+warm-up are cut at once: nothing of the step is stored before them."""
 
 
 class _Stopped(Exception):
@@ -103,14 +108,23 @@ class Runner:
         self.begin_step = begin_step or (lambda step: None)
         self.progress_out = progress
         self._stop_requested = threading.Event()
+        self._stop_at = 0.0
         self._shown: dict[str, tuple[int, ...]] = {}
         """Luminaire -> the levels this runner set and read back (a rig of several)."""
         self._device_s = 0.0
         self._started = time.perf_counter()
 
     def request_stop(self) -> None:
-        """Finish the step in progress, then stop (what Ctrl-C does)."""
+        """Stop (what Ctrl-C and SIGTERM do): a wait ends at once, a measurement in
+        progress within :data:`FINISH_GRACE_S`."""
+        if not self._stop_requested.is_set():
+            self._stop_at = time.monotonic()
         self._stop_requested.set()
+
+    def _cut_measurement(self) -> bool:
+        """The instruments' stop check: true once a stop has waited out the grace."""
+        return (self._stop_requested.is_set()
+                and time.monotonic() - self._stop_at >= FINISH_GRACE_S)
 
     def run(self) -> RunOutcome:
         self._started = time.perf_counter()
@@ -174,7 +188,7 @@ class Runner:
         instruments = [d for d in (self.devices.spectrometer, *self.devices.meters.values(),
                                    self.devices.meter) if d is not None]
         for device in instruments:
-            device.stop_check = self._stop_requested.is_set
+            device.stop_check = self._cut_measurement
         try:
             yield
         finally:

@@ -1,6 +1,7 @@
 """Stop latency of `rig run` on the loopback emulators (docs/benchmarks.md): SIGTERM and
 SIGINT during the warm-up, a settle and the meter's integration wait; seconds from the
-signal to the process's exit (the safe state and the store's last writes included).
+signal to the run stored `interrupted` (its log line's time), and to the process's exit
+(the safe state, the store's last writes and the interpreter's exit included).
 
 Run from the repository root: ``python -m tests.campaign.measure_stop_latency``.
 """
@@ -12,8 +13,10 @@ import subprocess
 import sys
 import tempfile
 import time
+from datetime import UTC, datetime
 from pathlib import Path
 
+from rig.store.store import Store
 from tests.campaign.loopback import campaign_text, loopback_rig
 
 CASES = {
@@ -44,12 +47,15 @@ def once(case, sig):
                 assert p.poll() is None, p.stderr.read()
                 time.sleep(0.005)
             time.sleep(1.0)
-            t0 = time.monotonic()
+            t0, wall = time.monotonic(), datetime.now(UTC)
             p.send_signal(sig)
             out, err = p.communicate(timeout=30)
             dt = time.monotonic() - t0
             assert dimmer.levels == (0, 0, 0, 0), dimmer.levels
-            return dt, out.strip().splitlines()[0]
+            with Store(tmp / "s.sqlite") as store:
+                [stopped] = [datetime.fromisoformat(at) for at, m in store.run_log(1)
+                             if m.startswith("interrupted")]
+            return dt, (stopped - wall).total_seconds(), out.strip().splitlines()[0]
 
 
 def main() -> None:
@@ -57,9 +63,12 @@ def main() -> None:
     for case in CASES:
         for sig in (signal.SIGTERM, signal.SIGINT):
             results = [once(case, sig) for _ in range(3)]
-            times = [dt for dt, _ in results]
-            print(f"{case:40s} {sig.name:8s} median {statistics.median(times):.3f} s  "
-                  f"max {max(times):.3f} s  ({results[0][1]})", flush=True)
+            exits = [r[0] for r in results]
+            stops = [r[1] for r in results]
+            print(f"{case:38s} {sig.name:7s} stored stopped: median "
+                  f"{statistics.median(stops):.3f} s max {max(stops):.3f} s; exited: median "
+                  f"{statistics.median(exits):.3f} s max {max(exits):.3f} s  ({results[0][2]})",
+                  flush=True)
 
 
 if __name__ == "__main__":

@@ -102,3 +102,19 @@ def test_a_driver_wait_ends_within_its_poll_once_a_stop_is_asked():
         pause(30.0, lambda: bool(asked.append(1)) or len(asked) > 2, "the meter's integration")
     assert len(asked) == 3  # polled, not slept through
     pause(0.0, lambda: False, "nothing")  # no stop asked: the wait just ends
+
+
+def test_a_measurement_in_progress_is_cut_only_after_the_grace(monkeypatch):
+    from rig.run.runner import FINISH_GRACE_S, Runner
+
+    now = [100.0]
+    monkeypatch.setattr(runner_module.time, "monotonic", lambda: now[0])
+    runner = Runner.__new__(Runner)  # only its stop state matters here
+    runner._stop_requested, runner._stop_at = runner_module.threading.Event(), 0.0
+    assert not runner._cut_measurement()  # no stop asked
+    runner.request_stop()
+    now[0] += FINISH_GRACE_S / 2
+    assert not runner._cut_measurement()  # the step may still finish whole
+    runner.request_stop()  # a second request does not restart the grace
+    now[0] += FINISH_GRACE_S / 2
+    assert runner._cut_measurement()
