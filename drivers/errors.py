@@ -58,6 +58,11 @@ class SpectrometerError(DeviceError):
         self.code = code
 
 
+class SpectrometerOverexposed(SpectrometerError):
+    """The specbos refused a measurement with error code 120, overexposure: the light
+    saturates its detector (in automatic mode even at the shortest integration time)."""
+
+
 class DimmerError(DeviceError):
     """The dimmer answered a Modbus exception; ``code`` is the exception code."""
 

@@ -25,6 +25,7 @@ from drivers.errors import (
     DeviceTimeout,
     ProtocolError,
     SpectrometerError,
+    SpectrometerOverexposed,
 )
 from drivers.serial_link import (
     check_link,
@@ -59,7 +60,15 @@ _NUMBER = r"([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)"
 _XYZ_LINE = re.compile(rf"^\s*(?:([XYZ])\s*[:=]?\s*)?{_NUMBER}\s*$")
 _FIRST_NUMBER = re.compile(_NUMBER)
 _ERROR = re.compile(r"^\s*Error Code:\s*(\d+)\s*$")
-_HEADER_SATURATED = re.compile(r"\bsaturated\s+([01])\b")
+OVEREXPOSED, UNDEREXPOSED, ADAPTATION = 120, 121, 123
+"""The instrument's own error codes for a measurement its light does not suit, as
+ArgyllCMS's specbos driver names them (spectro/specbos.h: 120 overexposure, 121
+underexposure, 123 adaptation of the integration time; specbos.c reads them with
+``*stat:err?`` after ``*init`` answers NAK, and takes them for a misread): the specbos
+says saturation by refusing the measurement, not in the spectrum's header lines."""
+OVEREXPOSED_HINT = ("the light saturates the detector (in automatic mode even at the "
+                    "shortest integration time): move the spectroradiometer further from "
+                    "the luminaire or put a neutral-density filter before it")
 
 
 def wavelength_grid(start_nm: int, end_nm: int, step_nm: int) -> np.ndarray:
@@ -88,22 +97,22 @@ def parse_spectrum(reply: bytes, n_values: int) -> tuple[tuple[str, ...], np.nda
         values = np.array([float(line) for line in body])
     except ValueError as error:
         raise ProtocolError(f"spectrum value does not parse: {error}") from error
+    if not np.all(np.isfinite(values)):
+        bad = int(np.flatnonzero(~np.isfinite(values))[0])
+        raise ProtocolError(f"spectrum value {bad + 1} of {n_values} is {body[bad]!r}: "
+                            f"not a finite number")
     return tuple(header), values
 
 
-def header_saturated(header: tuple[str, ...]) -> bool | None:
-    """Whether the spectrum's header lines say the detector saturated; None: they do not say.
+def finite(value: float, what: str) -> float:
+    """``value``, or a ProtocolError when it is nan or infinite (``1e999`` parses to inf).
 
-    The header's content is not publicly documented; the project's emulator writes
-    ``saturated <0|1>`` there.
-
-    >>> header_saturated(("Spectral data", "380 780 1 nm, aver 1, saturated 1"))
-    True
-    >>> header_saturated(("", "")) is None
-    True
+    >>> finite(2.5, "X")
+    2.5
     """
-    saturated = _HEADER_SATURATED.search(" ".join(header))
-    return saturated.group(1) == "1" if saturated else None
+    if not np.isfinite(value):
+        raise ProtocolError(f"{what} is {value!r}: not a finite number")
+    return value
 
 
 def parse_xyz(reply: bytes) -> tuple[float, float, float]:
@@ -120,7 +129,8 @@ def parse_xyz(reply: bytes) -> tuple[float, float, float]:
     if len(lines) != 3 or not all(matches) or \
             any(m.group(1) not in (None, label) for m, label in zip(matches, "XYZ", strict=True)):
         raise ProtocolError(f"not an XYZ reply (three lines: X, Y, Z, each + CR): {reply!r}")
-    return tuple(float(m.group(2)) for m in matches)  # type: ignore[return-value]
+    return tuple(finite(float(m.group(2)), f"XYZ value {label}")  # type: ignore[return-value]
+                 for m, label in zip(matches, "XYZ", strict=True))
 
 
 def parse_error_code(reply: bytes) -> int:
@@ -181,8 +191,10 @@ class SpectrumReading:
     """One measurement: ``values`` (n,) in W/(m^2 nm) on ``wavelength_nm`` (n,).
 
     ``integration_ms`` is the time the instrument integrated: the fixed time set, or in
-    automatic mode the one it reports when asked (None when it does not say);
-    ``saturated`` likewise (None: the instrument did not say).
+    automatic mode the one it reports when asked (None when it does not say).
+    ``saturated`` is False for every reading the driver returns: the specbos refuses an
+    overexposed measurement (error code 120, :class:`SpectrometerOverexposed`) rather
+    than sending its spectrum; None is kept for stored readings of older versions.
     """
 
     wavelength_nm: np.ndarray
@@ -270,6 +282,10 @@ class Specbos:
 
     def _raise_nak(self, command: str) -> None:
         code = parse_error_code(self.query("*stat:err?").encode("latin-1"))
+        if code == OVEREXPOSED:
+            raise SpectrometerOverexposed(
+                f"{self.name}: {command!r} answered NAK, error code {code} (overexposure): "
+                f"{OVEREXPOSED_HINT}", code=code)
         raise SpectrometerError(
             f"{self.name}: {command!r} answered NAK, error code {code}; check the setting "
             f"against the instrument manual, or power-cycle it", code=code)
@@ -470,7 +486,7 @@ class Specbos:
             number = _FIRST_NUMBER.search(reply)
             if number is None:
                 raise ProtocolError(f"no number in {reply!r}")
-            return float(number.group(1))
+            return finite(float(number.group(1)), f"{TINT_QUERY} answer {reply!r}")
         except (SpectrometerError, DeviceTimeout, ProtocolError) as error:
             self._tint_query_refused = True
             log.info("%s: %r gave no integration time (%s): automatic measurements are "
@@ -492,8 +508,7 @@ class Specbos:
         if integration_ms is None:
             integration_ms = self._chosen_integration_ms()
         return SpectrumReading(self.grid.copy(), values, integration_ms, self.averages,
-                               xyz, self.identity, header, (raw, xyz_raw),
-                               header_saturated(header))
+                               xyz, self.identity, header, (raw, xyz_raw), saturated=False)
 
     def close(self) -> None:
         self._port.close()

@@ -28,15 +28,22 @@ What it enforces (docs/protocols.md section 2; docs/drivers.md, "Emulators"):
   neither is selected after power-on, ``*rst`` or ``*conf:default``. Other
   formats' layouts are not publicly documented: they are refused (error 6).
 
+- an overexposed measurement (the light source says ``saturated``) is refused as
+  the real instrument refuses it: ``*init`` answers ACK, then NAK where BEL would
+  come, ``*stat:err?`` gives ``Error Code: 120`` (overexposure, the code ArgyllCMS's
+  specbos driver knows), and no spectrum is kept to fetch.
+
 Choices the public facts leave open, made here: the reply forms below; the two
-spectrum header lines (the second says ``saturated <0|1>``); the closing empty
+spectrum header lines (range, step and averages: their real content is not publicly
+documented, so they say nothing a driver may rely on); the closing empty
 line after the values; ``*fetch:XYZ`` as three plain numbers; an automatic
 integration time of ``AUTO_REFERENCE_MS`` x ``AUTO_REFERENCE_PEAK`` / peak
 value, within ``MIN_INTEGRATION_MS`` and the ceiling, when the light source
 does not choose one; ``*para:tint?`` answering the integration time of the last
 measurement. Error codes: 1 unknown command, 3 parameter out of range, 4
 refused (also the ``nak`` fault), 5 no data (fetch before a measurement or
-without function 6), 6 format not emulated, 7 busy. The identity says EMULATED.
+without function 6), 6 format not emulated, 7 busy; 120 overexposure is the
+instrument's own. The identity says EMULATED.
 """
 
 from __future__ import annotations
@@ -52,7 +59,7 @@ import numpy as np
 from drivers.cie1931_cmfs import START_NM, XYZ_BAR
 from drivers.faults import FaultPlan
 from drivers.pty_server import PtyServer, Reply, byte_time_s, paced
-from drivers.specbos import ACK, BAUDRATES, BEL, CR, ENQ, NAK, wavelength_grid
+from drivers.specbos import ACK, BAUDRATES, BEL, CR, ENQ, NAK, OVEREXPOSED, wavelength_grid
 
 MODEL = "JETI_SB1211"
 SERIAL_NUMBER = "EMULATED-0001"
@@ -75,7 +82,7 @@ RADIOMETRIC, ASCII = 6, 4
 UNKNOWN, OUT_OF_RANGE, REFUSED, NO_DATA, FORMAT, BUSY = 1, 3, 4, 5, 6, 7
 ERROR_TEXTS = {0: "no error", UNKNOWN: "unknown command", OUT_OF_RANGE: "parameter out of range",
                REFUSED: "command refused", NO_DATA: "no data", FORMAT: "format not emulated",
-               BUSY: "busy: measuring"}
+               BUSY: "busy: measuring", OVEREXPOSED: "overexposure"}
 SETTINGS = ("conf:default", "rst", "conf:func", "conf:form", "conf:wran", "conf:aver",
             "conf:adap", "para:expo", "conf:expo", "conf:maxtin", "conf:tint")
 
@@ -301,10 +308,14 @@ class SpecbosEmulator:
         adaptation_ms = tint if automatic else 0.0
         busy_s = 0.0 if self.fast else \
             MEASURE_OVERHEAD_S + (adaptation_ms + 2 * tint * self.averages) / 1000
-        self.last = Measured(np.asarray(light.values, dtype=float), tint, bool(light.saturated),
-                             self.averages, automatic, busy_s)
-        self.measured.append(self.last)
+        measured = Measured(np.asarray(light.values, dtype=float), tint, bool(light.saturated),
+                            self.averages, automatic, busy_s)
+        self.measured.append(measured)
         self._busy_until = time.monotonic() + busy_s
+        if measured.saturated:
+            self.last = None  # refused: nothing to fetch
+            return [(0.0, ACK), (busy_s, self._nak(OVEREXPOSED))]
+        self.last = measured
         return [(0.0, ACK), (busy_s, BEL)]
 
     def _spectrum(self, args: list[str]) -> list[tuple[float, bytes]]:
@@ -318,8 +329,7 @@ class SpecbosEmulator:
             return [(0.0, self._nak(FORMAT))]
         start, end, step = self.wran
         header = (f"Spectral radiometric data W/(m^2 nm), EMULATED {self.model}\r"
-                  f"{start} {end} {step} nm, aver {self.last.averages}, "
-                  f"saturated {int(self.last.saturated)}\r")
+                  f"{start} {end} {step} nm, aver {self.last.averages}\r")
         values = "".join(f"{v:.6e}\r" for v in self.last.values)
         return [(0.0, (header + values + "\r").encode("latin-1"))]
 

@@ -13,6 +13,7 @@ from drivers.errors import (
     DeviceTimeout,
     ProtocolError,
     SpectrometerError,
+    SpectrometerOverexposed,
 )
 from drivers.specbos import (
     Specbos,
@@ -55,6 +56,18 @@ def test_parse_replies():
         parse_spectrum(b"h1\rh2\r1\r2\r3\r", 2)
     with pytest.raises(ProtocolError, match="does not parse"):
         parse_spectrum(b"h1\rh2\r1\r2#\r", 2)
+
+
+@pytest.mark.parametrize("word", ["nan", "inf", "-inf", "Infinity", "1e999"])
+def test_a_non_finite_value_in_any_reply_is_a_protocol_error(word):
+    with pytest.raises(ProtocolError, match="value 2 of 2 is .*not a finite number"):
+        parse_spectrum(f"h1\rh2\r1.5\r{word}\r".encode(), 2)
+    if word[-1].isdigit():  # the XYZ lines take numbers only: nan/inf do not even parse
+        with pytest.raises(ProtocolError, match="XYZ value Y is inf: not a finite number"):
+            parse_xyz(f"1\r{word}\r3\r".encode())
+    else:
+        with pytest.raises(ProtocolError, match="three lines"):
+            parse_xyz(f"1\r{word}\r3\r".encode())
 
 
 def test_the_measurement_window_follows_the_configured_ceiling():
@@ -137,15 +150,33 @@ def test_what_the_light_source_says_of_the_measurement_reaches_the_reading():
 
     def light(wavelength_nm, exposure):
         seen.append(exposure)
-        return EmulatedMeasurement(np.ones(wavelength_nm.size), integration_ms=12.5,
-                                   saturated=True)
+        return EmulatedMeasurement(np.ones(wavelength_nm.size), integration_ms=12.5)
 
     server = SpecbosEmulator(light).serve()
     with server, Specbos(server.port, timeout_s=TIMEOUT_S) as spectro:
         spectro.configure(integration_ms=None, max_integration_ms=40)
         reading = spectro.measure()
-    assert (reading.integration_ms, reading.saturated) == (12.5, True)
+    assert (reading.integration_ms, reading.saturated) == (12.5, False)
     assert seen == [Exposure(integration_ms=None, max_integration_ms=40.0)]
+
+
+def test_an_overexposed_measurement_is_refused_as_the_specbos_refuses_it():
+    # the real instrument: *init NAK, *stat:err? -> 120 (ArgyllCMS spectro/specbos.h)
+    def light(wavelength_nm, exposure):
+        return EmulatedMeasurement(np.ones(wavelength_nm.size), integration_ms=2.0,
+                                   saturated=True)
+
+    emulator = SpecbosEmulator(light)
+    with emulator.serve() as server, Specbos(server.port, timeout_s=TIMEOUT_S) as spectro:
+        spectro.configure(integration_ms=None, max_integration_ms=40)
+        with pytest.raises(SpectrometerOverexposed, match=r"'\*init' answered NAK, error "
+                           r"code 120 \(overexposure\): .*neutral-density filter") as error:
+            spectro.measure()
+        assert error.value.code == 120
+        assert spectro.query("*stat:txterr?") == "overexposure"
+    assert emulator.last is None  # nothing kept to fetch
+    assert emulator.received.count(b"*init\r") == 1  # a device's refusal is not retried
+    assert b"saturated" not in b"".join(emulator.received)
 
 
 def test_an_instrument_that_refuses_the_integration_time_query_gives_none(caplog):
