@@ -50,12 +50,28 @@ def luminaire_channel_models(store: Store, char_run_id: int) -> dict[str, Channe
 
 
 def _char_spectra(store: Store, char_run_id: int) -> tuple[np.ndarray, np.ndarray]:
+    refuse_saturated(store, char_run_id)
     try:
         levels, wavelength_nm, values = store.spectra_array(char_run_id,
                                                             kinds=("pattern", "dark"))
     except StoreError as error:
         raise InputError(f"run {char_run_id} is no characterisation: {error}") from None
     return levels, resample_spectra(wavelength_nm, values).values
+
+
+def refuse_saturated(store: Store, char_run_id: int) -> None:
+    """An InputError (exit 2) naming the channels and levels where the characterisation
+    saturated the spectroradiometer. The rule is to refuse, not to leave them out: the
+    saturated steps are a channel's highest levels, and a model without them would put
+    the luminaire's top below what it gives (``rig tune`` then calls its own light
+    beyond it)."""
+    from rig.analysis.saturation import WHAT_TO_DO, saturated_channels, saturation_summary
+
+    channels = saturated_channels(store, char_run_id)
+    if channels:
+        raise InputError(f"run {char_run_id}: the characterisation saturated the "
+                         f"spectroradiometer: {saturation_summary(channels)}; the channel "
+                         f"model refuses saturated spectra: {WHAT_TO_DO}")
 
 
 def _model_from(levels: np.ndarray, values: np.ndarray, what: str) -> ChannelModel:
@@ -81,6 +97,7 @@ def _model_from(levels: np.ndarray, values: np.ndarray, what: str) -> ChannelMod
 
 def simulate_run(store: Store, grid_run_id: int, char_run_id: int) -> int:
     """Store the simulated XYZ of every meter reading's pattern; return how many."""
+    refuse_saturated(store, char_run_id)  # the characterisation's fault first: it says most
     readings = meter_frame(store, grid_run_id)
     if readings.empty:
         raise InputError(f"run {grid_run_id}: no meter readings to simulate")

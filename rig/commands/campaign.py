@@ -89,9 +89,25 @@ def _report(outcome, db) -> int:
             + (f", {outcome.skipped} skipped" if outcome.skipped else "")
             + (f" ({outcome.reason})" if outcome.reason else ""))
     print(line)
+    saturated = _report_saturation(outcome.run_id, db)
     if outcome.status in ("failed", "interrupted") and outcome.resumable:
         print(f"continue with: rig resume --db {db} {outcome.run_id}", file=sys.stderr)
-    return {"completed": 0, "interrupted": 130}.get(outcome.status, 1)
+    status = {"completed": 0, "interrupted": 130}.get(outcome.status, 1)
+    return 1 if saturated and status == 0 else status
+
+
+def _report_saturation(run_id: int, db) -> bool:
+    """At a run's end, every channel that saturated the spectroradiometer, from which
+    level, and what to do (the run's steps said it as they came); True if any did (the
+    run then exits 1: its data cannot serve as a characterisation)."""
+    from rig.analysis.saturation import WHAT_TO_DO, saturated_channels, saturation_summary
+
+    with Store.existing(db, read_only=True) as store:
+        channels = saturated_channels(store, run_id)
+    if channels:
+        print(f"run {run_id}: SATURATED the spectroradiometer: {saturation_summary(channels)}; "
+              f"no channel model can be made of it: {WHAT_TO_DO}", file=sys.stderr)
+    return bool(channels)
 
 
 def run_campaign(args) -> int:

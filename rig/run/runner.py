@@ -21,10 +21,11 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TextIO
 
-from drivers.errors import DriverError, ReplayMismatch
+from drivers.errors import DriverError, ReplayMismatch, SpectrometerOverexposed
 from rig.campaign.plan import Campaign, Step
 from rig.run.devices import Devices
 from rig.run.events import EVENT_DATA
+from rig.store.schema import OVEREXPOSED_COMMAND
 from rig.store.settings import setting_json
 from rig.store.store import Store
 
@@ -92,6 +93,7 @@ class Runner:
         """Luminaire -> the levels this runner set and read back (a rig of several)."""
         self._device_s = 0.0
         self._started = time.perf_counter()
+        self._said_saturated = False
 
     def request_stop(self) -> None:
         """Finish the step in progress, then stop (what Ctrl-C does)."""
@@ -113,6 +115,11 @@ class Runner:
                     self._measure_with_policy(step)
                     measured += 1
                 except StepFailed as failure:
+                    if isinstance(failure.error, SpectrometerOverexposed):
+                        self._saturated(step, failure)
+                        skipped += 1
+                        progress.step()
+                        continue
                     self.store.record_failure(self.run_id, step, device=failure.device,
                                               command=failure.command, message=str(failure.error))
                     if isinstance(failure.error, ReplayMismatch):
@@ -131,6 +138,22 @@ class Runner:
         self.store.finish_run(self.run_id, status, reason)
         return RunOutcome(self.run_id, status, measured, skipped, reason,
                           time.perf_counter() - self._started, self._device_s, resumable)
+
+    def _saturated(self, step: Step, failure: StepFailed) -> None:
+        """An overexposed step: the same light saturates again, so it is neither retried nor
+        a reason to stop; it is stored as such (no spectrum), said at once, and the run goes
+        on so its end can say every channel and level that saturated."""
+        self.store.record_failure(self.run_id, step, device=failure.device,
+                                  command=OVEREXPOSED_COMMAND, message=str(failure.error))
+        message = f"step {step.index} at levels {step.levels}: {failure.error}"
+        self.store.log(self.run_id, message)
+        if self.progress_out is None:
+            log.warning(message)
+        else:  # the device's advice once, then the levels
+            said = f"step {step.index} at levels {step.levels}: {failure.device} saturated" \
+                if self._said_saturated else message
+            self.progress_out.write(f"  SATURATED: {said}\n")
+            self._said_saturated = True
 
     def _after_failure(self) -> str:
         policy = self.campaign.on_device_error
@@ -158,6 +181,8 @@ class Runner:
                 self._measure(step)
                 return
             except StepFailed as failure:
+                if isinstance(failure.error, SpectrometerOverexposed):
+                    raise  # the same light saturates again: no retry
                 message = f"step {step.index}: attempt {attempt}/{attempts} failed: {failure}"
                 log.warning(message)
                 self.store.log(self.run_id, message)

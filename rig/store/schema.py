@@ -29,6 +29,9 @@ RUN_KINDS = ("campaign", "tune")
 STATUSES = ("running", "completed", "interrupted", "failed", "stopped")
 FINAL_STATUSES = STATUSES[1:]
 KINDS = ("pattern", "dark", "reference")
+OVEREXPOSED_COMMAND = "measure (overexposed)"
+"""``failures.command`` of a step the spectroradiometer refused as overexposed (the
+specbos's error code 120): the step saturated; it has no spectrum (rig.analysis.saturation)."""
 BLOB_DTYPES = {"<f4": 4, "<f8": 8}
 BUSY_TIMEOUT_S = 10.0
 """How long a write waits for another connection's write lock before failing."""
