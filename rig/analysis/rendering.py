@@ -158,11 +158,19 @@ def channels_from_csv(path, distance_m: float | None = None) -> Channels:
 
 def characterisation_distance(record) -> tuple[float | None, str]:
     """(distance_m, which key said it) of a characterisation run's spectroradiometer: its
-    campaign's ``spectrometer_distance_m``, else for a virtual run the lab's
-    ``instruments.distance_m``; (None, "") for a run that records neither (a store or a
-    lab file of before issue 11)."""
+    rig's ``spectrometer_distance_m`` (the geometry is the rig's), else its campaign's,
+    else for a virtual run the lab's ``instruments.distance_m``; (None, "") for a run that
+    records none (a store or a lab file of before issue 11). A run cannot have started
+    with rig and campaign disagreeing (``check_campaign_rig``)."""
     from rig.config.campaigns import campaign_from_toml
+    from rig.config.rigs import rig_from_toml
 
+    try:
+        rig = rig_from_toml(record.rig_toml, f"run {record.run_id} rig")
+    except InputError:  # a rig text an older version kept: its distance is not there
+        rig = None
+    if rig is not None and rig.spectrometer_distance_m is not None:
+        return rig.spectrometer_distance_m, f"rig {rig.name}, key spectrometer_distance_m"
     campaign = campaign_from_toml(record.campaign_toml, f"run {record.run_id} campaign")
     if campaign.spectrometer_distance_m is not None:
         return campaign.spectrometer_distance_m, \

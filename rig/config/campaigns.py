@@ -9,6 +9,8 @@ with its size before anything is built.
 
 from __future__ import annotations
 
+import logging
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -34,6 +36,8 @@ from rig.config.rigs import RigConfig
 from rig.config.toml import TomlSection, parse_toml, read_toml
 from rig.errors import InputError
 from sim.instruments.channels import CHANNELS
+
+log = logging.getLogger(__name__)
 
 MAX_STEPS = 10_000_000
 """The largest plan accepted: about four months at one step a second."""
@@ -267,10 +271,29 @@ def _level_spec(section: TomlSection, key: str, max_level: int, low: int) -> tup
     raise section.error(key, f"{value!r} is not allowed; expected {expected}")
 
 
+def _rig_distance(campaign: Campaign, rig: RigConfig) -> Campaign:
+    """The spectroradiometer's distance is the rig's (its geometry): a campaign run on a rig
+    that states it measures at the rig's distance. A campaign that states another wins
+    nothing but a warning: a campaign is a plan shared between rigs (the built-in ones state
+    the virtual lab's 5 m), while the rig file describes where this lab's instrument
+    stands. The run keeps both texts, and readers take the rig's
+    (:func:`rig.analysis.rendering.characterisation_distance`)."""
+    distance_m = rig.spectrometer_distance_m
+    if distance_m is None or campaign.spectrometer_distance_m == distance_m:
+        return campaign
+    stated = campaign.spectrometer_distance_m
+    if stated is not None:
+        log.warning("%s: key 'spectrometer_distance_m' = %g m differs from rig %s, key "
+                    "'spectrometer_distance_m' = %g m: the rig's geometry wins, the run is "
+                    "at %g m", campaign.source, stated, rig.source, distance_m, distance_m)
+    return replace(campaign, spectrometer_distance_m=distance_m)
+
+
 def check_campaign_rig(campaign: Campaign, rig: RigConfig) -> Campaign:
     """Refuse a rig that lacks an instrument the campaign reads, or whose dimmers count
     levels on another scale; return the campaign bound to the rig's luminaires when it has
     several (:func:`rig.campaign.luminaires.bind_campaign`), else as it is."""
+    campaign = _rig_distance(campaign, rig)
     missing = [i for i in campaign.instruments if i not in rig.instruments()]
     if missing:
         raise InputError(

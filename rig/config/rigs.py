@@ -92,6 +92,10 @@ class RigConfig:
     """The room the rig stands in (a built-in scene or a path relative to the rig file)."""
     single: bool = True
     """Written in the one-luminaire ``[dimmer]`` form."""
+    spectrometer_distance_m: float | None = None
+    """The spectroradiometer's distance from the luminaire's photometric centre on its axis
+    (m): the rig's geometry, so it belongs here; a campaign may state it too, and then the
+    two must agree (:func:`rig.config.campaigns.check_campaign_rig`)."""
 
     @property
     def dimmer(self) -> DimmerConfig:
@@ -162,7 +166,7 @@ def rig_from_toml(text: str, source: Path | str, data: dict | None = None) -> Ri
     the text already parsed, when the caller has it."""
     top = TomlSection(source, parse_toml(text, source) if data is None else data)
     top.only(("name", "description", "scene", "dimmer", "buses", "luminaires", "meter",
-              "spectrometer"))
+              "spectrometer", "spectrometer_distance_m"))
     single = top.has("dimmer")
     if not single and not top.has("luminaires"):
         raise InputError(f"{source}: missing key 'dimmer'; expected a table [dimmer] (one "
@@ -181,8 +185,13 @@ def rig_from_toml(text: str, source: Path | str, data: dict | None = None) -> Ri
     spectrometer = (_instrument(top.table("spectrometer"), SPECTROMETER_DRIVERS)
                     if top.has("spectrometer") else None)
     scene = top.string("scene") if top.has("scene") else None
+    distance_m = None
+    if top.has("spectrometer_distance_m"):
+        if spectrometer is None:
+            raise top.error("spectrometer_distance_m", "only with a [spectrometer] table")
+        distance_m = top.number("spectrometer_distance_m", 0.0, low_open=True, unit="m")
     rig = RigConfig(str(source), top.string("name"), top.string("description", "", non_empty=False),
-                    luminaires, meters, spectrometer, text, scene, single)
+                    luminaires, meters, spectrometer, text, scene, single, distance_m)
     ports = {f"luminaires[{i}].dimmer" if not single else "dimmer": lum.dimmer.port
              for i, lum in enumerate(luminaires)}
     ports.update({("meter" if len(meters) == 1 else f"meter[{i}]"): m.port
