@@ -97,7 +97,7 @@ def test_nothing_the_spectrometer_said_is_dropped(virtual_runs):
     assert spectra["integration_time_s"].nunique() > 10
     # the header is kept as the instrument sent it (the emulator's says saturation; the
     # integration time is read back with *para:tint?, as a real specbos's header omits it)
-    assert spectra["raw_header"].str.contains("saturated 0").all()
+    assert spectra["raw_header"].str.endswith("380 780 1 nm, aver 1").all()  # the header kept
 
 
 def test_the_meter_s_flags_are_kept_and_the_lab_s_digits_act(virtual_runs):
