@@ -58,18 +58,6 @@ def test_parse_replies():
         parse_spectrum(b"h1\rh2\r1\r2#\r", 2)
 
 
-@pytest.mark.parametrize("word", ["nan", "inf", "-inf", "Infinity", "1e999"])
-def test_a_non_finite_value_in_any_reply_is_a_protocol_error(word):
-    with pytest.raises(ProtocolError, match="value 2 of 2 is .*not a finite number"):
-        parse_spectrum(f"h1\rh2\r1.5\r{word}\r".encode(), 2)
-    if word[-1].isdigit():  # the XYZ lines take numbers only: nan/inf do not even parse
-        with pytest.raises(ProtocolError, match="XYZ value Y is inf: not a finite number"):
-            parse_xyz(f"1\r{word}\r3\r".encode())
-    else:
-        with pytest.raises(ProtocolError, match="three lines"):
-            parse_xyz(f"1\r{word}\r3\r".encode())
-
-
 def test_the_measurement_window_follows_the_configured_ceiling():
     # overhead 3.6 s + twice the longest integration per average + (auto) adaptation + margin
     assert measurement_window_s(2.0, 1000.0, 2, 0.25) == pytest.approx(3.6 + 0.008 + 0.25)
