@@ -198,12 +198,14 @@ def test_fault_recovered(spec, caplog):
 
 
 @pytest.mark.timeout(10)
-@pytest.mark.parametrize("spec,code", [("nak@init", 4), ("error=12@conf:tint", 12)])
+@pytest.mark.parametrize("spec,code", [("nak@init", 4), ("error=12@conf:tint", 12),
+                                       ("error=120@init", 120)])
 def test_nak_queries_the_error_code(spec, code):
     _, server = serve(spec)
     with server, pytest.raises(SpectrometerError) as caught:
         run(server.port)
     assert caught.value.code == code and f"error code {code}" in str(caught.value)
+    assert isinstance(caught.value, SpectrometerOverexposed) == (code == 120)
 
 
 @pytest.mark.timeout(10)
