@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rig.errors import InputError
+from sim.colour.difference import delta_uv
 
 RESOLVED_SEM = 0.0025
 """An entry counts in the statistics when its standard error is at most this share of its
@@ -68,7 +69,7 @@ class GainEntry:
 
     @property
     def delta_uv(self) -> float:
-        return float(np.hypot(*(uv(self.simulated_XYZ) - uv(self.measured_XYZ))))
+        return float(delta_uv(self.simulated_XYZ, self.measured_XYZ))
 
     def as_json(self) -> dict:
         return {"luminaire": self.luminaire, "channel": self.channel, "level": self.level,
@@ -77,14 +78,6 @@ class GainEntry:
                 "simulated_lx": self.simulated_lx,
                 "error": self.error, "delta_uv": self.delta_uv,
                 "indirect_share": self.indirect_share}
-
-
-def uv(XYZ) -> np.ndarray:
-    """CIE 1976 u', v' of (..., 3) XYZ (NaN where X + 15 Y + 3 Z is not positive)."""
-    XYZ = np.asarray(XYZ, dtype=np.float64)
-    d = XYZ[..., 0] + 15 * XYZ[..., 1] + 3 * XYZ[..., 2]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return np.stack([4 * XYZ[..., 0] / d, 9 * XYZ[..., 1] / d], axis=-1)
 
 
 @dataclass(frozen=True)

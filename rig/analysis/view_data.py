@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rig.io.images import default_exposure
-from sim.colour.difference import XYZ_to_Lab, delta_E
+from sim.colour.difference import image_delta_E00
 from sim.render.solved import ChannelSynthesis
 
 PAGE_DELTA_E00 = 0.2
@@ -46,11 +46,11 @@ class ImageReference:
     def __init__(self, reference, mask):
         self.mask = mask
         self.exposure = default_exposure(reference, ~mask)
-        self.Lab = XYZ_to_Lab(np.asarray(reference, np.float64)[mask], "D65", self.exposure)
+        self.reference = np.asarray(reference, np.float64)[mask]
 
     def delta_E00(self, XYZ) -> np.ndarray:
-        Lab = XYZ_to_Lab(np.asarray(XYZ, np.float64)[self.mask], "D65", self.exposure)
-        return delta_E(Lab, self.Lab, "ciede2000")
+        return image_delta_E00(np.asarray(XYZ, np.float64)[self.mask], self.reference,
+                               self.exposure)
 
 
 @dataclass(frozen=True)

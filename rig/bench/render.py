@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sim.colour.difference import XYZ_to_Lab, delta_E
+from sim.colour.difference import PercentileWhite, image_delta_E00
 from sim.instruments.channel_model import ChannelModel
 from sim.instruments.luminaire import DEFAULT_LUMINAIRE
 from sim.render import solve_transport, transport_settings
@@ -56,9 +56,8 @@ def scene_at(name: str, width: int, height: int):
 
 
 def delta_E00(XYZ, reference, mask) -> np.ndarray:
-    Y_n = float(np.percentile(reference[..., 1][mask], 99))
-    return delta_E(XYZ_to_Lab(XYZ[mask], "D65", Y_n), XYZ_to_Lab(reference[mask], "D65", Y_n),
-                   "ciede2000")
+    """ΔE00 per pixel of ``mask``, white D65 at the reference's 99th-percentile luminance."""
+    return image_delta_E00(XYZ[mask], reference[mask], PercentileWhite(99.0))
 
 
 def _regions(x, size: int) -> np.ndarray:

@@ -22,7 +22,9 @@ def register(subparsers) -> None:
         subparsers, "compare",
         description="Match two tables of pattern, X, Y, Z by pattern and give ΔE*ab (CIE 1976) "
         "and ΔE00 (CIEDE2000) per pattern, with the tolerance-class table scored on ΔE*ab. By "
-        "default each colour is scaled to Y = 100 first, so ΔE is chromaticity alone.",
+        "default each colour is scaled to Y = 100 first, so ΔE is chromaticity alone; beside "
+        "it the illuminance error Y_A / Y_B - 1 (%) and Δu'v' (CIE 1976) of the colours as "
+        "given, per pattern, per class and in the summary.",
     )
     parser.add_argument("a", metavar="A.csv", nargs="?")
     parser.add_argument("b", metavar="B.csv", nargs="?")
@@ -148,6 +150,8 @@ def run(args) -> int:
                 "delta_e_cie1976": result.delta_E_1976,
                 "delta_e_ciede2000": result.delta_E_2000,
                 "class": np.asarray(CLASS_NAMES)[result.class_index],
+                "illuminance_error_percent": 100 * result.illuminance_error,
+                "delta_uv": result.delta_uv,
             }
         )
         write_csv(per_pattern, args.out)
@@ -175,7 +179,14 @@ def format_summary(summary: dict, args) -> str:
             f"{label}  mean {s['mean']:.3f}  median {s['median']:.3f}  p95 {s['p95']:.3f}  "
             f"max {s['max']:.3f}"
         )
+    e, duv = summary["illuminance_error_percent"], summary["delta_uv"]
+    if e["mean"] is not None:
+        lines.append(f"E error (A/B - 1)  mean {e['mean']:+.2f} %  median {e['median']:+.2f} %  "
+                     f"min {e['min']:+.2f} %  max {e['max']:+.2f} %  |p95| {e['abs_p95']:.2f} %")
+    if duv["mean"] is not None:
+        lines.append(f"Δu'v'  mean {duv['mean']:.4f}  median {duv['median']:.4f}  "
+                     f"p95 {duv['p95']:.4f}  max {duv['max']:.4f}")
     lines += ["", format_table(summary["classes"])]
     if args.out:
-        lines.append(f"\nper-pattern ΔE -> {args.out}")
+        lines.append(f"\nper-pattern ΔE, E error and Δu'v' -> {args.out}")
     return "\n".join(lines)

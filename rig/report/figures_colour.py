@@ -122,7 +122,8 @@ def swatch_figure(data: ReportData, items: list[Swatch], heading: str) -> Figure
             outside += out
         r, g, b, y = item.levels
         ax.text(x0 + 1.25, y0 - 0.12, f"{item.title}\nR {r} G {g} B {b} Y {y}\n"
-                f"ΔE*ab {item.delta_E_1976:.2f}, class {item.class_name}", ha="center",
+                f"ΔE*ab {item.delta_E_1976:.2f}, class {item.class_name}\n"
+                f"E {100 * item.illuminance_error:+.1f} %, Δu'v' {item.delta_uv:.4f}", ha="center",
                 va="top", fontsize=7)
     note = (f"{RENDERING_NOTE}. Cross-hatched: chromaticity outside the sRGB gamut, drawn "
             f"clipped ({outside} of {2 * len(items)} swatches here).")

@@ -13,6 +13,25 @@ def _pct(fraction: float) -> str:
     return f"{100 * fraction:.1f} %"
 
 
+def _number(value, form: str, unit: str = "") -> str:
+    return "–" if value is None else format(value, form) + unit
+
+
+def brightness_table(summary: dict) -> str:
+    """The simulated-against-measured illuminance error (%) and Δu'v' statistics: what a
+    relative ΔE*ab (each colour at Y = 100) cannot see."""
+    e, duv = summary["illuminance_error_percent"], summary["delta_uv"]
+    return ("<p>A relative ΔE*ab does not see brightness: the illuminance error (simulated "
+            "/ measured − 1) and Δu'v' (CIE 1976 UCS) of the colours as given.</p>"
+            + table_html(["quantity", "mean", "median", "min", "max", "|·| 95th percentile"],
+                         [["illuminance error", *(_number(e[k], "+.2f", " %") for k in
+                                                  ("mean", "median", "min", "max")),
+                           _number(e["abs_p95"], ".2f", " %")],
+                          ["Δu'v'", _number(duv["mean"], ".4f"), _number(duv["median"], ".4f"),
+                           "–", _number(duv["max"], ".4f"), _number(duv["p95"], ".4f")]],
+                         table_id="brightness"))
+
+
 def glance_section(summary: dict) -> str:
     s76, s00 = summary["delta_e"]["cie1976"], summary["delta_e"]["ciede2000"]
     within_B = next(c for c in summary["classes"]["cie1976"] if c["name"] == "B")
@@ -29,7 +48,7 @@ def glance_section(summary: dict) -> str:
             + table_html(["formula", "mean", "median", "95th percentile", "max"], [
                 [name, *(f"{s[k]:.3f}" for k in ("mean", "median", "p95", "max"))]
                 for name, s in (("ΔE*ab (CIE 1976)", s76), ("ΔE00 (CIEDE2000)", s00))],
-                table_id="statistics") + region)
+                table_id="statistics") + brightness_table(summary) + region)
 
 
 def tolerance_section(summary: dict) -> str:
@@ -38,14 +57,18 @@ def tolerance_section(summary: dict) -> str:
                        summary["classes"]["ciede2000"], strict=True):
         span = f"{c.lo:g}-{c.hi:g}" if c.hi != float("inf") else f"> {c.lo:g}"
         rows.append([escape(c.name), span, escape(c.meaning), str(a["count"]),
-                     _pct(a["fraction"]), _pct(a["cumulative_fraction"]), str(b["count"]),
+                     _pct(a["fraction"]), _pct(a["cumulative_fraction"]),
+                     _number(a["illuminance_error_percent"]["mean"], "+.2f", " %"),
+                     _number(a["delta_uv"]["mean"], ".4f"), str(b["count"]),
                      _pct(b["fraction"]), _pct(b["cumulative_fraction"])])
         classes.append("within-b" if c.hi <= CLASS_B_LIMIT else "")
     return ("<p>Classes of the study, closed on the right (lo &lt; ΔE ≤ hi). They are scored "
             "on ΔE*ab; the ΔE00 columns apply the same limits to CIEDE2000 for comparison. "
-            "Shaded rows are within class B.</p>"
+            "Each ΔE*ab class states its patterns' mean illuminance error (simulated / "
+            "measured − 1) and mean Δu'v'. Shaded rows are within class B.</p>"
             + table_html(["class", "ΔE range", "meaning", "ΔE*ab count", "fraction",
-                          "cumulative", "ΔE00 count", "fraction", "cumulative"], rows,
+                          "cumulative", "E error mean", "Δu'v' mean", "ΔE00 count",
+                          "fraction", "cumulative"], rows,
                          table_id="tolerance-table", row_classes=classes, text_columns=3))
 
 

@@ -109,6 +109,8 @@ def build_summary(data: ReportData, gamut_outside: dict[str, int] | None = None)
         "n": base["n"],
         "excluded": data.compared.excluded,
         "delta_e": base["delta_e"],
+        "illuminance_error_percent": base["illuminance_error_percent"],
+        "delta_uv": base["delta_uv"],
         "classes": {"cie1976": base["classes"],
                     "ciede2000": tolerance_table(data.delta_E_2000)},
         "by_channel_level": by_channel_level(data),

@@ -35,6 +35,9 @@ class Swatch:
     rgb_simulated: np.ndarray
     outside_measured: bool
     outside_simulated: bool
+    illuminance_error: float = float("nan")
+    """Simulated / measured - 1: what the relative ΔE*ab cannot see."""
+    delta_uv: float = float("nan")
 
 
 def chosen_rows(levels: np.ndarray) -> list[tuple[str, int]]:
@@ -72,9 +75,12 @@ def swatches(data: ReportData, rows: list[tuple[str, int]]) -> list[Swatch]:
     levels = data.levels[index]
     dE = data.delta_E_1976[index]
     classes = data.compared.comparison.class_index[index]
+    e_error = data.compared.comparison.illuminance_error[index]
+    duv = data.compared.comparison.delta_uv[index]
     return [Swatch(title, tuple(int(v) for v in levels[i]), float(dE[i]),
                    CLASS_NAMES[classes[i]], rgb[i, 0], rgb[i, 1], bool(outside[i, 0]),
-                   bool(outside[i, 1])) for i, (title, _) in enumerate(rows)]
+                   bool(outside[i, 1]), float(e_error[i]), float(duv[i]))
+            for i, (title, _) in enumerate(rows)]
 
 
 def gamut_counts(data: ReportData) -> dict[str, int]:

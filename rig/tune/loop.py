@@ -29,7 +29,6 @@ from rig.tune.request import TuneRequest
 from sim.instruments.tuning import (
     Broyden,
     Tolerances,
-    delta_E_Y100,
     illuminance_error,
     model_step,
     target_XYZ,
@@ -110,7 +109,7 @@ class TuneLoop:
         measured = np.asarray(measured, dtype=np.float64)
         return TuneStep(index, tuple(int(v) for v in levels),
                         tuple(float(v) for v in predicted), tuple(float(v) for v in measured),
-                        float(delta_E_Y100(measured, self.target)),
+                        float(self.tolerances.delta_E(measured, self.target)),
                         float(illuminance_error(measured, self.target)), phase)
 
     def _record(self, step: TuneStep) -> None:

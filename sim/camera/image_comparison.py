@@ -36,7 +36,7 @@ import numpy as np
 
 from sim.camera.sensor import ChartFit, camera_signal_to_XYZ, tone_curve
 from sim.colour.datasets import white_xy
-from sim.colour.difference import XYZ_to_Lab, delta_E
+from sim.colour.difference import PercentileWhite, image_delta_E00
 from sim.errors import SimError
 
 MIN_REGION_PIXELS = 16
@@ -250,14 +250,13 @@ def compare_images(render_XYZ, photo_XYZ, clipped, *, rectangle=None, white="D65
     ratio = float(np.median(photo_Y[region] / render_Y[region]))
     shown = photo if absolute else photo / ratio
     if white_Y is None:
-        white_Y = float(np.percentile(render_Y[valid], WHITE_PERCENTILE))
+        white_Y = PercentileWhite(WHITE_PERCENTILE).luminance(render_Y[valid])
     if not (np.isfinite(white_Y) and white_Y > 0):
         raise ImageComparisonError(f"the CIELAB white's luminance {white_Y!r} is not positive; "
                                    "give it explicitly")
     xy = white_xy(white)
     dE = np.full(valid.shape, np.nan)
-    dE[valid] = delta_E(XYZ_to_Lab(render[valid], xy, white_Y),
-                        XYZ_to_Lab(shown[valid], xy, white_Y), "ciede2000")
+    dE[valid] = image_delta_E00(render[valid], shown[valid], white_Y, xy)
     return ImageComparison(render, shown, valid, region, rectangle, ratio, dE, xy,
                            float(white_Y), rule, absolute)
 

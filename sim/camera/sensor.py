@@ -68,7 +68,7 @@ import colour
 import numpy as np
 
 from sim.colour.datasets import K_M_LM_PER_W, cmfs_on, illuminant_on
-from sim.colour.difference import XYZ_to_Lab, delta_E
+from sim.colour.difference import delta_E_XYZ
 from sim.colour.grid import CANONICAL_GRID, SpectralGrid, resample_spectra
 from sim.colour.tristimulus import XYZ_to_xy
 from sim.errors import SimError, SpectrumError
@@ -584,8 +584,7 @@ def fit_camera_to_XYZ(camera: CameraModel | Observer | str, illuminant="D65",
         signal, XYZ, method="Cheung 2004", terms=3), dtype=np.float64)
     fitted = signal @ matrix.T
     white_xy = XYZ_to_xy(white)
-    errors = delta_E(XYZ_to_Lab(XYZ, white_xy, white[1]), XYZ_to_Lab(fitted, white_xy, white[1]),
-                     "ciede2000")
+    errors = delta_E_XYZ(XYZ, fitted, white_xy, white[1], "ciede2000")
     label = illuminant if isinstance(illuminant, str) else "given spectrum"
     return ChartFit(observer.name, chart, label, matrix, names, np.asarray(errors))
 

@@ -27,7 +27,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from sim.colour.difference import XYZ_to_Lab, delta_E
+from sim.colour.difference import delta_E_XYZ
 from sim.colour.grid import CANONICAL_GRID, check_wavelengths, is_uniform, resample_spectra
 from sim.colour.tristimulus import XYZ_to_xy, spectra_to_XYZ_relative
 from sim.errors import SpectrumError
@@ -160,8 +160,8 @@ def reflectance_shift_delta_E00(table: SpectralTable, light: np.ndarray) -> dict
     rho = np.stack([table.on_grid(r).values for r in (table.interpolation, *rules)])
     XYZ = spectra_to_XYZ_relative(np.asarray(light, dtype=np.float64)[None, :], reflectance=rho)
     white = XYZ_to_xy(spectra_to_XYZ_relative(light)[0])
-    Lab = XYZ_to_Lab(XYZ, white=tuple(white))
-    return {r: float(delta_E(Lab[0], Lab[i + 1], "ciede2000")) for i, r in enumerate(rules)}
+    shift = delta_E_XYZ(XYZ[0], XYZ[1:], tuple(white), 100.0, "ciede2000")
+    return {r: float(d) for r, d in zip(rules, np.atleast_1d(shift), strict=True)}
 
 
 def emission_shift_delta_E00(table: SpectralTable) -> dict[str, float]:
@@ -171,5 +171,5 @@ def emission_shift_delta_E00(table: SpectralTable) -> dict[str, float]:
     rules = [r for r in table.applicable() if r != table.interpolation]
     S = np.stack([table.on_grid(r).values for r in (table.interpolation, *rules)])
     XYZ = spectra_to_XYZ_relative(S)
-    Lab = XYZ_to_Lab(XYZ, white=tuple(XYZ_to_xy(XYZ[0])))
-    return {r: float(delta_E(Lab[0], Lab[i + 1], "ciede2000")) for i, r in enumerate(rules)}
+    shift = delta_E_XYZ(XYZ[0], XYZ[1:], tuple(XYZ_to_xy(XYZ[0])), 100.0, "ciede2000")
+    return {r: float(d) for r, d in zip(rules, np.atleast_1d(shift), strict=True)}

@@ -64,13 +64,17 @@ def class_counts(delta_E) -> np.ndarray:
     return np.bincount(classify(delta_E).reshape(-1), minlength=len(TOLERANCE_CLASSES))
 
 
-def tolerance_table(delta_E) -> list[dict]:
-    """One row per class: name, lo, hi, count, fraction, cumulative_fraction."""
-    counts = class_counts(delta_E)
+def tolerance_table(delta_E, illuminance_error=None, delta_uv=None) -> list[dict]:
+    """One row per class: name, lo, hi, count, fraction, cumulative_fraction; given each
+    pattern's ``illuminance_error`` (relative) and ``delta_uv``, also the class's
+    ``illuminance_error_percent`` (:func:`signed_statistics`) and ``delta_uv``
+    (:func:`summary_statistics`), None entries for an empty class."""
+    index = classify(delta_E).reshape(-1)
+    counts = np.bincount(index, minlength=len(TOLERANCE_CLASSES))
     total = int(counts.sum())
     fractions = counts / total if total else np.zeros(len(counts))
     cumulative = np.cumsum(fractions)
-    return [
+    rows = [
         {
             "name": c.name,
             "lo": c.lo,
@@ -81,6 +85,16 @@ def tolerance_table(delta_E) -> list[dict]:
         }
         for c, n, f, cf in zip(TOLERANCE_CLASSES, counts, fractions, cumulative, strict=True)
     ]
+    if illuminance_error is not None:
+        percent = 100 * np.asarray(illuminance_error, dtype=np.float64).reshape(-1)
+        for k, row in enumerate(rows):
+            row["illuminance_error_percent"] = signed_statistics(percent[index == k])
+    if delta_uv is not None:
+        duv = np.asarray(delta_uv, dtype=np.float64).reshape(-1)
+        for k, row in enumerate(rows):
+            chosen = duv[index == k]
+            row["delta_uv"] = summary_statistics(chosen[np.isfinite(chosen)])
+    return rows
 
 
 def summary_statistics(values) -> dict:
@@ -96,14 +110,39 @@ def summary_statistics(values) -> dict:
     }
 
 
+def signed_statistics(values) -> dict:
+    """mean, median, min, max and the 95th percentile of ``|value|`` of a 1-D array of
+    signed errors (an illuminance error in %), NaN entries left out (None when none)."""
+    values = np.asarray(values, dtype=np.float64).reshape(-1)
+    values = values[np.isfinite(values)]
+    if values.size == 0:
+        return {"mean": None, "median": None, "min": None, "max": None, "abs_p95": None}
+    return {
+        "mean": float(values.mean()),
+        "median": float(np.median(values)),
+        "min": float(values.min()),
+        "max": float(values.max()),
+        "abs_p95": float(np.percentile(np.abs(values), 95)),
+    }
+
+
+def _number(value, form: str) -> str:
+    return "-" if value is None else format(value, form)
+
+
 def format_table(rows: list[dict]) -> str:
-    """The tolerance table as aligned text, as the CLI prints it."""
-    lines = [f"{'class':<22}{'ΔE*ab':>14}{'count':>8}{'fraction':>10}{'cumulative':>12}"]
+    """The tolerance table as aligned text, as the CLI prints it; with the class's mean
+    illuminance error (%) and mean Δu'v' where the rows hold them."""
+    extra = "illuminance_error_percent" in rows[0] if rows else False
+    head = f"{'class':<22}{'ΔE*ab':>14}{'count':>8}{'fraction':>10}{'cumulative':>12}"
+    lines = [head + (f"{'E error %':>11}{'Δuv mean':>10}" if extra else "")]
     for row in rows:
         hi = "inf" if row["hi"] is None else f"{row['hi']:.1f}"
         span = f"{row['lo']:.1f}-{hi}"
-        lines.append(
-            f"{row['name']:<22}{span:>14}{row['count']:>8}{row['fraction']:>10.4f}"
-            f"{row['cumulative_fraction']:>12.4f}"
-        )
+        line = (f"{row['name']:<22}{span:>14}{row['count']:>8}{row['fraction']:>10.4f}"
+                f"{row['cumulative_fraction']:>12.4f}")
+        if extra:
+            line += (f"{_number(row['illuminance_error_percent']['mean'], '+.2f'):>11}"
+                     f"{_number(row.get('delta_uv', {}).get('mean'), '.4f'):>10}")
+        lines.append(line)
     return "\n".join(lines)

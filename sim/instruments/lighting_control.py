@@ -50,7 +50,7 @@ a pair (two sensors under the same luminaires asking for different colours), or 
 
 **Whole levels** (:func:`round_levels`, :func:`check_levels`, :func:`repair_levels`): the
 fractions rounded to the nearest level, scored as ``rig tune`` scores a reading
-(:func:`sim.instruments.tuning.delta_E_Y100`, ΔE*ab at Y = 100 against the target colour,
+(:meth:`sim.instruments.tuning.Tolerances.delta_E`, ΔE*ab at Y = 100 against the target colour,
 and the relative illuminance error), and where rounding breaks a target the fractions
 met, moved by one level at a time on the columns that move the broken rows most.
 
@@ -102,7 +102,7 @@ from scipy.optimize import Bounds, LinearConstraint, linprog, lsq_linear, milp
 
 from sim.colour.quality import CCT_Duv_to_xy
 from sim.errors import SimError
-from sim.instruments.tuning import Tolerances, delta_E_Y100, target_XYZ
+from sim.instruments.tuning import Tolerances, target_XYZ
 
 E_UNIT = 0.01
 """One unit of an illuminance row: 1 % of the target's E."""
@@ -804,8 +804,9 @@ def _diagnose(G, D, targets, rows: _Rows, programme: _Programme, lo, hi,
 def score(XYZ, targets: Sequence[SensorTarget | None], tolerances: Tolerances = DEFAULT_TOLERANCES
           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """((..., S) ΔE*ab, (..., S) E error, (..., S) fit) of (..., S, 3) XYZ against the
-    targets, as ``rig tune`` scores a reading (:func:`sim.instruments.tuning.delta_E_Y100`,
-    :meth:`sim.instruments.tuning.Tolerances.fit`): ΔE*ab at Y = 100, white D65, where a
+    targets, as ``rig tune`` scores a reading (:meth:`sim.instruments.tuning.Tolerances.delta_E`,
+    :meth:`sim.instruments.tuning.Tolerances.fit`): ΔE*ab at Y = 100 against the
+    tolerances' white (D65 by default), where a
     target has a colour (NaN elsewhere); the relative E error ``Y / E - 1``; fit <= 1 meets
     both (a floor: only a shortfall counts; no target: 0)."""
     XYZ = np.asarray(XYZ, dtype=np.float64)
@@ -822,7 +823,7 @@ def score(XYZ, targets: Sequence[SensorTarget | None], tolerances: Tolerances = 
     coloured = [k for k, s in enumerate(aimed) if targets[s].xy is not None]
     if coloured:
         sensors = [aimed[k] for k in coloured]
-        d = delta_E_Y100(XYZ[..., sensors, :], np.stack([targets[s].XYZ for s in sensors]))
+        d = tolerances.delta_E(XYZ[..., sensors, :], np.stack([targets[s].XYZ for s in sensors]))
         delta_e[..., sensors] = d
         miss[..., coloured] = np.maximum(miss[..., coloured], d / tolerances.delta_e)
     fit[..., aimed] = np.where(np.isnan(miss), np.inf, miss)  # no light: never fits

@@ -34,9 +34,9 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
-import colour
 import numpy as np
 
+from sim.colour.difference import illuminance_error, relative_delta_E
 from sim.colour.grid import CANONICAL_GRID
 from sim.colour.quality import colour_fidelity_index_many, colour_rendering_index_many
 from sim.errors import SimError
@@ -44,7 +44,6 @@ from sim.errors import SimError
 OBJECTIVES = {"ra": "highest CIE 13.3 Ra", "rf": "highest ANSI/IES TM-30 Rf",
               "flux": "least radiant flux"}
 """The metamer choices of :func:`model_step` and what each maximises or minimises."""
-D65_xy = np.array([0.3127, 0.3290])
 JACOBIAN_SPAN = 10
 """Levels either side over which the model's Jacobian is a secant (a characterisation's
 interpolated table has a kink at every measured level)."""
@@ -64,33 +63,24 @@ def target_XYZ(E_lx: float, x: float, y: float) -> np.ndarray:
     return np.array([x / y * E_lx, E_lx, (1 - x - y) / y * E_lx])
 
 
-def Lab_Y100(XYZ) -> np.ndarray:
-    """(..., 3) CIELAB of colours each scaled to Y = 100, white D65 (as ``rig compare``)."""
-    XYZ = np.asarray(XYZ, dtype=np.float64)
-    with np.errstate(invalid="ignore", divide="ignore"):  # Y = 0 (all off): NaN, never fits
-        return colour.XYZ_to_Lab(XYZ / XYZ[..., 1:2], illuminant=D65_xy)
-
-
-def delta_E_Y100(XYZ, reference) -> np.ndarray:
-    """ΔE*ab of (..., 3) colours to ``reference``, each scaled to Y = 100, white D65."""
-    return np.linalg.norm(Lab_Y100(XYZ) - Lab_Y100(reference), axis=-1)
-
-
-def illuminance_error(XYZ, target) -> np.ndarray:
-    """Relative illuminance error ``Y / Y_t - 1``."""
-    return np.asarray(XYZ)[..., 1] / np.asarray(target)[1] - 1.0
-
-
 @dataclass(frozen=True)
 class Tolerances:
     delta_e: float = 0.5
-    """ΔE*ab, Y = 100, D65."""
+    """ΔE*ab, each colour at Y = 100, against :attr:`white`
+    (:func:`sim.colour.difference.relative_delta_E`)."""
     illuminance: float = 0.01
     """Relative."""
+    white: str = "D65"
+    """The CIELAB reference white of :attr:`delta_e` (``--white``)."""
+
+    def delta_E(self, XYZ, target) -> np.ndarray:
+        """ΔE*ab of (..., 3) readings to the target, each at Y = 100, against
+        :attr:`white`; NaN where a reading has no light."""
+        return relative_delta_E(XYZ, target, self.white)
 
     def fit(self, XYZ, target) -> np.ndarray:
         """How far inside the tolerances: <= 1 meets both (the larger of the two ratios)."""
-        fit = np.maximum(delta_E_Y100(XYZ, target) / self.delta_e,
+        fit = np.maximum(self.delta_E(XYZ, target) / self.delta_e,
                          np.abs(illuminance_error(XYZ, target)) / self.illuminance)
         return np.where(np.isnan(fit), np.inf, fit)  # no light: no colour, never fits
 
@@ -332,7 +322,7 @@ def model_step(tables: LevelTables, spectra: Callable, E_lx: float, x: float, y:
     # loop's to meet, not the rounding's
     default = Tolerances()
     half = Tolerances(max(tolerances.delta_e, default.delta_e) / 2,
-                      max(tolerances.illuminance, default.illuminance) / 2)
+                      max(tolerances.illuminance, default.illuminance) / 2, tolerances.white)
     kept_levels, kept_scores, kept_t = [], [], []
     closest = (np.inf, None)
     ts = np.linspace(low, high, candidates[0])

@@ -58,8 +58,41 @@ def test_text_output_and_per_pattern_csv(pair, rig, tmp_path):
     assert "200 patterns, relative (Y = 100), white D65" in out
     assert "indiscernible" in out and "beyond D" in out
     per = pd.read_csv(out_path)
-    assert list(per.columns) == ["pattern", "delta_e_cie1976", "delta_e_ciede2000", "class"]
+    assert list(per.columns) == ["pattern", "delta_e_cie1976", "delta_e_ciede2000", "class",
+                                 "illuminance_error_percent", "delta_uv"]
     assert len(per) == 200
+    assert "E error (A/B - 1)" in out and "Δu'v'" in out and "E error %" in out
+
+
+def test_a_pattern_30_percent_too_dark_scores_0_but_its_illuminance_error_shows(tmp_path, rig):
+    """Relative ΔE*ab cannot see brightness; the illuminance error and Δu'v' beside it are
+    checked against colour-science's u'v' per pattern, per class and in the summary."""
+    import colour
+
+    measured = np.array([[41.24, 35.0, 30.1], [20.0, 21.0, 25.0], [30.0, 30.0, 30.0]])
+    simulated = measured * np.array([[0.7], [1.0], [1.0]])
+    simulated[2] = [33.0, 30.0, 27.0]  # another chromaticity, the same Y
+    a = write_xyz(tmp_path / "a.csv", ["dark", "same", "shifted"], simulated)
+    b = write_xyz(tmp_path / "b.csv", ["dark", "same", "shifted"], measured)
+    out_path = tmp_path / "per.csv"
+    status, out, _ = rig("compare", a, b, "--json", "--out", out_path)
+    assert status == 0
+    summary = json.loads(out)
+    per = pd.read_csv(out_path).set_index("pattern")
+    assert per.loc["dark", "delta_e_cie1976"] == pytest.approx(0.0, abs=1e-9)
+    assert per.loc["dark", "illuminance_error_percent"] == pytest.approx(-30.0, abs=1e-9)
+    assert per.loc["same", "illuminance_error_percent"] == pytest.approx(0.0, abs=1e-9)
+    uv = colour.xy_to_Luv_uv(colour.XYZ_to_xy(np.stack([simulated[2], measured[2]])))
+    assert per.loc["shifted", "delta_uv"] == pytest.approx(float(np.linalg.norm(uv[0] - uv[1])),
+                                                           rel=1e-9)
+    assert per.loc["dark", "delta_uv"] == pytest.approx(0.0, abs=1e-12)
+    e = summary["illuminance_error_percent"]
+    assert (e["min"], e["max"], e["mean"]) == pytest.approx((-30.0, 0.0, -10.0), abs=1e-9)
+    assert summary["delta_uv"]["max"] == pytest.approx(per.loc["shifted", "delta_uv"], rel=1e-9)
+    indiscernible = summary["classes"][0]
+    assert indiscernible["count"] == 2  # dark and same: ΔE*ab 0
+    assert indiscernible["illuminance_error_percent"]["mean"] == pytest.approx(-15.0, abs=1e-9)
+    assert indiscernible["illuminance_error_percent"]["min"] == pytest.approx(-30.0, abs=1e-9)
 
 
 def test_absolute_white_counts_brightness(pair, rig):

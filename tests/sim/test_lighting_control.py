@@ -484,9 +484,9 @@ def test_whole_levels_are_scored_as_tune_scores_a_reading():
     targets = targets_from(predict_XYZ(G, D, f0))
     levels = round_levels(f0, 1000)
     check = check_levels(levels, 1000, G, D, targets, Tolerances(0.5, 0.01))
-    from sim.instruments.tuning import delta_E_Y100, illuminance_error
+    from sim.colour.difference import illuminance_error, relative_delta_E
     for s, t in enumerate(targets):
-        assert check.delta_e[s] == pytest.approx(float(delta_E_Y100(check.XYZ[s], t.XYZ)))
+        assert check.delta_e[s] == pytest.approx(float(relative_delta_E(check.XYZ[s], t.XYZ)))
         assert check.e_error[s] == pytest.approx(float(illuminance_error(check.XYZ[s], t.XYZ)))
     assert check.all_met
 

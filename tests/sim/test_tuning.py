@@ -6,6 +6,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from sim.colour.difference import illuminance_error, relative_delta_E
 from sim.instruments.channel_model import ChannelModel
 from sim.instruments.luminaire import DEFAULT_LUMINAIRE
 from sim.instruments.tuning import (
@@ -14,8 +15,6 @@ from sim.instruments.tuning import (
     Tolerances,
     UnreachableTarget,
     check_reachable,
-    delta_E_Y100,
-    illuminance_error,
     model_step,
     target_XYZ,
 )
@@ -38,7 +37,7 @@ def test_the_model_step_meets_a_reachable_target_on_the_tables(levels, objective
     x, y = X / (X + Y + Z), Y / (X + Y + Z)
     step = model_step(TABLES, MODEL.pattern_spectra, Y, x, y, objective)
     target = target_XYZ(Y, x, y)
-    assert delta_E_Y100(step.predicted_XYZ, target) <= 0.25
+    assert relative_delta_E(step.predicted_XYZ, target) <= 0.25
     assert abs(illuminance_error(step.predicted_XYZ, target)) <= 0.005
     assert all(0 <= v <= 1000 for v in step.levels)
 
