@@ -87,12 +87,18 @@ def run_benchmark(targets: int = 100, seed: int = 19, db=None, characterization:
         outcomes = session.start_many(db, requests, load_rig("virtual"))
         wall_s = time.perf_counter() - started
     converged = [o for o in outcomes if o.converged]
+    unresolved = [o for o in outcomes if not o.converged and "cannot resolve" in o.reason]
     first = [o.steps[0] for o in outcomes]
     return {
         "targets": targets, "seed": seed, "levels": list(LEVELS), "warmup_s": WARM_S,
         "readings_per_step": requests[0].readings, "max_steps": requests[0].max_steps,
         "tolerance_de": requests[0].tolerance_de, "tolerance_e": requests[0].tolerance_e,
+        "max_readings": requests[0].max_readings,
         "converged": len(converged),
+        "unresolved": len(unresolved),
+        "unresolved_E_lx": [TuneRequest(chosen[outcomes.index(o)], 1).target_xy()[0]
+                            for o in unresolved],
+        "readings": _stats([s.readings for o in outcomes for s in o.steps]),
         "steps": _stats([len(o.steps) for o in converged]) if converged else None,
         "steps_histogram": {str(n): sum(len(o.steps) == n for o in converged)
                             for n in range(1, requests[0].max_steps + 1)},
@@ -110,7 +116,12 @@ def format_result(result: dict) -> str:
         f"{result['levels'][1]}, seed {result['seed']}), heat sink warmed "
         f"{result['warmup_s']:g} s, {result['readings_per_step']} readings per step",
         f"converged: {result['converged']}/{result['targets']} within ΔE*ab "
-        f"{result['tolerance_de']:g} and {100 * result['tolerance_e']:g} %",
+        f"{result['tolerance_de']:g} and {100 * result['tolerance_e']:g} % by two standard "
+        f"errors; {result['unresolved']} stopped where the meter cannot resolve them "
+        f"(at {', '.join(f'{E:g}' for E in result['unresolved_E_lx']) or '-'} lx)",
+        f"readings per step: median {result['readings']['median']:g}, max "
+        f"{result['readings']['max']:g} (at least {result['readings_per_step']}, at most "
+        f"{result['max_readings']})",
         f"steps to converge: median {steps['median']:g}, max {steps['max']:g}  "
         f"(histogram {result['steps_histogram']})" if steps else "steps: none converged",
         f"model's first guess: ΔE*ab median {result['first_guess_delta_e']['median']:.2f}, "

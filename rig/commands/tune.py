@@ -41,13 +41,22 @@ def register(subparsers) -> None:
                             f"{k}: {v}" for k, v in LIGHTING_OBJECTIVES.items())
                         + " (default power)")
     parser.add_argument("--tolerance-de", type=float, default=0.5, metavar="DE",
-                        help="ΔE*ab to the target, each at Y = 100, D65 (default 0.5)")
+                        help="ΔE*ab to the target, each at Y = 100 against --white "
+                             "(default 0.5)")
+    parser.add_argument("--white", default="D65",
+                        help="with --target: the CIELAB reference white of ΔE*ab (an "
+                             "illuminant name or x,y; default D65)")
     parser.add_argument("--tolerance-e", type=float, default=0.01, metavar="REL",
                         help="relative illuminance error (default 0.01)")
     parser.add_argument("--max-steps", type=int, default=8, metavar="N",
                         help="hardware steps at most (default 8); then exit 1")
     parser.add_argument("--readings", type=int, default=16, metavar="N",
-                        help="meter readings per step, averaged (default 16)")
+                        help="meter readings per step at least, averaged (default 16)")
+    parser.add_argument("--max-readings", type=int, default=None, metavar="N",
+                        help="with --target: more readings, one at a time up to N, while "
+                             "the step's standard error exceeds a third of a tolerance "
+                             "(default the larger of 64 and --readings); a target is met "
+                             "when error + 2 standard errors is within tolerance"),
     parser.add_argument("--settle-s", type=float, default=1.0, metavar="S",
                         help="wait after setting the levels (default 1 s)")
     parser.add_argument("--warmup-s", type=float, default=0.0, metavar="S",
@@ -83,6 +92,9 @@ def _request(args):
 
         if args.sensor is not None:
             raise InputError("--sensor is for --target; --targets names each target's sensor")
+        if args.max_readings is not None or args.white != "D65":
+            raise InputError("--max-readings and --white go with --target (one luminaire); "
+                             "--targets takes --readings per step, D65")
         text, _ = read_targets(Path(args.targets))
         meter = args.meter_model if args.meter_model in (None, "lab") else \
             str(Path(args.meter_model).resolve())
@@ -95,10 +107,15 @@ def _request(args):
     if args.objective is not None and args.objective not in OBJECTIVES:
         raise InputError(f"--objective {args.objective}: with --target (one luminaire) allowed "
                          f"values: {', '.join(OBJECTIVES)}")
+    from rig.tune.request import DEFAULT_MAX_READINGS
+
+    max_readings = args.max_readings if args.max_readings is not None else \
+        max(DEFAULT_MAX_READINGS, args.readings)
     return TuneRequest(args.target, args.characterization, args.objective or "ra",
                        args.tolerance_de,
                        args.tolerance_e, args.max_steps, args.readings, args.settle_s,
-                       args.warmup_s, scene, args.sensor, args.quality)
+                       args.warmup_s, scene, args.sensor, args.quality,
+                       max_readings=max_readings, white=args.white)
 
 
 def run_tune(args) -> int:
@@ -177,6 +194,11 @@ def resume_tune(db, run_id: int, json_out: bool = False) -> int:
     return report_outcome(db, outcome, request, json_out)
 
 
+def _pm(sem, scale: float = 1.0) -> str:
+    """`` ± sem`` (a standard error), nothing where there is none (one reading)."""
+    return "" if sem is None else f" ± {scale * sem:.2f}" if scale != 1.0 else f" ± {sem:.3f}"
+
+
 def report_outcome(db, outcome, request, json_out: bool) -> int:
     from rig.tune.summary import tune_summary
 
@@ -195,8 +217,10 @@ def report_outcome(db, outcome, request, json_out: bool) -> int:
         line = f"run {outcome.run_id}: tune {request.target}: {state}"
         if final is not None:
             levels = ",".join(f"{k}={v}" for k, v in final["levels"].items())
-            line += (f"; {levels}: ΔE*ab {final['delta_e']:.3f}, E error "
-                     f"{100 * final['e_error']:+.2f} %; Ra {final['ra']:.1f}, Rf "
+            line += (f"; {levels}: ΔE*ab {final['delta_e']:.3f}{_pm(final['delta_e_sem'])}, "
+                     f"E error {100 * final['e_error']:+.2f}"
+                     f"{_pm(final['e_error_sem'], 100)} %, Δu'v' {final['delta_uv']:.4f} "
+                     f"({final['readings']} readings); Ra {final['ra']:.1f}, Rf "
                      f"{final['rf']:.1f}, CCT {final['cct']:.0f} K, Duv {final['duv']:+.4f}")
         print(line + ("  (VIRTUAL lab: simulated instruments)" if result["virtual"] else ""))
     if outcome.status in ("failed", "interrupted"):

@@ -74,6 +74,11 @@ def spectrum_figure(summary: dict, model):
     return figure
 
 
+def _pm(sem, form: str, scale: float = 1.0) -> str:
+    """`` ± sem`` (a step's standard error); nothing for a step of one reading."""
+    return "" if sem is None else f" ± {scale * sem:{form}}"
+
+
 def write_tune_report(db, run_id: int, out_dir) -> Path:
     """Write the tune run's report into ``out_dir``; return the path of ``report.html``.
     A tune of several luminaires (``rig tune --targets``) has its own
@@ -92,7 +97,10 @@ def write_tune_report(db, run_id: int, out_dir) -> Path:
     rows = [[str(i), escape(s["phase"]), ", ".join(f"{k}={v}" for k, v in s["levels"].items()),
              " ".join(f"{v:.4g}" for v in s["predicted"].values()),
              " ".join(f"{v:.4g}" for v in s["measured"].values()),
-             f"{s['delta_e']:.3f}", f"{100 * s['e_error']:+.2f} %"]
+             " ".join("–" if v is None else f"{v:.2g}" for v in s["measured_sem"].values()),
+             str(s["readings"]), f"{s['delta_e']:.3f}{_pm(s['delta_e_sem'], '.3f')}",
+             f"{100 * s['e_error']:+.2f}{_pm(s['e_error_sem'], '.2f', 100)} %",
+             "–" if s["delta_uv"] is None else f"{s['delta_uv']:.4f}"]
             for i, s in enumerate(summary["steps"])]
     state = "converged" if summary["converged"] else f"not converged ({summary['reason']})"
     glance = (f"<p>Target {escape(target['text'])} (E = {target['E_lx']:.4g} lx, x = "
@@ -109,9 +117,13 @@ def write_tune_report(db, run_id: int, out_dir) -> Path:
                             "ΔE*ab of each step's reading to the target (left) and its "
                             "illuminance error (right), the dashed lines the tolerances; "
                             "step 0 is the model's first guess.")
-        steps_table = table_html(["step", "phase", "levels", "predicted X Y Z (lx)",
-                                  "measured X Y Z (lx)", "ΔE*ab", "E error"], rows,
-                                 "tune-steps", text_columns=3)
+        steps_table = ("<p>Each step's reading is the mean of its readings, ± its standard "
+                       "error; a target is met when each error plus twice its standard error "
+                       "is within its tolerance.</p>"
+                       + table_html(["step", "phase", "levels", "predicted X Y Z (lx)",
+                                     "measured X Y Z (lx)", "standard error X Y Z (lx)",
+                                     "readings", "ΔE*ab", "E error", "Δu'v'"], rows,
+                                    "tune-steps", text_columns=3))
         model = tune_model(db, TuneRequest(target["text"], target["characterization"],
                                            scene=target["scene"], sensor=target["sensor"]))
         spectrum = Image("tune-spectrum.png", _png(spectrum_figure(summary, model)),

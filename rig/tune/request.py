@@ -18,6 +18,10 @@ TARGET_FORMS = "E=LX,x=X,y=Y or E=LX,cct=K,duv=D (duv default 0)"
 QUALITIES = ("draft", "normal", "high")
 MAX_STEPS, MAX_READINGS = 1000, 10000
 """Bounds of --max-steps and --readings (a huge count was an endless or overflowing loop)."""
+DEFAULT_MAX_READINGS = 64
+"""``--max-readings``: a standard error falls as 1 / sqrt(n), so 64 readings halve the
+standard error of the first 16 (the default ``--readings``); beyond, each halving costs four
+times the readings."""
 
 
 def parse_target(text: str) -> tuple[float, float, float]:
@@ -66,8 +70,9 @@ class TuneRequest:
     tolerance_e: float = 0.01
     max_steps: int = 8
     readings: int = 16
-    """Meter readings per step, averaged: the virtual lab's meter scatters by about ΔE*ab
-    0.5 per reading (0.2 % noise in each channel), the default tolerance."""
+    """Meter readings per step at least, averaged: the virtual lab's meter scatters by
+    about ΔE*ab 0.5 per reading at 40 lx, 2 at 9 lx (a 0.1 lx floor and 0.2 % in each
+    channel)."""
     settle_s: float = 1.0
     warmup_s: float = 0.0
     """The model step's levels are shown this long before the first reading (virtual time
@@ -77,13 +82,28 @@ class TuneRequest:
     sensor: str | None = None
     quality: str = "draft"
     """The scene transport's quality (``rig illuminance --quality``)."""
+    max_readings: int = DEFAULT_MAX_READINGS
+    """More readings are taken, one at a time up to this many, while the step's standard
+    error exceeds a third of a tolerance (docs/tune.md, "Uncertainty")."""
+    white: str = "D65"
+    """The CIELAB white of ΔE*ab (``--white``)."""
 
     def __post_init__(self):
         self.target_xy()  # refuse a bad target at once
+        check_loop(self)
+        if not self.readings <= self.max_readings <= MAX_READINGS:
+            raise InputError(f"--max-readings {self.max_readings}: expected a whole number "
+                             f"{self.readings} (--readings)..{MAX_READINGS}")
+        from sim.colour.datasets import white_xy
+        from sim.errors import SimError
+
+        try:
+            white_xy(self.white)
+        except SimError as error:
+            raise InputError(f"--white: {error}") from None
         if self.objective not in OBJECTIVES:
             raise InputError(f"--objective {self.objective!r}: allowed values: "
                              f"{', '.join(OBJECTIVES)}")
-        check_loop(self)
         if (self.scene is None) != (self.sensor is None):
             raise InputError("--scene SCENE.toml and --sensor NAME go together: the target "
                              "is at that sensor of the scene")
@@ -101,7 +121,8 @@ class TuneRequest:
                  f"tolerance_de = {self.tolerance_de!r}", f"tolerance_e = {self.tolerance_e!r}",
                  f"max_steps = {self.max_steps}", f"readings = {self.readings}",
                  f"settle_s = {self.settle_s!r}",
-                 f"warmup_s = {self.warmup_s!r}", f"quality = {_quoted(self.quality)}"]
+                 f"warmup_s = {self.warmup_s!r}", f"quality = {_quoted(self.quality)}",
+                 f"max_readings = {self.max_readings}", f"white = {_quoted(self.white)}"]
         if self.scene is not None:
             lines += [f"scene = {_quoted(self.scene)}", f"sensor = {_quoted(self.sensor)}"]
         return "\n".join(lines) + "\n"
@@ -143,7 +164,8 @@ def request_from_toml(text: str, source: str) -> TuneRequest:
     top.only(("tune",))
     tune = top.table("tune")
     tune.only(("target", "characterization", "objective", "tolerance_de", "tolerance_e",
-               "max_steps", "readings", "settle_s", "warmup_s", "quality", "scene", "sensor"))
+               "max_steps", "readings", "settle_s", "warmup_s", "quality", "scene", "sensor",
+               "max_readings", "white"))
     return TuneRequest(
         tune.string("target"), tune.integer("characterization", 1),
         tune.choice("objective", tuple(OBJECTIVES)),
@@ -151,4 +173,8 @@ def request_from_toml(text: str, source: str) -> TuneRequest:
         tune.number("tolerance_e", 0.0, low_open=True), tune.integer("max_steps", 1),
         tune.integer("readings", 1), tune.number("settle_s", 0.0), tune.number("warmup_s", 0.0),
         scene=tune.string("scene", None), sensor=tune.string("sensor", None),
-        quality=tune.choice("quality", QUALITIES))
+        quality=tune.choice("quality", QUALITIES),
+        # a run stored before these keys read every step's --readings only, against D65
+        max_readings=tune.integer("max_readings", 1, default=None) or
+        tune.integer("readings", 1),
+        white=tune.string("white", "D65"))

@@ -18,10 +18,10 @@ from rig.errors import InputError, RigError
 from rig.run.devices import open_devices
 from rig.run.session import lab_config_for
 from rig.store.store import Store
-from rig.tune.loop import TuneLoop, TuneOutcome
+from rig.tune.loop import TuneLoop, TuneOutcome, request_tolerances
 from rig.tune.model import TuneModel, scene_meter_optics, tune_model
 from rig.tune.request import TuneRequest, request_from_toml
-from sim.instruments.tuning import Tolerances, model_step
+from sim.instruments.tuning import model_step
 
 
 def _check_rig(rig: RigConfig) -> None:
@@ -45,7 +45,7 @@ def _first_step(model: TuneModel, request: TuneRequest):
     started = time.perf_counter()
     chosen = model_step(model.tables, model.spectra, *request.target_xy(),
                         objective=request.objective,
-                        tolerances=Tolerances(request.tolerance_de, request.tolerance_e))
+                        tolerances=request_tolerances(request))
     return chosen, time.perf_counter() - started
 
 

@@ -36,7 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.colour.difference import illuminance_error, relative_delta_E
+from sim.colour.difference import illuminance_error, relative_delta_E, relative_Lab
 from sim.colour.grid import CANONICAL_GRID
 from sim.colour.quality import colour_fidelity_index_many, colour_rendering_index_many
 from sim.errors import SimError
@@ -78,11 +78,64 @@ class Tolerances:
         :attr:`white`; NaN where a reading has no light."""
         return relative_delta_E(XYZ, target, self.white)
 
+    def resolved(self, uncertainty: ReadingUncertainty) -> bool:
+        """Whether the readings' standard errors are within a third of each tolerance (a
+        target can then be told met or not; NaN, one reading: not resolved)."""
+        return bool(uncertainty.delta_e_sem <= self.delta_e / 3
+                    and uncertainty.e_error_sem <= self.illuminance / 3)
+
+    def met_surely(self, delta_e: float, e_error: float,
+                   uncertainty: ReadingUncertainty) -> bool:
+        """Met beyond the meter's noise: each error plus twice its standard error is
+        within its tolerance (so fresh readings would confirm it)."""
+        return bool(delta_e + 2 * uncertainty.delta_e_sem <= self.delta_e
+                    and abs(e_error) + 2 * uncertainty.e_error_sem <= self.illuminance)
+
     def fit(self, XYZ, target) -> np.ndarray:
         """How far inside the tolerances: <= 1 meets both (the larger of the two ratios)."""
         fit = np.maximum(self.delta_E(XYZ, target) / self.delta_e,
                          np.abs(illuminance_error(XYZ, target)) / self.illuminance)
         return np.where(np.isnan(fit), np.inf, fit)  # no light: no colour, never fits
+
+
+@dataclass(frozen=True)
+class ReadingUncertainty:
+    """What ``n`` meter readings of one setting say and how surely (:func:`reading_uncertainty`).
+
+    ``sem`` is the standard error of the mean XYZ (sample standard deviation, ddof 1, over
+    sqrt n). ``delta_e_sem`` is the standard error of the mean's ΔE*ab to the target (the
+    delta method): the spread of the readings' relative L*, a*, b* (each at Y = 100 against
+    the tolerances' white) along the direction from the target to their mean, over sqrt n;
+    where the mean sits on the target (no direction), along their widest axis.
+    ``e_error_sem`` is the standard error of ``Y / E - 1``. NaN with one reading (no
+    spread to estimate)."""
+
+    mean: np.ndarray
+    sem: np.ndarray
+    n: int
+    delta_e_sem: float
+    e_error_sem: float
+
+
+def reading_uncertainty(readings, target, white="D65") -> ReadingUncertainty:
+    """Mean and standard errors of (n, 3) XYZ readings against the (3,) ``target``."""
+    readings = np.asarray(readings, dtype=np.float64).reshape(-1, 3)
+    target = np.asarray(target, dtype=np.float64)
+    n = readings.shape[0]
+    mean = readings.mean(axis=0) if n else np.full(3, np.nan)
+    if n < 2:
+        nan = float("nan")
+        return ReadingUncertainty(mean, np.full(3, nan), n, nan, nan)
+    sem = readings.std(axis=0, ddof=1) / np.sqrt(n)
+    Lab = relative_Lab(readings, white)
+    covariance = np.cov(Lab, rowvar=False, ddof=1) / n  # of the mean's Lab
+    towards = relative_Lab(mean, white) - relative_Lab(target, white)
+    length = np.linalg.norm(towards)
+    if length > 0:
+        delta_e_sem = float(np.sqrt(towards @ covariance @ towards) / length)
+    else:
+        delta_e_sem = float(np.sqrt(np.linalg.eigvalsh(covariance)[-1]))
+    return ReadingUncertainty(mean, sem, n, delta_e_sem, float(sem[1] / target[1]))
 
 
 @dataclass(frozen=True)

@@ -22,17 +22,30 @@ WARM = 1800.0
 """Virtual seconds at the first levels before the first reading: the heat sink warm."""
 
 
-def test_fifty_random_reachable_targets_converge_in_five_steps(lab_db):
+def test_fifty_random_targets_are_met_in_five_steps_or_said_unresolvable(lab_db):
     targets = random_targets(lab_db, 50, seed=19)
     requests = [TuneRequest(t, 1, max_steps=5, warmup_s=WARM, settle_s=0.0) for t in targets]
     outcomes = session.start_many(lab_db, requests, load_rig("virtual"))
     first_errors = [o.steps[0].delta_e for o in outcomes]
     assert max(first_errors) > 0.5  # the model alone misses: the loop has work to do
+    met_E, unresolved_E = [], []
     for target, outcome in zip(targets, outcomes, strict=True):
-        assert outcome.converged, (target, [s.as_json() for s in outcome.steps])
         last = outcome.steps[-1]
-        assert len(outcome.steps) <= 5
-        assert last.delta_e <= 0.5 and abs(last.e_error) <= 0.01
+        E = TuneRequest(target, 1).target_xy()[0]
+        if outcome.converged:  # met beyond the meter's noise: error + 2 sem within each
+            assert len(outcome.steps) <= 5
+            assert last.delta_e + 2 * last.delta_e_sem <= 0.5
+            assert abs(last.e_error) + 2 * last.e_error_sem <= 0.01
+            met_E.append(E)
+        else:  # the meter cannot resolve the tolerance there: said, after 64 readings
+            assert "the meter cannot resolve the tolerance" in outcome.reason, (target,
+                                                                                 outcome.reason)
+            assert last.readings == 64 and last.delta_e_sem > 0.5 / 3
+            unresolved_E.append(E)
+    # seeded: 43 met; the 7 the meter cannot resolve are the dimmest (13-18.3 lx), each
+    # dimmer than every target met (18.9 lx and up)
+    assert (len(met_E), len(unresolved_E)) == (43, 7)
+    assert max(unresolved_E) < min(met_E)
     with Store(lab_db) as store:
         runs = store.runs()[1:]
         assert [r.run_kind for r in runs] == ["tune"] * 50
@@ -142,7 +155,10 @@ def test_bench_tune_reports_steps_first_guess_and_model_step_time(rig):
     code, out, err = rig("bench", "tune", "--targets", 3, "--json")
     assert code == 0, err
     result = json.loads(out)
-    assert result["targets"] == 3 and result["converged"] == 3
+    # seed 19's first three targets, as the fifty above: the second (15.05 lx) unresolvable
+    assert (result["targets"], result["converged"], result["unresolved"]) == (3, 2, 1)
+    assert result["unresolved_E_lx"] == [15.05] and result["max_readings"] == 64
+    assert result["readings"]["max"] == 64 and 16 <= result["readings"]["median"] < 64
     assert 1 <= result["steps"]["median"] <= result["steps"]["max"] <= 8
     assert result["first_guess_delta_e"]["max"] > 0
     assert set(result["model_step_ms"]) == {"ra", "rf", "flux"}

@@ -16,9 +16,11 @@ from rig.tune.loop import stored_steps
 from rig.tune.request import TuneRequest
 from tests.stores import count
 
-TARGET = "E=28,cct=3000"
-NEVER = ("--tolerance-de", "0.001", "--max-steps", "4", "--warmup-s", "1800", "--settle-s", "0")
-"""A tolerance no reading meets: four steps of 16 readings each, all of them run."""
+TARGET = "E=40,cct=3200"
+NEVER = ("--max-steps", "4", "--warmup-s", "1800", "--settle-s", "0")
+"""A target the model reaches but the warm luminaire does not (its red channel at full,
+ΔE*ab about 3), which the meter resolves at 40 lx: four steps of 16 or more readings each
+(more where the standard error exceeds a third of the tolerance), all of them run."""
 
 
 def steps_of(db, run_id=2):
@@ -33,10 +35,10 @@ def whole(char_store, tmp_path_factory):
     """The same tune, uninterrupted."""
     db = tmp_path_factory.mktemp("whole") / "whole.sqlite"
     shutil.copy(char_store, db)
-    request = TuneRequest(TARGET, 1, tolerance_de=0.001, max_steps=4, warmup_s=1800.0,
-                          settle_s=0.0)
+    request = TuneRequest(TARGET, 1, max_steps=4, warmup_s=1800.0, settle_s=0.0)
     outcome = session.start(db, request, load_rig("virtual"), progress=None)
     assert outcome.status == "completed" and not outcome.converged and len(outcome.steps) == 4
+    assert "not converged in 4 steps" in outcome.reason
     return db
 
 
@@ -67,11 +69,11 @@ def test_a_killed_tune_resumes_to_what_an_uninterrupted_one_stores(char_store, w
 def test_a_device_failure_stops_the_tune_and_resume_finishes_it(char_store, whole, tmp_path):
     db = tmp_path / "failed.sqlite"
     shutil.copy(char_store, db)
-    request = TuneRequest(TARGET, 1, tolerance_de=0.001, max_steps=4, warmup_s=1800.0,
-                          settle_s=0.0)
-    # the meter asks for a power cycle at its 20th reading (step 1, reading 4)
-    outcome = session.start(db, request, load_rig("virtual"), faults={"meter": "error=1@xyz#20"},
-                            progress=None)
+    request = TuneRequest(TARGET, 1, max_steps=4, warmup_s=1800.0, settle_s=0.0)
+    step0 = len(steps_of(whole)[1][0])
+    # the meter asks for a power cycle at its 4th reading of step 1
+    outcome = session.start(db, request, load_rig("virtual"),
+                            faults={"meter": f"error=1@xyz#{step0 + 4}"}, progress=None)
     assert outcome.status == "failed" and outcome.reason.startswith("step 1: meter: measure")
     with Store(db) as store:
         failures = store.rows("SELECT step_index, device FROM failures")[1]
@@ -88,7 +90,8 @@ def test_ctrl_c_stops_after_the_step_and_says_how_to_resume(char_store, whole, t
         [sys.executable, "-m", "rig.cli", "tune", "--db", str(db), "--characterization", "1",
          "--target", TARGET, *NEVER], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 60
-    while count(db, "meter_readings") < 20:
+    step0 = len(steps_of(whole)[1][0])
+    while count(db, "meter_readings") < step0 + 4:  # in step 1
         assert process.poll() is None and time.monotonic() < deadline
         time.sleep(0.002)
     process.send_signal(signal.SIGINT)
@@ -97,7 +100,8 @@ def test_ctrl_c_stops_after_the_step_and_says_how_to_resume(char_store, whole, t
     assert f"continue with: rig resume --db {db} 2" in err
     tune, meter, record = steps_of(db)
     assert record.status == "interrupted" and len(tune) == 2  # step 1 finished, then stopped
-    assert all(len(readings) == 16 for readings in meter.values())
+    whole_meter = steps_of(whole)[1]
+    assert [len(meter[k]) for k in (0, 1)] == [len(whole_meter[k]) for k in (0, 1)]
     assert tune == steps_of(whole)[0][:2]  # what the uninterrupted tune's first two are
 
 
