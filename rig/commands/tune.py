@@ -161,6 +161,8 @@ def report_lighting(db, model, outcome, request, virtual: bool, json_out: bool) 
                 continue
             Y, sem = entry["measured"]["Y"], entry["measured_sem"]["Y"]
             de = "" if entry["delta_e"] is None else f", ΔE*ab {entry['delta_e']:.3f}"
+            if entry.get("delta_uv") is not None:
+                de += f", Δu'v' {entry['delta_uv']:.4f}"
             sem_text = "" if sem is None else f" ± {sem:.2f}"
             head = "" if entry["head"] == sensor else f" ({entry['head']})"
             print(f"  {sensor}{head}: {Y:.1f}{sem_text} lx (target "

@@ -41,6 +41,7 @@ from rig.store.settings import decode_setting, setting_json
 from rig.store.store import Store
 from rig.tune.session import start_tune_run
 from rig.tune.targets import LIGHTING_OBJECTIVES, TargetsRequest, check_sensors
+from sim.colour.difference import delta_uv
 from sim.instruments.lighting_control import (
     PowerModel,
     check_levels,
@@ -504,6 +505,11 @@ class LightingLoop:
                                power)
 
 
+def _finite(value) -> float | None:
+    value = float(value)
+    return value if np.isfinite(value) else None
+
+
 def outcome_json(model: LightingModel, outcome: LightingOutcome, request: TargetsRequest,
                  virtual: bool) -> dict:
     """The contract of ``rig tune --targets --json`` (docs/intelligent-lighting.md)."""
@@ -524,6 +530,10 @@ def outcome_json(model: LightingModel, outcome: LightingOutcome, request: Target
                                      for c, v in zip("XYZ", last.sem[i], strict=True)}
             entry["delta_e"] = None if np.isnan(last.delta_e[i]) else float(last.delta_e[i])
             entry["e_error"] = None if np.isnan(last.e_error[i]) else float(last.e_error[i])
+            # Δu'v' beside ΔE*ab where the target has a colour (a relative ΔE*ab and a floor
+            # alone cannot show a chromaticity shift and a brightness shift apart)
+            entry["delta_uv"] = None if target is None or target.xy is None else _finite(
+                delta_uv(last.measured[i], target.XYZ))
         sensors[model.sensors[i]] = entry
     steps = [{"index": s.index, "phase": s.phase, "levels": {
         n: dict(zip(dict(model.lights)[n], v, strict=True)) for n, v in model.setting(s.levels)},

@@ -130,6 +130,15 @@ def test_a_tune_to_per_sensor_targets_meets_them_at_the_lp_s_least_power(room, r
     assert abs(desk["measured"]["Y"] / 300 - 1) <= 0.01 and desk["delta_e"] <= 0.5
     assert result["sensors"]["by-the-wall"]["measured"]["Y"] >= 150 * 0.99
     assert set(desk["measured_sem"]) == {"X", "Y", "Z"} and desk["measured_sem"]["Y"] > 0
+    # Δu'v' beside ΔE*ab: colour-science's u'v' of the reading against the target's
+    import colour
+
+    from sim.colour.quality import CCT_Duv_to_xy
+
+    uv = colour.xy_to_Luv_uv(np.array([colour.XYZ_to_xy(np.array(list(
+        desk["measured"].values()))), CCT_Duv_to_xy(4000, 0.0)]))
+    assert desk["delta_uv"] == pytest.approx(float(np.linalg.norm(uv[0] - uv[1])), rel=1e-6)
+    assert result["sensors"]["by-the-wall"]["delta_uv"] is None  # a floor of E alone
     # the power against the programme's optimum on the model's gains at full level, for the
     # same targets: within 2 % (the loop meets the targets as the meter reads them, through
     # the LEDs' dimming curves, which the linear gains do not have)
