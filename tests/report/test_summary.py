@@ -66,6 +66,36 @@ def test_counts_and_breakdown_agree_with_an_independent_comparison(written_repor
     assert summary["characterization_run"]["run_id"] == char
 
 
+def test_the_illuminance_error_and_delta_uv_beside_delta_e_are_colour_sciences(
+        written_report):
+    """What ΔE*ab at Y = 100 cannot see: simulated / measured − 1 (%) and Δu'v' (CIE 1976,
+    colour-science's u'v'), in the summary, per ΔE*ab class and on the page."""
+    import colour
+
+    page, (path, grid, char) = written_report
+    summary = json.loads(page.with_name("summary.json").read_text())
+    patterns, dE, _ = colour_science_delta_E(path, grid, char)
+    simulated = patterns[["X_sim", "Y_sim", "Z_sim"]].to_numpy()
+    measured = patterns[["X", "Y", "Z"]].to_numpy()
+    error = 100 * (simulated[:, 1] / measured[:, 1] - 1)
+    uv = [colour.xy_to_Luv_uv(colour.XYZ_to_xy(x)) for x in (simulated, measured)]
+    duv = np.linalg.norm(uv[0] - uv[1], axis=-1)
+    e = summary["illuminance_error_percent"]
+    assert (e["mean"], e["min"], e["max"]) == pytest.approx(
+        (error.mean(), error.min(), error.max()), rel=1e-5)
+    assert summary["delta_uv"]["max"] == pytest.approx(duv.max(), rel=1e-5)
+    classes = classify(dE)
+    for k, row in enumerate(summary["classes"]["cie1976"]):
+        if row["count"]:
+            assert row["illuminance_error_percent"]["mean"] == pytest.approx(
+                error[classes == k].mean(), rel=1e-5)
+            assert row["delta_uv"]["mean"] == pytest.approx(duv[classes == k].mean(), rel=1e-5)
+        else:
+            assert row["illuminance_error_percent"]["mean"] is None
+    html = page.read_text()
+    assert 'id="brightness"' in html and "Δu'v' mean" in html
+
+
 def test_region_in_the_summary_holds_on_the_data(written_report):
     page, (path, grid, char) = written_report
     found = json.loads(page.with_name("summary.json").read_text())["region_within_B"]["found"]
