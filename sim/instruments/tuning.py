@@ -34,9 +34,9 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
-import colour
 import numpy as np
 
+from sim.colour.difference import illuminance_error, relative_delta_E, relative_Lab
 from sim.colour.grid import CANONICAL_GRID
 from sim.colour.quality import colour_fidelity_index_many, colour_rendering_index_many
 from sim.errors import SimError
@@ -44,7 +44,6 @@ from sim.errors import SimError
 OBJECTIVES = {"ra": "highest CIE 13.3 Ra", "rf": "highest ANSI/IES TM-30 Rf",
               "flux": "least radiant flux"}
 """The metamer choices of :func:`model_step` and what each maximises or minimises."""
-D65_xy = np.array([0.3127, 0.3290])
 JACOBIAN_SPAN = 10
 """Levels either side over which the model's Jacobian is a secant (a characterisation's
 interpolated table has a kink at every measured level)."""
@@ -64,35 +63,79 @@ def target_XYZ(E_lx: float, x: float, y: float) -> np.ndarray:
     return np.array([x / y * E_lx, E_lx, (1 - x - y) / y * E_lx])
 
 
-def Lab_Y100(XYZ) -> np.ndarray:
-    """(..., 3) CIELAB of colours each scaled to Y = 100, white D65 (as ``rig compare``)."""
-    XYZ = np.asarray(XYZ, dtype=np.float64)
-    with np.errstate(invalid="ignore", divide="ignore"):  # Y = 0 (all off): NaN, never fits
-        return colour.XYZ_to_Lab(XYZ / XYZ[..., 1:2], illuminant=D65_xy)
-
-
-def delta_E_Y100(XYZ, reference) -> np.ndarray:
-    """ΔE*ab of (..., 3) colours to ``reference``, each scaled to Y = 100, white D65."""
-    return np.linalg.norm(Lab_Y100(XYZ) - Lab_Y100(reference), axis=-1)
-
-
-def illuminance_error(XYZ, target) -> np.ndarray:
-    """Relative illuminance error ``Y / Y_t - 1``."""
-    return np.asarray(XYZ)[..., 1] / np.asarray(target)[1] - 1.0
-
-
 @dataclass(frozen=True)
 class Tolerances:
     delta_e: float = 0.5
-    """ΔE*ab, Y = 100, D65."""
+    """ΔE*ab, each colour at Y = 100, against :attr:`white`
+    (:func:`sim.colour.difference.relative_delta_E`)."""
     illuminance: float = 0.01
     """Relative."""
+    white: str = "D65"
+    """The CIELAB reference white of :attr:`delta_e` (``--white``)."""
+
+    def delta_E(self, XYZ, target) -> np.ndarray:
+        """ΔE*ab of (..., 3) readings to the target, each at Y = 100, against
+        :attr:`white`; NaN where a reading has no light."""
+        return relative_delta_E(XYZ, target, self.white)
+
+    def resolved(self, uncertainty: ReadingUncertainty) -> bool:
+        """Whether the readings' standard errors are within a third of each tolerance (a
+        target can then be told met or not; NaN, one reading: not resolved)."""
+        return bool(uncertainty.delta_e_sem <= self.delta_e / 3
+                    and uncertainty.e_error_sem <= self.illuminance / 3)
+
+    def met_surely(self, delta_e: float, e_error: float,
+                   uncertainty: ReadingUncertainty) -> bool:
+        """Met beyond the meter's noise: each error plus twice its standard error is
+        within its tolerance (so fresh readings would confirm it)."""
+        return bool(delta_e + 2 * uncertainty.delta_e_sem <= self.delta_e
+                    and abs(e_error) + 2 * uncertainty.e_error_sem <= self.illuminance)
 
     def fit(self, XYZ, target) -> np.ndarray:
         """How far inside the tolerances: <= 1 meets both (the larger of the two ratios)."""
-        fit = np.maximum(delta_E_Y100(XYZ, target) / self.delta_e,
+        fit = np.maximum(self.delta_E(XYZ, target) / self.delta_e,
                          np.abs(illuminance_error(XYZ, target)) / self.illuminance)
         return np.where(np.isnan(fit), np.inf, fit)  # no light: no colour, never fits
+
+
+@dataclass(frozen=True)
+class ReadingUncertainty:
+    """What ``n`` meter readings of one setting say and how surely (:func:`reading_uncertainty`).
+
+    ``sem`` is the standard error of the mean XYZ (sample standard deviation, ddof 1, over
+    sqrt n). ``delta_e_sem`` is the standard error of the mean's ΔE*ab to the target (the
+    delta method): the spread of the readings' relative L*, a*, b* (each at Y = 100 against
+    the tolerances' white) along the direction from the target to their mean, over sqrt n;
+    where the mean sits on the target (no direction), along their widest axis.
+    ``e_error_sem`` is the standard error of ``Y / E - 1``. NaN with one reading (no
+    spread to estimate)."""
+
+    mean: np.ndarray
+    sem: np.ndarray
+    n: int
+    delta_e_sem: float
+    e_error_sem: float
+
+
+def reading_uncertainty(readings, target, white="D65") -> ReadingUncertainty:
+    """Mean and standard errors of (n, 3) XYZ readings against the (3,) ``target``."""
+    readings = np.asarray(readings, dtype=np.float64).reshape(-1, 3)
+    target = np.asarray(target, dtype=np.float64)
+    n = readings.shape[0]
+    mean = readings.mean(axis=0) if n else np.full(3, np.nan)
+    if n < 2:
+        nan = float("nan")
+        return ReadingUncertainty(mean, np.full(3, nan), n, nan, nan)
+    sem = readings.std(axis=0, ddof=1) / np.sqrt(n)
+    Lab = relative_Lab(readings, white)
+    covariance = np.cov(Lab, rowvar=False, ddof=1) / n  # of the mean's Lab
+    towards = relative_Lab(mean, white) - relative_Lab(target, white)
+    length = np.linalg.norm(towards)
+    if length > 0:
+        delta_e_sem = float(np.sqrt(towards @ covariance @ towards) / length)
+    else:
+        delta_e_sem = float(np.sqrt(np.linalg.eigvalsh(covariance)[-1]))
+    return ReadingUncertainty(mean, sem, n, delta_e_sem, float(sem[1] / target[1]))
 
 
 @dataclass(frozen=True)
@@ -332,7 +375,7 @@ def model_step(tables: LevelTables, spectra: Callable, E_lx: float, x: float, y:
     # loop's to meet, not the rounding's
     default = Tolerances()
     half = Tolerances(max(tolerances.delta_e, default.delta_e) / 2,
-                      max(tolerances.illuminance, default.illuminance) / 2)
+                      max(tolerances.illuminance, default.illuminance) / 2, tolerances.white)
     kept_levels, kept_scores, kept_t = [], [], []
     closest = (np.inf, None)
     ts = np.linspace(low, high, candidates[0])
