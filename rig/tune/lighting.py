@@ -39,6 +39,7 @@ from rig.run.events import meter_event
 from rig.run.runner import stop_on_sigint
 from rig.store.settings import decode_setting, setting_json
 from rig.store.store import Store
+from rig.tune.loop import StopRequest, TuneStopped
 from rig.tune.session import start_tune_run
 from rig.tune.targets import LIGHTING_OBJECTIVES, TargetsRequest, check_sensors
 from sim.colour.difference import delta_uv
@@ -351,7 +352,7 @@ class LightingLoop:
         self.begin_step = begin_step or (lambda step: None)
         self.first, self.model_step_s, self.progress = first, model_step_s, progress
         self.tolerances = Tolerances(request.tolerance_de, request.tolerance_e)
-        self._stop = False
+        self._stop = StopRequest()
 
     # -- the stored state --------------------------------------------------------------
     def _setting_text(self, levels) -> str:
@@ -426,7 +427,8 @@ class LightingLoop:
         for name, values in setting:
             dimmer = self.devices.dimmers[name]
             self._call(f"dimmer {name}", "set levels", lambda d=dimmer, v=values: d.set_levels(*v))
-        self.sleep((self.request.warmup_s if warm else 0.0) + self.request.settle_s)
+        self._stop.wait(self.sleep, (self.request.warmup_s if warm else 0.0)
+                        + self.request.settle_s)
         heads = {h: i for i, h in enumerate(self.model.heads)}
         readings = np.full((self.request.readings, len(heads), 3), np.nan)
         stored = self._stored_repeats(index, text)
@@ -435,6 +437,8 @@ class LightingLoop:
             if repeat in stored:  # read before a restart: kept, as the store keeps it
                 readings[repeat] = stored[repeat]
                 continue
+            if self._stop:
+                raise TuneStopped
             step = Step(index, "pattern", pattern, repeat, setting)
             self.begin_step(step)
             got = self._call("meter", "measure", self.devices.read_heads)
@@ -473,7 +477,7 @@ class LightingLoop:
 
     def run(self) -> LightingOutcome:
         steps = self.history()
-        with stop_on_sigint(lambda: setattr(self, "_stop", True)):
+        with stop_on_sigint(self._stop.set):
             while True:
                 aimed = [i for i, t in enumerate(self.model.targets) if t is not None]
                 if steps and (steps[-1].fit[aimed] <= 1.0).all():
@@ -489,6 +493,9 @@ class LightingLoop:
                 try:
                     step = self._measure(index, levels, "model" if index == 0 else "correction",
                                          warm=index == 0)
+                except TuneStopped:
+                    return self._finish("interrupted", False, steps,
+                                        f"stopped by the user during step {index}")
                 except _StepFailed as failure:
                     self.store.record_failure(self.run_id, Step(index, "pattern", (0, 0, 0, 0), 0),
                                               device=failure.device, command=failure.command,
