@@ -11,11 +11,18 @@ test is skipped and says why.
 The child cannot reach pytest's ``tmp_path`` (root's, mode 0700): :func:`child_folder`
 makes it a folder of its own, 0700 and owned by it, which is also its ``HOME``,
 ``XDG_CACHE_HOME`` root and ``TMPDIR`` (so nothing it does touches a shared folder).
+
+Nor can it reach a checkout (or a ``.venv`` inside it) under a folder only root may enter, as
+``git clone . "$(mktemp -d)"`` makes: :func:`readable` gives it a mirror of such a path, in a
+session folder others may enter, built of hard links (a copy across file systems), so the
+child imports the same files.
 """
 
 from __future__ import annotations
 
+import atexit
 import contextlib
+import errno
 import functools
 import os
 import pwd
@@ -73,6 +80,69 @@ def child_folder():
         shutil.rmtree(folder)
 
 
+def _child_can_reach(path: Path) -> bool:
+    """Whether the child may enter (or read) ``path`` and every folder above it, by the
+    permission bits for others (it is neither their owner nor in their group)."""
+    if not dropping():
+        return True
+    uid = child_ids()[0]
+    path = Path(path).absolute()
+    for part in (path, *path.parents):
+        try:
+            mode = part.stat()
+        except OSError:
+            return False
+        needed = 0o005 if part.is_dir() else 0o004
+        if mode.st_uid != uid and mode.st_mode & needed != needed:
+            return False
+    return True
+
+
+def _link_or_copy(source: str, target: str) -> str:
+    """A hard link of ``source`` at ``target``, or a copy across file systems; nothing for a
+    dangling link (copytree's own check of those resolves relative links from the cwd)."""
+    if not os.path.exists(source):
+        return target
+    try:
+        os.link(os.path.realpath(source), target)
+    except OSError as error:
+        if error.errno not in (errno.EXDEV, errno.EPERM, errno.EMLINK):
+            raise
+        shutil.copy2(source, target)
+    return target
+
+
+@functools.cache
+def _mirror_root() -> Path:
+    """The session's folder of mirrors (mode 0755, removed at exit)."""
+    folder = Path(tempfile.mkdtemp(prefix="rig-readable-", dir="/tmp"))
+    folder.chmod(0o755)
+    atexit.register(shutil.rmtree, folder, ignore_errors=True)
+    return folder
+
+
+@functools.cache
+def readable(path: Path, only: tuple[str, ...] = ()) -> Path:
+    """``path`` if the child can reach it; else its mirror (of ``only`` below it, if given),
+    made once per session. Links in it are followed (``rig/builtin``'s point out of the
+    package, to the checkout's ``campaigns/``, as a wheel's copies do). Hard links keep each
+    file's owner and mode, and the mirror's folders keep theirs, so the kernel's checks of
+    its folder see what they see in place."""
+    path = Path(path)
+    if _child_can_reach(path):
+        return path
+    mirror = _mirror_root() / f"{len(os.listdir(_mirror_root()))}-{path.name}"
+    skip = shutil.ignore_patterns("__pycache__", ".pytest_cache")
+    if only:
+        mirror.mkdir()
+        shutil.copystat(path, mirror)
+        for name in only:
+            shutil.copytree(path / name, mirror / name, ignore=skip, copy_function=_link_or_copy)
+    else:
+        shutil.copytree(path, mirror, ignore=skip, copy_function=_link_or_copy)
+    return mirror
+
+
 def _runs_as_child(python: str) -> bool:
     """Whether the child can run ``python``, and it is this interpreter's version."""
     uid, gid = child_ids()
@@ -97,8 +167,10 @@ def child_python() -> tuple[str, list[str]]:
     for folder in ("/usr/local/bin", "/usr/bin"):
         if _runs_as_child(candidate := str(Path(folder, version))):
             stdlib = Path(sys.base_prefix).resolve()
-            return candidate, [entry for entry in sys.path if entry and Path(entry).is_dir()
-                               and not Path(entry).resolve().is_relative_to(stdlib)]
+            return candidate, [str(readable(Path(entry))) for entry in sys.path
+                               if entry and Path(entry).is_dir()
+                               and not Path(entry).resolve().is_relative_to(stdlib)
+                               and Path(entry).resolve() != ROOT]
     return "", []
 
 
@@ -113,7 +185,8 @@ def python_as_child(args, folder: Path, *, first_on_path: Path | None = None,
                     f"python{sys.version_info.major}.{sys.version_info.minor}")
     uid, gid = child_ids()
     drop = {"user": uid, "group": gid, "extra_groups": []} if dropping() else {}
-    path = [str(first_on_path) if first_on_path else "", str(ROOT),
+    path = [str(first_on_path) if first_on_path else "",
+            str(readable(ROOT, only=("rig", "drivers", "sim"))),
             os.environ.get("PYTHONPATH", ""), *inherited]
     env = {**os.environ, "HOME": str(folder), "XDG_CACHE_HOME": str(folder / ".cache"),
            "TMPDIR": str(folder / "tmp"), "PYTHONPATH": os.pathsep.join(filter(None, path)),
