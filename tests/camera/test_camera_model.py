@@ -85,7 +85,14 @@ def test_weights_are_functions_times_step_times_constant_on_a_coarser_grid():
 def test_unknown_camera_names_the_allowed_ones():
     with pytest.raises(CameraError, match="nikon-5100, sigma-sdmerill"):
         camera_observer("canon-5d")
-    assert camera_observer("Nikon 5100 (NPL)") is camera_observer("Nikon 5100 (NPL)")
+    # the full name is the short one's table: colour-science's values at its own 5 nm
+    # wavelengths (the 1 nm resampling passes through them)
+    table = colour.MSDS_CAMERA_SENSITIVITIES["Nikon 5100 (NPL)"]
+    full, short = camera_observer("Nikon 5100 (NPL)"), camera_observer("nikon-5100")
+    np.testing.assert_array_equal(full.functions, short.functions)
+    at = np.array([450.0, 550.0, 600.0, 650.0])
+    np.testing.assert_allclose(full.functions[(at - 380).astype(int)],
+                               np.array([table[w] for w in at]), rtol=0, atol=1e-9)
 
 
 # -- white balance -----------------------------------------------------------------------

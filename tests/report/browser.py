@@ -6,7 +6,6 @@ without them it hangs on lookups) and every call is bounded by a timeout.
 
 from __future__ import annotations
 
-import os
 import shutil
 import subprocess
 import tempfile
@@ -16,26 +15,16 @@ from pathlib import Path
 from rig.bench.chromium import FLAGS
 
 RUN_TIMEOUT_S = 60
-INSTALL_TIMEOUT_S = 600
 
 
-def find_or_install_chromium() -> tuple[str | None, str]:
-    """(path of chromium, '') or (None, why it is not available)."""
+def find_chromium() -> tuple[str | None, str]:
+    """(path of chromium, '') or (None, why it is not available). A test never installs it:
+    .ci/run does (Debian's ``chromium`` package), and README's "Tests" says how."""
     found = shutil.which("chromium")
     if found:
         return found, ""
-    if os.geteuid() != 0 or shutil.which("apt-get") is None:
-        return None, "chromium is not installed and cannot be installed here (needs root apt-get)"
-    env = {**os.environ, "DEBIAN_FRONTEND": "noninteractive"}
-    for command in (["apt-get", "install", "-y", "chromium"], ["apt-get", "update"],
-                    ["apt-get", "install", "-y", "chromium"]):
-        try:
-            subprocess.run(command, capture_output=True, timeout=INSTALL_TIMEOUT_S, env=env)
-        except subprocess.TimeoutExpired:
-            return None, f"{' '.join(command)} took over {INSTALL_TIMEOUT_S} s"
-        if shutil.which("chromium"):
-            return shutil.which("chromium"), ""
-    return None, "apt-get install -y chromium failed (no package source reachable?)"
+    return None, ("chromium is not installed (Debian: apt-get install chromium; .ci/run "
+                  "installs it for CI)")
 
 
 def _run(chromium: str, *args: str) -> subprocess.CompletedProcess:

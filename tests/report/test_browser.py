@@ -10,13 +10,13 @@ import pytest
 from rig.report.html import SELF_CHECK
 from tests.report import browser
 
-pytestmark = pytest.mark.timeout(browser.INSTALL_TIMEOUT_S * 2 + 120)
+pytestmark = pytest.mark.timeout(120)
 SCREENSHOT_DIR = Path(__file__).resolve().parents[2] / "out" / "test-output"
 
 
 @pytest.fixture(scope="session")
 def chromium():
-    found, why = browser.find_or_install_chromium()
+    found, why = browser.find_chromium()
     if found is None:
         print(f"browser test skipped: {why}")
         pytest.skip(why)

@@ -19,7 +19,7 @@ from PIL import Image
 from rig.bench.chromium import Browser, file_url
 from tests.report import browser
 
-pytestmark = pytest.mark.timeout(browser.INSTALL_TIMEOUT_S * 2 + 300)
+pytestmark = pytest.mark.timeout(300)
 ROOT = Path(__file__).resolve().parents[2]
 SCENE = ROOT / "fixtures" / "scenes" / "virtual-lab-room.toml"
 QUALITY = "draft"
@@ -33,7 +33,7 @@ pattern's white, a fixed exposure; the page takes the same as white=, exposure=.
 
 @pytest.fixture(scope="session")
 def chromium():
-    found, why = browser.find_or_install_chromium()
+    found, why = browser.find_chromium()
     if found is None:
         pytest.skip(why)
     return found

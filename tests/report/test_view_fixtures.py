@@ -19,7 +19,7 @@ from tests.conftest import REPORT_CAMPAIGNS
 from tests.report import browser
 from tests.report.test_view import Snapshot, srgb_png_to_Lab
 
-pytestmark = pytest.mark.timeout(browser.INSTALL_TIMEOUT_S * 2 + 300)
+pytestmark = pytest.mark.timeout(300)
 ROOT = Path(__file__).resolve().parents[2]
 QUALITY = "draft"
 LAMP = ROOT / "fixtures" / "photometry" / "virtual-lab-downlight.ies"
@@ -149,7 +149,7 @@ def room(lab_store, tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def chromium():
-    found, why = browser.find_or_install_chromium()
+    found, why = browser.find_chromium()
     if found is None:
         pytest.skip(why)
     return found
