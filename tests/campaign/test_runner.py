@@ -54,12 +54,16 @@ def test_readings_follow_the_light(reference_run):
     # four significant digits, as the meter's protocol carries them
     for value in patterns["Ev_lx"]:
         assert len(f"{value:.4g}".replace(".", "").lstrip("0")) <= 4
-    # repeats differ by noise only
+    # repeats differ by the meter's noise, as rig/builtin/virtual_lab.toml states it (floor
+    # 0.1 lx, 0.2 % relative): the difference of two readings has sigma * sqrt(2), so its
+    # z-scores have a standard deviation of 1, which 81 pairs estimate to within
+    # 3 / sqrt(2 * 81) = 0.24 (a meter without noise gives 0, one twice as noisy 2)
     first = patterns[patterns["repeat"] == 0]["Ev_lx"].to_numpy()
     second = patterns[patterns["repeat"] == 1]["Ev_lx"].to_numpy()
-    assert np.all(first != second) or np.mean(first != second) > 0.5
-    # ... within the meter's noise: floor 0.1 lx, 0.2 % relative (rig/builtin/virtual_lab.toml)
     sigma = np.hypot(0.1, 0.002 * first) * np.sqrt(2)
+    z = (first - second) / sigma
+    assert len(z) == 81 and abs(z.std() - 1.0) < 3 / np.sqrt(2 * len(z)), z.std()
+    assert abs(z.mean()) < 3 / np.sqrt(len(z)), z.mean()  # and no bias between repeats
     assert np.all(np.abs(first - second) < 5 * sigma)
 
 
@@ -98,7 +102,8 @@ def test_disconnect_stops_the_run_cleanly_and_resume_completes_it(reference_run,
         failures = failures_frame(store, 1)
         stored_before = len(store.done_steps(1))
     assert failures["device"].tolist() == ["spectrometer"]
-    assert 40 < stored_before < 174
+    # the spectrometer fails at its 50th *init, step 49's: steps 0-48 are stored
+    assert stored_before == 49
     resumed = session.resume(db, progress=None)
     assert resumed.status == "completed"
     assert resumed.measured == 174 - stored_before

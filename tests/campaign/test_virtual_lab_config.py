@@ -4,12 +4,17 @@ import pytest
 
 from rig.config.virtual_lab import default_config_text, load_virtual_lab, virtual_lab_from_toml
 from rig.errors import InputError
+from tests.sim.test_luminaire_and_meter import f1_prime_reference
 
 
 def test_builtin_parameters_load_with_a_few_percent_f1_prime():
     config = load_virtual_lab()
     assert [c.name for c in config.luminaire.channels] == ["R", "G", "B", "Y"]
-    assert 0.01 < config.meter.f1_prime < 0.05
+    # f1' of the TOML's Y filter (V(l) shifted by -0.8 nm, tilted 0.12 per 100 nm), from
+    # colour-science's V(l) and illuminant A: 2.63 %, as the TOML's comment says
+    expected = f1_prime_reference(-0.8, 0.12)
+    assert expected == pytest.approx(0.02635, abs=5e-5)
+    assert config.meter.f1_prime == pytest.approx(expected, rel=1e-9)
     assert config.spectrometer.bandwidth_nm == 4.5
 
 

@@ -57,11 +57,24 @@ def test_perfect_filters_have_f1_prime_zero_and_read_like_the_cmfs():
     np.testing.assert_allclose(meter.read_XYZ(S), spectra_to_XYZ_absolute(S), rtol=1e-9)
 
 
+def f1_prime_reference(shift_nm: float, tilt_per_100nm: float) -> float:
+    """f1' (CIE S 023/E:2013 eq. 5) of V(l) shifted by ``shift_nm`` and tilted about 560 nm,
+    from colour-science's V(l) and illuminant A at 1 nm (independent of sim.colour)."""
+    nm = np.arange(380, 781, 1.0)
+    shape = colour.SpectralShape(380, 780, 1)
+    V = colour.MSDS_CMFS["CIE 1931 2 Degree Standard Observer"].copy().align(shape).values[:, 1]
+    A = colour.SDS_ILLUMINANTS["A"].copy().align(shape).values
+    s = np.interp(nm - shift_nm, nm, V, 0, 0) * (1 + tilt_per_100nm * (nm - 560) / 100)
+    s = np.clip(s, 0, None)
+    return float(np.abs(s * (A @ V) / (A @ s) - V).sum() / V.sum())
+
+
 def test_meter_reads_illuminant_a_right_after_calibration():
     meter = TristimulusMeter()
     A = illuminant_on("A") * 1e-3
     np.testing.assert_allclose(meter.read_XYZ(A), spectra_to_XYZ_absolute(A), rtol=5e-4)
-    assert 0.001 < meter.f1_prime < 0.1
+    # the default filters: Y shifted by -0.5 nm, tilted 0.04 per 100 nm
+    assert meter.f1_prime == pytest.approx(f1_prime_reference(-0.5, 0.04), rel=1e-9)
 
 
 def test_f1_prime_of_a_shifted_v_lambda_grows_with_the_shift():
