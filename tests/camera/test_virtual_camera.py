@@ -51,7 +51,14 @@ def test_a_photograph_is_a_16_bit_tiff_marked_virtual_and_repeatable(rig, cache,
     photo = read_photo(tmp_path / "a.tif")
     assert photo.virtual and photo.absolute and photo.camera == "nikon-5100"
     assert not photo.clipped.any()  # metered: the 99th percentile at 80 % of saturation
-    assert 0.6 < np.percentile(a.max(axis=-1), 99) / 65535 < 0.9
+    # the meter's target in DN: the black level plus 80 % of the full well at the DN per
+    # electron of ISO 100 (1024 + 0.8 * 40000 * 1.5 = 49024 DN); the shot noise there (about
+    # 270 DN a pixel) moves the 99th percentile of the brightest channel by some 30 DN
+    from sim.camera.sensor import CameraModel
+
+    camera = CameraModel()
+    target_dn = camera.black_level_dn + 0.8 * camera.full_well_e * camera.dn_per_e
+    assert np.percentile(a.max(axis=-1), 99) == pytest.approx(target_dn, abs=0.002 * 65535)
 
 
 def test_against_a_render_the_brightness_ratio_is_the_lights_own(rig, cache, lab_store,

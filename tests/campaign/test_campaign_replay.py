@@ -36,4 +36,11 @@ def test_a_changed_campaign_no_longer_matches_the_cassettes(tmp_path, monkeypatc
     outcome = session.start(tmp_path / "x.sqlite", campaign_from_toml(changed, "changed.toml"),
                             load_rig(CASSETTES / "rig.toml"), progress=None)
     assert outcome.status == "failed"
-    assert "ReplayMismatch" in outcome.reason or "differs at byte offset" in outcome.reason
+    # the first pattern with the changed level, step 2 (R, G, B 100, Y 900), is the dimmer's
+    # 6th write: its Modbus frame differs from the recorded one (Y = 1000, 0x03e8) in the low
+    # byte of Y, byte 14 (0x84 of 900 = 0x0384)
+    assert outcome.reason.startswith("step 2: dimmer: set levels: replay "), outcome.reason
+    assert ("dimmer.jsonl: write #6 differs at byte offset 14: expected "
+            "'\\x01\\x10\\x00\\x00\\x00\\x04\\x08\\x00d\\x00d\\x00d\\x03\\xe8") in outcome.reason
+    assert ("actual '\\x01\\x10\\x00\\x00\\x00\\x04\\x08\\x00d\\x00d\\x00d\\x03\\x84"
+            in outcome.reason)

@@ -108,7 +108,31 @@ def test_demo_runs_the_study_on_the_virtual_lab(rig, tmp_path, monkeypatch):
     summary = json.loads(out)
     assert status == 0 and summary["n"] == 81
     assert summary["measured_by"] == "VIRTUAL lab (simulated instruments)"
-    assert 0 < summary["delta_e"]["cie1976"]["median"] < 13
+    # the median ΔE*ab, computed here from the stored readings and simulation with
+    # colour-science: each colour scaled to Y = 100, D65 (CIE 1931 2°) white at Y = 100
+    assert summary["delta_e"]["cie1976"]["median"] == pytest.approx(
+        median_delta_E_ab(tmp_path / "lab.sqlite", 2, 1), rel=1e-9)
+
+
+def median_delta_E_ab(db, grid_run: int, char_run: int) -> float:
+    """The median ΔE*ab of run ``grid_run``'s pattern readings against their simulation from
+    ``char_run``, by colour-science alone (each XYZ scaled to Y = 100, D65 white)."""
+    import colour
+    import numpy as np
+
+    from rig.store.readers import meter_frame, simulated_frame
+    from rig.store.store import Store
+
+    with Store.existing(db, read_only=True) as store:
+        measured = meter_frame(store, grid_run)
+        simulated = simulated_frame(store, grid_run, char_run)
+    merged = measured[measured["kind"] == "pattern"].merge(
+        simulated[["step_index", "X", "Y", "Z"]], on="step_index", suffixes=("", "_sim"))
+    assert len(merged) == 81
+    white = colour.CCS_ILLUMINANTS["CIE 1931 2 Degree Standard Observer"]["D65"]
+    Lab = [colour.XYZ_to_Lab(xyz / xyz[:, 1:2], white) for xyz in
+           (merged[["X", "Y", "Z"]].to_numpy(), merged[["X_sim", "Y_sim", "Z_sim"]].to_numpy())]
+    return float(np.median(colour.delta_E(*Lab, method="CIE 1976")))
 
 
 def stored_span_s(db, run_id: int) -> tuple[int, float]:

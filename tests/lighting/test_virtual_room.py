@@ -190,7 +190,9 @@ def test_a_run_stopped_by_a_device_error_resumes_with_every_head_once(tmp_path):
     assert first.status == "failed" and "meter" in first.reason
     with Store.existing(db) as store:
         done = len(store.done_steps(first.run_id))
-    assert 0 < done < 75
+    # two heads, each read once a step: the 20th read is step 9's second head (head 04), so
+    # steps 0-8 are stored, and the reason names the step and the head
+    assert done == 9 and first.reason.startswith("step 9: meter: ") and "(head 04)" in first.reason
     again = session.resume(db, first.run_id, progress=None)
     assert again.status == "completed" and again.measured == 75 - done
     with Store.existing(db) as store:

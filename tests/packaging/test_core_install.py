@@ -18,7 +18,7 @@ import pytest
 from packaging.requirements import Requirement
 
 from rig.errors import EXTRAS
-from tests.packaging.test_wheel import ROOT, build_wheel
+from tests.packaging.test_wheel import ROOT
 
 
 def core_distributions() -> dict[str, metadata.Distribution]:
@@ -49,9 +49,8 @@ def link_core_site(site: Path) -> None:
 
 
 @pytest.fixture(scope="module")
-def core(tmp_path_factory):
+def core(tmp_path_factory, wheel):
     where = tmp_path_factory.mktemp("core")
-    wheel = build_wheel(where)
     link_core_site(where / "site")
     venv = where / "venv"
     subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True)

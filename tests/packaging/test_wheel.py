@@ -35,11 +35,11 @@ def build_wheel(where: Path) -> Path:
 
 
 @pytest.fixture(scope="module")
-def installed(tmp_path_factory):
-    """A fresh venv outside the checkout with the wheel installed; its dependencies come
-    from this interpreter's site-packages (a path line, so no editable install leaks in)."""
+def installed(tmp_path_factory, wheel):
+    """A fresh venv outside the checkout with the wheel (tests/packaging/conftest.py)
+    installed; its dependencies come from this interpreter's site-packages (a path line, so
+    no editable install leaks in)."""
     where = tmp_path_factory.mktemp("wheel")
-    wheel = build_wheel(where)
     venv = where / "venv"
     subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True)
     python = venv / "bin" / "python"
@@ -85,9 +85,9 @@ def test_rig_answers_help_and_version_without_loading_the_commands(installed):
 
 @pytest.mark.skipif(not (os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")),
                     reason="no C compiler: the wheel is built without the ray kernel")
-def test_the_wheel_carries_the_built_ray_kernel_and_compiles_nothing(installed, tmp_path):
+def test_the_wheel_carries_the_built_ray_kernel_and_compiles_nothing(installed, wheel,
+                                                                      tmp_path):
     venv, where = installed
-    wheel = next((where / "dist").glob("spectral_rig-*.whl"))
     carried = set(zipfile.ZipFile(wheel).namelist())
     assert {"sim/render/librigkernel.so", "sim/render/librigkernel.json",
             "sim/render/kernel.c"} <= carried

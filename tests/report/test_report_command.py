@@ -76,6 +76,18 @@ def image_folders(report_with_images, tmp_path):
     return tmp_path / "renders", tmp_path / "photos"
 
 
+RECORDED_BRIGHTNESS_RATIOS = {"R=100,G=1000,B=100,Y=1000": 0.9751,
+                              "R=600,G=1000,B=1000,Y=1000": 0.9028,
+                              "R=100,G=100,B=1000,Y=100": 0.6339,
+                              "R=100,G=550,B=1000,Y=550": 0.9149}
+"""Photo Y / render Y (the median over the region) of the report_with_images fixture's four
+patterns: the virtual camera's 3x3 matrix, fitted on the BabelColor chart under D65, misreads
+the luminance of narrow-band LED light, most for the blue-heavy pattern. Recorded on
+2026-12-21 (commit 20bac83) from that fixture, which is deterministic: the seeded virtual
+lab, camera noise seed 1, draft transports. A change of the camera model, the chart fit or
+the transport moves them (and should be looked at before this table is updated)."""
+
+
 def test_the_section_shows_each_pattern_against_its_photograph(report_with_images, capsys,
                                                                tmp_path):
     import json
@@ -89,8 +101,8 @@ def test_the_section_shows_each_pattern_against_its_photograph(report_with_image
     assert found["renders_virtual"] and found["photos_virtual"]
     assert [r["roles"][0] for r in found["shown"]] == ["study", "study", "worst ΔE*ab",
                                                        "best ΔE*ab"]
-    for row in found["shown"]:
-        assert 0.5 < row["comparison"]["brightness_ratio"] < 1.05
+    ratios = {row["pattern"]: row["comparison"]["brightness_ratio"] for row in found["shown"]}
+    assert ratios == pytest.approx(RECORDED_BRIGHTNESS_RATIOS, abs=0.01)
     page = (tmp_path / "report" / "report.html").read_text()
     assert "the photographs from the virtual camera" in page and "VIRTUAL photograph" in page
     # without photographs: the renders alone
