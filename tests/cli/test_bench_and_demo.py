@@ -49,6 +49,10 @@ def test_demo_runs_the_study_on_the_virtual_lab(rig, tmp_path, monkeypatch):
     _counted(monkeypatch, calls, import_module("rig.analysis.rendering"), "solve_transport")
     for module in holders:
         _counted(monkeypatch, calls, module, "compare_run")
+    # every step as the demo runs it, its transports at draft quality (the qualities' own
+    # results are tests/render's): the normal and high solves took most of this test's time
+    monkeypatch.setattr(holders[1], "RENDER_QUALITY", "draft")
+    monkeypatch.setattr(holders[1], "PHOTO_QUALITY", "draft")
     status, out, _ = rig("demo", "--out", tmp_path,
                          "--characterization",
                          ROOT / "fixtures" / "campaigns" / "characterize-small.toml",

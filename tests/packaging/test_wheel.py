@@ -59,13 +59,26 @@ def test_the_installed_package_is_the_wheel_not_the_checkout(installed):
     assert Path(done.stdout.strip()).is_relative_to(venv)
 
 
+DRAFT_DEMO = ("import sys\nimport rig.commands.demo as demo\n"
+              "demo.RENDER_QUALITY = demo.PHOTO_QUALITY = 'draft'\n"
+              "from rig.cli import main\nsys.exit(main(sys.argv[1:]))\n")
+"""``rig`` with the demo's transports at draft quality: what this test asks of the wheel is
+its package data (campaigns, rigs, lab parameters, scenes, meshes), which every quality
+reads alike; tests/cli/test_bench_and_demo.py runs the demo itself."""
+
+
 def test_the_quick_demo_runs_from_the_wheel(installed):
     venv, where = installed
-    done = subprocess.run([venv / "bin" / "rig", "demo", "--quick", "--out", "demo"],
+    done = subprocess.run([venv / "bin" / "python", "-c", DRAFT_DEMO, "demo", "--quick",
+                           "--out", "demo"],
                           capture_output=True, text=True, cwd=where, timeout=600)
     assert done.returncode == 0, done.stderr[-2000:]
     assert "VIRTUAL lab" in done.stdout and "81 patterns" in done.stdout
     assert (where / "demo" / "report" / "report.html").is_file()
+    # and the wheel's console script starts
+    version = subprocess.run([venv / "bin" / "rig", "--version"], capture_output=True,
+                             text=True, cwd=where, timeout=120)
+    assert version.returncode == 0 and "0.1.0" in version.stdout + version.stderr, version
 
 
 def test_rig_answers_help_and_version_without_loading_the_commands(installed):
