@@ -66,6 +66,16 @@ REPORT_CAMPAIGNS = Path(__file__).parent / "report" / "campaigns"
 
 
 @pytest.fixture(scope="session")
+def transport_cache(tmp_path_factory):
+    """One transport cache (``--cache``) for the session's renders and photographs of the
+    same scenes: a transport one test solved serves the next at no cost. Its key covers the
+    scene and every setting (rig.analysis.rendering.transport_key), so a test never gets
+    another scene's or quality's transport; a test of solving or of the cache itself keeps
+    a cache of its own."""
+    return tmp_path_factory.mktemp("transport-cache")
+
+
+@pytest.fixture(scope="session")
 def lab_store(tmp_path_factory):
     """A small virtual-lab store: (store path, grid run id, characterisation run id), the
     grid (81 patterns) simulated from the characterisation (17 spectra)."""

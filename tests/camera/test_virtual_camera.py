@@ -22,8 +22,8 @@ PATTERN = "R=500,G=1000,B=750,Y=1000"
 
 
 @pytest.fixture(scope="module")
-def cache(tmp_path_factory):
-    return tmp_path_factory.mktemp("transport-cache")
+def cache(transport_cache):
+    return transport_cache  # the session's (tests/conftest.py)
 
 
 def photograph(rig, cache, out, *extra):

@@ -79,11 +79,11 @@ def test_resume_upgrade_and_an_unknown_run_answer_as_on_sqlite(stores, rig):
         assert status == 2 and "no run 9 (runs here: 1, 2)" in err
 
 
-def test_renders_come_out_the_same_from_either_store(stores, rig, tmp_path):
+def test_renders_come_out_the_same_from_either_store(stores, rig, transport_cache, tmp_path):
     """rig illuminance, rig render and rig render --run read the characterisation (and the
     grid run) from a PostgreSQL store as from an SQLite file."""
     scene = ROOT / "fixtures" / "scenes" / "virtual-lab-room.toml"
-    common = ("--quality", "draft", "--cache", tmp_path / "cache")
+    common = ("--quality", "draft", "--cache", transport_cache)
     sensors, indexes = [], []
     for name, db in zip(("sqlite", "postgresql"), stores, strict=True):
         status, out, err = rig("illuminance", scene, "--db", db, "--characterization", 1,

@@ -16,8 +16,8 @@ SCENE = Path(__file__).resolve().parents[2] / "fixtures" / "scenes" / "virtual-l
 
 
 @pytest.fixture(scope="module")
-def cache(tmp_path_factory):
-    return tmp_path_factory.mktemp("transport-cache")
+def cache(transport_cache):
+    return transport_cache  # the session's (tests/conftest.py)
 
 
 def render_run(rig, lab_store, cache, out, *extra):

@@ -76,7 +76,20 @@ def test_degenerate_and_zero_area_triangles_are_harmless():
                   (Sensor("on-the-junk", [0, 0, 0], [0, 0, 1]),))
     XYZ, image = solve(scene)
     assert np.isfinite(image).all() and np.isfinite(XYZ).all()
-    assert image[..., 1].min() >= 0 and XYZ[0, 1] > 0
+    assert image[..., 1].min() >= 0
+    # the junk neither shadows nor lights the sensor lying on it: its direct illuminance is
+    # the inverse-square law's, 683 lm/W * sum(I ybar) * cos(theta) / d^2 (ybar from
+    # colour-science), and the room's grey walls add to it
+    import colour
+
+    shape = colour.SpectralShape(380, 780, 1)
+    ybar = colour.MSDS_CMFS["CIE 1931 2 Degree Standard Observer"].copy().align(shape).values
+    d2 = 0.8 ** 2 + 0.5 ** 2
+    expected = 683.0 * 0.01 * ybar[:, 1].sum() * (0.5 / d2 ** 0.5) / d2
+    solved = solve_transport(scene, SMALL)
+    direct = solved.sensor_XYZ(solved.component_spectra(), direct_only=True)
+    assert direct[0, 1] == pytest.approx(expected, rel=1e-6)
+    assert XYZ[0, 1] > 1.05 * expected
 
 
 def test_grazing_rays_and_rays_leaving_the_scene():

@@ -14,7 +14,7 @@ def written_report(lab_store, tmp_path_factory):
 
 
 @pytest.fixture(scope="session")
-def report_with_images(lab_store, tmp_path_factory):
+def report_with_images(lab_store, transport_cache, tmp_path_factory):
     """The report with its section of renders against photographs: the test store's default
     selection rendered and photographed (draft quality). (report.html path, lab_store)."""
     from pathlib import Path
@@ -29,8 +29,8 @@ def report_with_images(lab_store, tmp_path_factory):
     renders, photos = folder / "renders", folder / "photos"
     assert main(["render", str(scene), "--db", str(path), "--run", str(grid),
                  "--characterization", str(char), "--out", str(renders), "--quality", "draft",
-                 "--no-cache"]) == 0
+                 "--cache", str(transport_cache)]) == 0
     assert main(["photograph", str(scene), "--index", str(renders / "index.json"), "--out",
-                 str(photos), "--quality", "draft", "--no-cache"]) == 0
+                 str(photos), "--quality", "draft", "--cache", str(transport_cache)]) == 0
     page = write_report(path, grid, char, folder / "report", ImageSources(renders, photos))
     return page, lab_store
