@@ -19,6 +19,11 @@ fixtures/); copied first, so a build leaves nothing in the checkout and
 two test runs at once do not share a build folder."""
 
 
+ENV = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+"""The environment of the venv's processes: nothing of the checkout on their path (a
+PYTHONPATH of the checkout, as a developer's pytest may run with, would import it instead)."""
+
+
 def build_wheel(where: Path) -> Path:
     """The project's wheel, built in ``where`` from a copy of its sources."""
     source = where / "source"
@@ -55,7 +60,7 @@ def installed(tmp_path_factory, wheel):
 def test_the_installed_package_is_the_wheel_not_the_checkout(installed):
     venv, where = installed
     done = subprocess.run([venv / "bin" / "python", "-c", "import rig; print(rig.__file__)"],
-                          capture_output=True, text=True, cwd=where, check=True)
+                          capture_output=True, text=True, cwd=where, env=ENV, check=True)
     assert Path(done.stdout.strip()).is_relative_to(venv)
 
 
@@ -71,13 +76,13 @@ def test_the_quick_demo_runs_from_the_wheel(installed):
     venv, where = installed
     done = subprocess.run([venv / "bin" / "python", "-c", DRAFT_DEMO, "demo", "--quick",
                            "--out", "demo"],
-                          capture_output=True, text=True, cwd=where, timeout=600)
+                          capture_output=True, text=True, cwd=where, env=ENV, timeout=600)
     assert done.returncode == 0, done.stderr[-2000:]
     assert "VIRTUAL lab" in done.stdout and "81 patterns" in done.stdout
     assert (where / "demo" / "report" / "report.html").is_file()
     # and the wheel's console script starts
     version = subprocess.run([venv / "bin" / "rig", "--version"], capture_output=True,
-                             text=True, cwd=where, timeout=120)
+                             text=True, cwd=where, env=ENV, timeout=120)
     assert version.returncode == 0 and "0.1.0" in version.stdout + version.stderr, version
 
 
@@ -85,14 +90,14 @@ def test_rig_answers_help_and_version_without_loading_the_commands(installed):
     venv, where = installed
     probe = ("import sys; from rig.cli import main; main(['--help'])")
     done = subprocess.run([venv / "bin" / "python", "-c", probe + "\n"], capture_output=True,
-                          text=True, cwd=where)
+                          text=True, cwd=where, env=ENV)
     assert "demo" in done.stdout and "colour" in done.stdout
     loaded = subprocess.run(
         [venv / "bin" / "python", "-c",
          "import sys\nfrom rig.cli import build_parser\nbuild_parser(['--version'])\n"
          "print(sorted(m for m in ('numpy', 'pandas', 'serial', 'rig.commands.demo', "
          "'rig.store.store') if m in sys.modules))"],
-        capture_output=True, text=True, cwd=where, check=True)
+        capture_output=True, text=True, cwd=where, env=ENV, check=True)
     assert loaded.stdout.strip() == "[]"
 
 
@@ -108,7 +113,7 @@ def test_the_wheel_carries_the_built_ray_kernel_and_compiles_nothing(installed, 
     (tmp_path / "tmp").mkdir()
     done = subprocess.run([venv / "bin" / "python", "-c", probe], capture_output=True,
                           text=True, cwd=where, check=True, timeout=300,
-                          env={**os.environ, "XDG_CACHE_HOME": str(tmp_path / "cache"),
+                          env={**ENV, "XDG_CACHE_HOME": str(tmp_path / "cache"),
                                "TMPDIR": str(tmp_path / "tmp"), "CC": "/bin/false"})
     status = done.stdout.strip()
     assert status.startswith("compiled kernel on Embree 4.") and str(venv) in status, status
