@@ -72,6 +72,7 @@ its package data (campaigns, rigs, lab parameters, scenes, meshes), which every 
 reads alike; tests/cli/test_bench_and_demo.py runs the demo itself."""
 
 
+@pytest.mark.timeout(600)  # the whole demo in a child process (its own timeout: 600 s)
 def test_the_quick_demo_runs_from_the_wheel(installed):
     venv, where = installed
     done = subprocess.run([venv / "bin" / "python", "-c", DRAFT_DEMO, "demo", "--quick",
