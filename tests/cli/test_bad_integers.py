@@ -86,7 +86,10 @@ def test_every_integer_option_refuses_negative_zero_and_huge(capsys, tmp_path, m
     monkeypatch.chdir(tmp_path)  # nothing is written, and if it were, not into the checkout
     for value in values:
         shown = refused(capsys, line.format(value).split())
-        assert option in shown and ("expected" in shown or "allowed" in shown), shown
+        # each names the option and what it takes ("expected ..."); the emulator's port
+        # names its range
+        wanted = "allowed 0..65535" if line.startswith("emulate dimmer") else "expected"
+        assert option in shown and wanted in shown, shown
 
 
 @pytest.mark.parametrize("line", RUN_ID_OPTIONS, ids=[line.split(" --")[0] + " " +
@@ -179,7 +182,7 @@ def test_the_campaigns_retry_and_reference_counts(capsys, tmp_path, extra, key):
 def test_the_pattern_tables_integers(capsys, tmp_path, patterns, key):
     path = campaign_with(tmp_path, "settle_s = 0", patterns)
     shown = refused(capsys, ["run", path, "--db", tmp_path / "x.sqlite"])
-    assert repr(key) in shown or key in shown, shown
+    assert repr(key) in shown, shown  # the one-line error names the key as the TOML spells it
 
 
 DIMMER = '[dimmer]\ndriver = "modbus-tcp"\nport = "h:502"\n'
