@@ -58,6 +58,11 @@ class SpectrometerError(DeviceError):
         self.code = code
 
 
+class SpectrometerOverexposed(SpectrometerError):
+    """The specbos refused a measurement with error code 120, overexposure: the light
+    saturates its detector (in automatic mode even at the shortest integration time)."""
+
+
 class DimmerError(DeviceError):
     """The dimmer answered a Modbus exception; ``code`` is the exception code."""
 
@@ -68,3 +73,8 @@ class DimmerError(DeviceError):
 
 class DimmerVerifyError(DeviceError):
     """The dimmer's levels read back differ from those written, after re-applying."""
+
+
+class WaitInterrupted(Exception):
+    """A wait (an integration, a protocol gap) cut short by the caller's stop check
+    (:mod:`drivers.waits`): no device failed, so it is not a :class:`DriverError`."""

@@ -25,6 +25,7 @@ from drivers.errors import (
     DeviceTimeout,
     ProtocolError,
     SpectrometerError,
+    SpectrometerOverexposed,
 )
 from drivers.serial_link import (
     check_link,
@@ -35,6 +36,7 @@ from drivers.serial_link import (
     with_retries,
     write_command,
 )
+from drivers.waits import POLL_S, StopCheck, check
 
 log = logging.getLogger("drivers.specbos")
 
@@ -59,7 +61,15 @@ _NUMBER = r"([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)"
 _XYZ_LINE = re.compile(rf"^\s*(?:([XYZ])\s*[:=]?\s*)?{_NUMBER}\s*$")
 _FIRST_NUMBER = re.compile(_NUMBER)
 _ERROR = re.compile(r"^\s*Error Code:\s*(\d+)\s*$")
-_HEADER_SATURATED = re.compile(r"\bsaturated\s+([01])\b")
+OVEREXPOSED, UNDEREXPOSED, ADAPTATION = 120, 121, 123
+"""The instrument's own error codes for a measurement its light does not suit, as
+ArgyllCMS's specbos driver names them (spectro/specbos.h: 120 overexposure, 121
+underexposure, 123 adaptation of the integration time; specbos.c reads them with
+``*stat:err?`` after ``*init`` answers NAK, and takes them for a misread): the specbos
+says saturation by refusing the measurement, not in the spectrum's header lines."""
+OVEREXPOSED_HINT = ("the light saturates the detector (in automatic mode even at the "
+                    "shortest integration time): move the spectroradiometer further from "
+                    "the luminaire or put a neutral-density filter before it")
 
 
 def wavelength_grid(start_nm: int, end_nm: int, step_nm: int) -> np.ndarray:
@@ -88,22 +98,22 @@ def parse_spectrum(reply: bytes, n_values: int) -> tuple[tuple[str, ...], np.nda
         values = np.array([float(line) for line in body])
     except ValueError as error:
         raise ProtocolError(f"spectrum value does not parse: {error}") from error
+    if not np.all(np.isfinite(values)):
+        bad = int(np.flatnonzero(~np.isfinite(values))[0])
+        raise ProtocolError(f"spectrum value {bad + 1} of {n_values} is {body[bad]!r}: "
+                            f"not a finite number")
     return tuple(header), values
 
 
-def header_saturated(header: tuple[str, ...]) -> bool | None:
-    """Whether the spectrum's header lines say the detector saturated; None: they do not say.
+def finite(value: float, what: str) -> float:
+    """``value``, or a ProtocolError when it is nan or infinite (``1e999`` parses to inf).
 
-    The header's content is not publicly documented; the project's emulator writes
-    ``saturated <0|1>`` there.
-
-    >>> header_saturated(("Spectral data", "380 780 1 nm, aver 1, saturated 1"))
-    True
-    >>> header_saturated(("", "")) is None
-    True
+    >>> finite(2.5, "X")
+    2.5
     """
-    saturated = _HEADER_SATURATED.search(" ".join(header))
-    return saturated.group(1) == "1" if saturated else None
+    if not np.isfinite(value):
+        raise ProtocolError(f"{what} is {value!r}: not a finite number")
+    return value
 
 
 def parse_xyz(reply: bytes) -> tuple[float, float, float]:
@@ -120,7 +130,8 @@ def parse_xyz(reply: bytes) -> tuple[float, float, float]:
     if len(lines) != 3 or not all(matches) or \
             any(m.group(1) not in (None, label) for m, label in zip(matches, "XYZ", strict=True)):
         raise ProtocolError(f"not an XYZ reply (three lines: X, Y, Z, each + CR): {reply!r}")
-    return tuple(float(m.group(2)) for m in matches)  # type: ignore[return-value]
+    return tuple(finite(float(m.group(2)), f"XYZ value {label}")  # type: ignore[return-value]
+                 for m, label in zip(matches, "XYZ", strict=True))
 
 
 def parse_error_code(reply: bytes) -> int:
@@ -181,8 +192,10 @@ class SpectrumReading:
     """One measurement: ``values`` (n,) in W/(m^2 nm) on ``wavelength_nm`` (n,).
 
     ``integration_ms`` is the time the instrument integrated: the fixed time set, or in
-    automatic mode the one it reports when asked (None when it does not say);
-    ``saturated`` likewise (None: the instrument did not say).
+    automatic mode the one it reports when asked (None when it does not say).
+    ``saturated`` is False for every reading the driver returns: the specbos refuses an
+    overexposed measurement (error code 120, :class:`SpectrometerOverexposed`) rather
+    than sending its spectrum; None is kept for stored readings of older versions.
     """
 
     wavelength_nm: np.ndarray
@@ -228,6 +241,9 @@ class Specbos:
         self.max_integration_ms = 1000.0
         self.averages = 1
         self._busy_until = 0.0
+        self.stop_check: StopCheck | None = None
+        """Polled while a measurement runs (:mod:`drivers.waits`): a caller's stop ends the
+        wait; the next command still waits the measurement out."""
         self._tint_query_refused = False
         self._port = open_port(url, self.name, baudrate=baudrate or BAUDRATES[0], bytesize=8,
                                parity="N", stopbits=1, timeout=timeout_s)
@@ -270,6 +286,10 @@ class Specbos:
 
     def _raise_nak(self, command: str) -> None:
         code = parse_error_code(self.query("*stat:err?").encode("latin-1"))
+        if code == OVEREXPOSED:
+            raise SpectrometerOverexposed(
+                f"{self.name}: {command!r} answered NAK, error code {code} (overexposure): "
+                f"{OVEREXPOSED_HINT}", code=code)
         raise SpectrometerError(
             f"{self.name}: {command!r} answered NAK, error code {code}; check the setting "
             f"against the instrument manual, or power-cycle it", code=code)
@@ -390,12 +410,28 @@ class Specbos:
             log.info("%s: discarded %r while waiting", self.name, bytes(came))
 
     def _run_measurement(self) -> None:
-        """``*init``: ACK, then BEL within the measurement window."""
+        """``*init``: ACK, then BEL within the measurement window; with a stop check, the
+        port is read in :data:`drivers.waits.POLL_S` slices, so a stop lands promptly."""
+        if self.stop_check is None:
+            self._measurement()
+            return
+        timeout = self._port.timeout
+        self._port.timeout = min(timeout, POLL_S) if timeout is not None else POLL_S
+        try:
+            self._measurement()
+        finally:
+            try:
+                self._port.timeout = timeout
+            except Exception as error:  # noqa: BLE001 - the port failed: its error is raised
+                log.info("%s: the read timeout could not be restored: %s", self.name, error)
+
+    def _measurement(self) -> None:
         window_s = self.measurement_window_s()
         self._write("*init")
         self._busy_until = time.monotonic() + window_s
         acknowledged = False
         while time.monotonic() < self._busy_until:
+            check(self.stop_check, "the spectroradiometer's measurement")
             byte = self._read_byte("'*init'")
             if not byte or byte == ENQ:
                 continue
@@ -470,7 +506,7 @@ class Specbos:
             number = _FIRST_NUMBER.search(reply)
             if number is None:
                 raise ProtocolError(f"no number in {reply!r}")
-            return float(number.group(1))
+            return finite(float(number.group(1)), f"{TINT_QUERY} answer {reply!r}")
         except (SpectrometerError, DeviceTimeout, ProtocolError) as error:
             self._tint_query_refused = True
             log.info("%s: %r gave no integration time (%s): automatic measurements are "
@@ -492,8 +528,7 @@ class Specbos:
         if integration_ms is None:
             integration_ms = self._chosen_integration_ms()
         return SpectrumReading(self.grid.copy(), values, integration_ms, self.averages,
-                               xyz, self.identity, header, (raw, xyz_raw),
-                               header_saturated(header))
+                               xyz, self.identity, header, (raw, xyz_raw), saturated=False)
 
     def close(self) -> None:
         self._port.close()

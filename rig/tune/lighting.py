@@ -39,8 +39,10 @@ from rig.run.events import meter_event
 from rig.run.runner import stop_on_sigint
 from rig.store.settings import decode_setting, setting_json
 from rig.store.store import Store
+from rig.tune.loop import StopRequest, TuneStopped
 from rig.tune.session import start_tune_run
 from rig.tune.targets import LIGHTING_OBJECTIVES, TargetsRequest, check_sensors
+from sim.colour.difference import delta_uv
 from sim.instruments.lighting_control import (
     PowerModel,
     check_levels,
@@ -350,7 +352,7 @@ class LightingLoop:
         self.begin_step = begin_step or (lambda step: None)
         self.first, self.model_step_s, self.progress = first, model_step_s, progress
         self.tolerances = Tolerances(request.tolerance_de, request.tolerance_e)
-        self._stop = False
+        self._stop = StopRequest()
 
     # -- the stored state --------------------------------------------------------------
     def _setting_text(self, levels) -> str:
@@ -425,7 +427,8 @@ class LightingLoop:
         for name, values in setting:
             dimmer = self.devices.dimmers[name]
             self._call(f"dimmer {name}", "set levels", lambda d=dimmer, v=values: d.set_levels(*v))
-        self.sleep((self.request.warmup_s if warm else 0.0) + self.request.settle_s)
+        self._stop.wait(self.sleep, (self.request.warmup_s if warm else 0.0)
+                        + self.request.settle_s)
         heads = {h: i for i, h in enumerate(self.model.heads)}
         readings = np.full((self.request.readings, len(heads), 3), np.nan)
         stored = self._stored_repeats(index, text)
@@ -434,6 +437,8 @@ class LightingLoop:
             if repeat in stored:  # read before a restart: kept, as the store keeps it
                 readings[repeat] = stored[repeat]
                 continue
+            if self._stop:
+                raise TuneStopped
             step = Step(index, "pattern", pattern, repeat, setting)
             self.begin_step(step)
             got = self._call("meter", "measure", self.devices.read_heads)
@@ -472,7 +477,7 @@ class LightingLoop:
 
     def run(self) -> LightingOutcome:
         steps = self.history()
-        with stop_on_sigint(lambda: setattr(self, "_stop", True)):
+        with stop_on_sigint(self._stop.set):
             while True:
                 aimed = [i for i, t in enumerate(self.model.targets) if t is not None]
                 if steps and (steps[-1].fit[aimed] <= 1.0).all():
@@ -488,6 +493,9 @@ class LightingLoop:
                 try:
                     step = self._measure(index, levels, "model" if index == 0 else "correction",
                                          warm=index == 0)
+                except TuneStopped:
+                    return self._finish("interrupted", False, steps,
+                                        f"stopped by the user during step {index}")
                 except _StepFailed as failure:
                     self.store.record_failure(self.run_id, Step(index, "pattern", (0, 0, 0, 0), 0),
                                               device=failure.device, command=failure.command,
@@ -502,6 +510,11 @@ class LightingLoop:
             steps[-1].levels / self.model.max_level))
         return LightingOutcome(self.run_id, status, converged, steps, reason, self.model_step_s,
                                power)
+
+
+def _finite(value) -> float | None:
+    value = float(value)
+    return value if np.isfinite(value) else None
 
 
 def outcome_json(model: LightingModel, outcome: LightingOutcome, request: TargetsRequest,
@@ -524,6 +537,10 @@ def outcome_json(model: LightingModel, outcome: LightingOutcome, request: Target
                                      for c, v in zip("XYZ", last.sem[i], strict=True)}
             entry["delta_e"] = None if np.isnan(last.delta_e[i]) else float(last.delta_e[i])
             entry["e_error"] = None if np.isnan(last.e_error[i]) else float(last.e_error[i])
+            # Δu'v' beside ΔE*ab where the target has a colour (a relative ΔE*ab and a floor
+            # alone cannot show a chromaticity shift and a brightness shift apart)
+            entry["delta_uv"] = None if target is None or target.xy is None else _finite(
+                delta_uv(last.measured[i], target.XYZ))
         sensors[model.sensors[i]] = entry
     steps = [{"index": s.index, "phase": s.phase, "levels": {
         n: dict(zip(dict(model.lights)[n], v, strict=True)) for n, v in model.setting(s.levels)},
@@ -575,6 +592,7 @@ def start_many(db, requests: list[TargetsRequest], rig: RigConfig, *, lab_path=N
         for request, mine, first, elapsed in planned:
             run_id = start_tune_run(store, devices, rig, request, lab_config if lab else None,
                                     f"tune {request.label}")
+            state["safe"].attach(store, run_id)
             with store.lock_run(run_id):
                 outcome = _run(store, run_id, request, mine, devices, lab, first, elapsed,
                                progress, rig)
@@ -609,7 +627,8 @@ def _run(store, run_id, request, model, devices, lab, first, elapsed, progress, 
     return loop.run()
 
 
-def resume(db, run_id: int, record, *, faults=None, progress=sys.stderr):
+def resume(db, run_id: int, record, *, faults=None, progress=sys.stderr,
+           accept_device_change: bool = False):
     from rig.config.rigs import rig_from_toml
     from rig.run.session import lab_config_for
     from rig.tune.session import _opened_lab
@@ -627,6 +646,11 @@ def resume(db, run_id: int, record, *, faults=None, progress=sys.stderr):
 
         with _opened_lab(rig, lab_config, None, faults, on_open_error=failed) as opened:
             devices, lab, state = opened
+            state["safe"].attach(store, run_id)
+            from rig.run.identities import resume_on_same_devices
+
+            resume_on_same_devices(store, run_id, rig.name, record, devices.identities(),
+                                   accept_device_change)
             outcome = _run(store, run_id, request, model, devices, lab, None, None, progress,
                            rig)
             state["ok"] = outcome.status == "completed"

@@ -13,6 +13,7 @@ from drivers.errors import (
     DeviceTimeout,
     ProtocolError,
     SpectrometerError,
+    SpectrometerOverexposed,
 )
 from drivers.specbos import (
     Specbos,
@@ -137,15 +138,33 @@ def test_what_the_light_source_says_of_the_measurement_reaches_the_reading():
 
     def light(wavelength_nm, exposure):
         seen.append(exposure)
-        return EmulatedMeasurement(np.ones(wavelength_nm.size), integration_ms=12.5,
-                                   saturated=True)
+        return EmulatedMeasurement(np.ones(wavelength_nm.size), integration_ms=12.5)
 
     server = SpecbosEmulator(light).serve()
     with server, Specbos(server.port, timeout_s=TIMEOUT_S) as spectro:
         spectro.configure(integration_ms=None, max_integration_ms=40)
         reading = spectro.measure()
-    assert (reading.integration_ms, reading.saturated) == (12.5, True)
+    assert (reading.integration_ms, reading.saturated) == (12.5, False)
     assert seen == [Exposure(integration_ms=None, max_integration_ms=40.0)]
+
+
+def test_an_overexposed_measurement_is_refused_as_the_specbos_refuses_it():
+    # the real instrument: *init NAK, *stat:err? -> 120 (ArgyllCMS spectro/specbos.h)
+    def light(wavelength_nm, exposure):
+        return EmulatedMeasurement(np.ones(wavelength_nm.size), integration_ms=2.0,
+                                   saturated=True)
+
+    emulator = SpecbosEmulator(light)
+    with emulator.serve() as server, Specbos(server.port, timeout_s=TIMEOUT_S) as spectro:
+        spectro.configure(integration_ms=None, max_integration_ms=40)
+        with pytest.raises(SpectrometerOverexposed, match=r"'\*init' answered NAK, error "
+                           r"code 120 \(overexposure\): .*neutral-density filter") as error:
+            spectro.measure()
+        assert error.value.code == 120
+        assert spectro.query("*stat:txterr?") == "overexposure"
+    assert emulator.last is None  # nothing kept to fetch
+    assert emulator.received.count(b"*init\r") == 1  # a device's refusal is not retried
+    assert b"saturated" not in b"".join(emulator.received)
 
 
 def test_an_instrument_that_refuses_the_integration_time_query_gives_none(caplog):
@@ -179,12 +198,14 @@ def test_fault_recovered(spec, caplog):
 
 
 @pytest.mark.timeout(10)
-@pytest.mark.parametrize("spec,code", [("nak@init", 4), ("error=12@conf:tint", 12)])
+@pytest.mark.parametrize("spec,code", [("nak@init", 4), ("error=12@conf:tint", 12),
+                                       ("error=120@init", 120)])
 def test_nak_queries_the_error_code(spec, code):
     _, server = serve(spec)
     with server, pytest.raises(SpectrometerError) as caught:
         run(server.port)
     assert caught.value.code == code and f"error code {code}" in str(caught.value)
+    assert isinstance(caught.value, SpectrometerOverexposed) == (code == 120)
 
 
 @pytest.mark.timeout(10)

@@ -130,6 +130,15 @@ def test_a_tune_to_per_sensor_targets_meets_them_at_the_lp_s_least_power(room, r
     assert abs(desk["measured"]["Y"] / 300 - 1) <= 0.01 and desk["delta_e"] <= 0.5
     assert result["sensors"]["by-the-wall"]["measured"]["Y"] >= 150 * 0.99
     assert set(desk["measured_sem"]) == {"X", "Y", "Z"} and desk["measured_sem"]["Y"] > 0
+    # Δu'v' beside ΔE*ab: colour-science's u'v' of the reading against the target's
+    import colour
+
+    from sim.colour.quality import CCT_Duv_to_xy
+
+    uv = colour.xy_to_Luv_uv(np.array([colour.XYZ_to_xy(np.array(list(
+        desk["measured"].values()))), CCT_Duv_to_xy(4000, 0.0)]))
+    assert desk["delta_uv"] == pytest.approx(float(np.linalg.norm(uv[0] - uv[1])), rel=1e-6)
+    assert result["sensors"]["by-the-wall"]["delta_uv"] is None  # a floor of E alone
     # the power against the programme's optimum on the model's gains at full level, for the
     # same targets: within 2 % (the loop meets the targets as the meter reads them, through
     # the LEDs' dimming curves, which the linear gains do not have)
@@ -190,7 +199,9 @@ def test_a_run_stopped_by_a_device_error_resumes_with_every_head_once(tmp_path):
     assert first.status == "failed" and "meter" in first.reason
     with Store.existing(db) as store:
         done = len(store.done_steps(first.run_id))
-    assert 0 < done < 75
+    # two heads, each read once a step: the 20th read is step 9's second head (head 04), so
+    # steps 0-8 are stored, and the reason names the step and the head
+    assert done == 9 and first.reason.startswith("step 9: meter: ") and "(head 04)" in first.reason
     again = session.resume(db, first.run_id, progress=None)
     assert again.status == "completed" and again.measured == 75 - done
     with Store.existing(db) as store:
@@ -215,6 +226,12 @@ def test_a_tune_stopped_by_a_device_error_resumes_to_its_targets(room, rig, tmp_
     assert first.status == "failed" and len(first.steps) == 1
     status, out, err = rig("resume", "--db", store, first.run_id)
     assert status == 0, err
+    # both endings, the failure and the completion, left every luminaire at 0, read back
+    with Store.existing(store) as s:
+        safe = [m for _, m in s.run_log(first.run_id) if m.startswith("safe state")]
+    assert safe == ["safe state pending: driving the luminaires (safe levels A 0 0 0 0; "
+                    "B 0 0 0 0; C 0 0 0 0)",
+                    "safe state confirmed: A 0 0 0 0; B 0 0 0 0; C 0 0 0 0 read back"] * 2
     with Store.existing(store) as s:
         record = s.run(first.run_id)
         _, rows = s.rows("SELECT step_index, repeat, head FROM meter_readings WHERE run_id = ?",
