@@ -68,6 +68,17 @@ RENDER_QUALITY, PHOTO_QUALITY = "normal", "high"
 """The transports' qualities: rig render's default for the renders, rig photograph's for the
 VIRTUAL photographs (the room a camera would see, a finer solve)."""
 
+
+def _photo_settings():
+    """:data:`PHOTO_QUALITY`'s settings, but at most ``normal``'s extended form-factor rays
+    per patch: ``high``'s 2048 through the room's glossy floor take the photographs' solve
+    from about 2 to over 6 minutes on 2 cores, for light through glossy surfaces a few
+    per cent closer (docs/benchmarks.md), which the demo does not need."""
+    from sim.render.light_transport import QUALITY, transport_settings
+
+    rays = min(QUALITY[PHOTO_QUALITY].glossy_patch_rays, QUALITY["normal"].glossy_patch_rays)
+    return transport_settings(PHOTO_QUALITY, glossy_patch_rays=rays)
+
 CAMPAIGNS = {False: ("characterize", "rgby-grid"), True: ("characterize-quick", "quick")}
 """The built-in (characterisation, grid) campaigns, full and ``--quick``."""
 
@@ -215,7 +226,6 @@ def _photograph(room: _Room, lab_path: str | None, renders: Path, photos: Path) 
     from rig.commands.photograph import photograph_patterns
     from rig.config.virtual_lab import load_virtual_lab
     from sim.camera.sensor import CameraModel
-    from sim.render import transport_settings
 
     lab = load_virtual_lab(lab_path)
     names = lab.luminaire.names
@@ -224,7 +234,7 @@ def _photograph(room: _Room, lab_path: str | None, renders: Path, photos: Path) 
                 for e in index["images"]]
     print("\nphotographing them with the VIRTUAL camera (the virtual lab's luminaire itself, "
           "all channels on)", flush=True)
-    solved, _ = solved_transport(room.scene, transport_settings(PHOTO_QUALITY), None, False,
+    solved, _ = solved_transport(room.scene, _photo_settings(), None, False,
                                  Progress("rig demo"))
     folder = prepare_output_dir(photos)
     photograph_patterns(solved, lab, room.scene, patterns,
