@@ -287,6 +287,7 @@ def _office(db: Path, out: Path, char_run: int, lab: str | None) -> dict:
     from rig.commands.compare import format_gains
     from rig.report.gains import write_gains_report
     from rig.tune import lighting
+    from rig.tune.request import DEFAULT_MAX_READINGS
     from rig.tune.targets import TargetsRequest
 
     rig = load_rig(OFFICE_RIG)
@@ -305,7 +306,7 @@ def _office(db: Path, out: Path, char_run: int, lab: str | None) -> dict:
     targets = builtin_file(*OFFICE_TARGETS)
     request = TargetsRequest(targets.read_text(encoding="utf-8"), char_run, warmup_s=1800.0,
                              source=f"rig/builtin/{'/'.join(OFFICE_TARGETS)}",
-                             meter_model="lab")
+                             meter_model="lab", max_readings=DEFAULT_MAX_READINGS)
     print(f"\ntuning the office to {request.source} (least power)", flush=True)
     model, tuned = lighting.start(db, request, rig, lab_path=lab, progress=sys.stderr)
     print(f"  tune run {tuned.run_id}: {'converged' if tuned.converged else tuned.status} in "

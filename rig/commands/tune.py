@@ -53,8 +53,8 @@ def register(subparsers) -> None:
     parser.add_argument("--readings", type=int, default=16, metavar="N",
                         help="meter readings per step at least, averaged (default 16)")
     parser.add_argument("--max-readings", type=int, default=None, metavar="N",
-                        help="with --target: more readings, one at a time up to N, while "
-                             "the step's standard error exceeds a third of a tolerance "
+                        help="more readings, one at a time up to N, while the step's (with "
+                             "--targets: a head's) standard error exceeds a third of a tolerance "
                              "(default the larger of 64 and --readings); a target is met "
                              "when error + 2 standard errors is within tolerance"),
     parser.add_argument("--settle-s", type=float, default=1.0, metavar="S",
@@ -92,16 +92,19 @@ def _request(args):
 
         if args.sensor is not None:
             raise InputError("--sensor is for --target; --targets names each target's sensor")
-        if args.max_readings is not None or args.white != "D65":
-            raise InputError("--max-readings and --white go with --target (one luminaire); "
-                             "--targets takes --readings per step, D65")
+        if args.white != "D65":
+            raise InputError("--white goes with --target (one luminaire); --targets "
+                             "scores colour against D65")
+        from rig.tune.request import DEFAULT_MAX_READINGS
         text, _ = read_targets(Path(args.targets))
         meter = args.meter_model if args.meter_model in (None, "lab") else \
             str(Path(args.meter_model).resolve())
         return TargetsRequest(text, args.characterization, args.objective or "power",
                               args.tolerance_de, args.tolerance_e, args.max_steps,
                               args.readings, args.settle_s, args.warmup_s, scene, args.quality,
-                              str(args.targets), meter)
+                              str(args.targets), meter,
+                              args.max_readings if args.max_readings is not None
+                              else max(DEFAULT_MAX_READINGS, args.readings))
     if args.meter_model is not None:
         raise InputError("--meter-model goes with --targets")
     if args.objective is not None and args.objective not in OBJECTIVES:

@@ -52,7 +52,7 @@ from sim.instruments.lighting_control import (
     round_levels,
     score,
 )
-from sim.instruments.tuning import Tolerances
+from sim.instruments.tuning import Tolerances, reading_uncertainty
 
 MODEL_REFINEMENTS = 1
 CORRECTION = "scale"
@@ -330,6 +330,43 @@ class LightingStep:
     e_error: np.ndarray
     fit: np.ndarray
     phase: str
+    unresolved: tuple[int, ...] = ()
+    """Heads whose reading's standard error exceeds a third of a tolerance."""
+    unsure: tuple[int, ...] = ()
+    """Heads within the tolerances, but not by twice the reading's standard error."""
+    head_sem: np.ndarray | None = None
+    """(S, 2): each head's standard error of ΔE*ab (0 without a colour target) and of the
+    relative E error (NaN for a head without a target or with one reading)."""
+
+
+def head_uncertainty(readings: np.ndarray, targets, tolerances: Tolerances, delta_e, e_error
+                     ) -> tuple[tuple[int, ...], tuple[int, ...], np.ndarray]:
+    """(unresolved, unsure, (S, 2) standard errors) of each aimed head's (S, n, 3) readings
+    (NaN rows: a reading a head lacks), by the rules of ``rig tune --target``
+    (:meth:`Tolerances.resolved`, :meth:`Tolerances.met_surely`): a floor's error is its
+    shortfall only."""
+    sem = np.full((len(targets), 2), np.nan)
+    unresolved, unsure = [], []
+    for i, target in enumerate(targets):
+        if target is None:
+            continue
+        rows = readings[i][~np.isnan(readings[i]).any(axis=1)]
+        if target.xy is not None:
+            u = reading_uncertainty(rows, target.XYZ, tolerances.white)
+            sem[i] = u.delta_e_sem, u.e_error_sem
+        elif len(rows) > 1:
+            sem[i] = 0.0, rows[:, 1].std(ddof=1) / np.sqrt(len(rows)) / target.E_lx
+        if not (sem[i, 0] <= tolerances.delta_e / 3 and sem[i, 1] <= tolerances.illuminance / 3):
+            unresolved.append(i)
+            continue
+        e_miss = min(e_error[i], 0.0) if target.floor else e_error[i]
+        de = 0.0 if target.xy is None else delta_e[i]
+        within = de <= tolerances.delta_e and abs(e_miss) <= tolerances.illuminance
+        surely = (de + 2 * sem[i, 0] <= tolerances.delta_e
+                  and abs(e_miss) + 2 * sem[i, 1] <= tolerances.illuminance)
+        if within and not surely:
+            unsure.append(i)
+    return tuple(unresolved), tuple(unsure), sem
 
 
 @dataclass
@@ -369,9 +406,8 @@ class LightingLoop:
         steps = []
         for stored in stored_lighting_steps(self.store, self.run_id, self.model.heads):
             levels = self._levels_of(stored.setting)
-            measured, sem = stored.mean_and_sem
             steps.append(self._scored(stored.index, levels, self.model.predict(levels),
-                                      measured, sem, stored.phase))
+                                      stored.readings, stored.phase))
         return steps
 
     def _stored_repeats(self, index: int, text: str) -> dict[int, np.ndarray]:
@@ -389,10 +425,29 @@ class LightingLoop:
                 row[heads[head]] = [np.nan if v is None else v for v in XYZ]
         return out
 
-    def _scored(self, index, levels, predicted, measured, sem, phase) -> LightingStep:
+    def _scored(self, index, levels, predicted, readings, phase) -> LightingStep:
+        """A step scored from its (S, n, 3) readings: the means, their errors and how sure."""
+        measured, sem = _mean_and_sem(readings)
         delta_e, e_error, fit = score(measured, self.model.targets, self.tolerances)
+        unresolved, unsure, head_sem = head_uncertainty(readings, self.model.targets,
+                                                        self.tolerances, delta_e, e_error)
         return LightingStep(index, np.asarray(levels), predicted, measured, sem, delta_e,
-                            e_error, fit, phase)
+                            e_error, fit, phase, unresolved, unsure, head_sem)
+
+    def _wanted(self, rows: list) -> bool:
+        """Whether a step with ``rows`` ((S, 3) each) takes another reading: fewer than
+        ``readings``; or, below ``max_readings``, a head's standard error above a third of a
+        tolerance, or a head within the tolerances but not beyond twice that error."""
+        if len(rows) < self.request.readings:
+            return True
+        if len(rows) >= self.request.reading_limit:
+            return False
+        readings = np.stack(rows).transpose(1, 0, 2)
+        measured, _ = _mean_and_sem(readings)
+        delta_e, e_error, _ = score(measured, self.model.targets, self.tolerances)
+        unresolved, unsure, _ = head_uncertainty(readings, self.model.targets,
+                                                 self.tolerances, delta_e, e_error)
+        return bool(unresolved or unsure)
 
     # -- a step --------------------------------------------------------------------------
     def _next_levels(self, steps: list[LightingStep]) -> np.ndarray:
@@ -430,12 +485,13 @@ class LightingLoop:
         self._stop.wait(self.sleep, (self.request.warmup_s if warm else 0.0)
                         + self.request.settle_s)
         heads = {h: i for i, h in enumerate(self.model.heads)}
-        readings = np.full((self.request.readings, len(heads), 3), np.nan)
+        rows: list[np.ndarray] = []
         stored = self._stored_repeats(index, text)
         pattern = tuple(0 for _ in range(4))
-        for repeat in range(self.request.readings):
+        while self._wanted(rows):
+            repeat = len(rows)
             if repeat in stored:  # read before a restart: kept, as the store keeps it
-                readings[repeat] = stored[repeat]
+                rows.append(stored[repeat])
                 continue
             if self._stop:
                 raise TuneStopped
@@ -444,11 +500,14 @@ class LightingLoop:
             got = self._call("meter", "measure", self.devices.read_heads)
             self.store.record_events(self.run_id, "meter", step,
                                      [(h, meter_event(r)) for h, r in got], setting=text)
+            row = np.full((len(heads), 3), np.nan)
             for h, r in got:
-                readings[repeat, heads[h]] = (r.X, r.Y, r.Z)
-        measured, sem = _mean_and_sem(readings.transpose(1, 0, 2))
+                row[heads[h]] = (r.X, r.Y, r.Z)
+            rows.append(row)
+        measured, _ = _mean_and_sem(np.stack(rows).transpose(1, 0, 2))
         predicted = self.model.predict(levels)
-        result = self._scored(index, levels, predicted, measured, sem, phase)
+        result = self._scored(index, levels, predicted, np.stack(rows).transpose(1, 0, 2),
+                              phase)
         # the step's tune event is its summary, at its worst head (every head's readings are
         # in the meter stream): stored last, it marks the step whole
         aimed = [i for i, t in enumerate(self.model.targets) if t is not None]
@@ -460,6 +519,19 @@ class LightingLoop:
         self.store.record_event(self.run_id, "tune", Step(index, "pattern", pattern, 0), event,
                                 setting=text)
         return result
+
+    def _unresolved_reason(self, step: LightingStep) -> str:
+        """Why the tune stops: a head whose meter cannot resolve the tolerances at its light
+        level within ``max_readings``, and what it can resolve (three standard errors)."""
+        i = step.unresolved[0]
+        de_sem, e_sem = step.head_sem[i]
+        target = self.model.targets[i]
+        colour = "" if target.xy is None else f"ΔE*ab >= {3 * de_sem:.2f} and "
+        return (f"the meter cannot resolve the tolerances at sensor {target.sensor} (head "
+                f"{self.model.heads[i]}, {target.E_lx:g} lx) in {self.request.reading_limit} "
+                "readings: standard "
+                f"error ΔE*ab {de_sem:.3f}, E {100 * e_sem:.2f} %; it resolves {colour}"
+                f"E error >= {300 * e_sem:.2f} %")
 
     def _say(self, step: LightingStep) -> None:
         if self.progress is None:
@@ -480,8 +552,11 @@ class LightingLoop:
         with stop_on_sigint(self._stop.set):
             while True:
                 aimed = [i for i, t in enumerate(self.model.targets) if t is not None]
-                if steps and (steps[-1].fit[aimed] <= 1.0).all():
+                if steps and (steps[-1].fit[aimed] <= 1.0).all() and not steps[-1].unsure:
                     return self._finish("completed", True, steps, "")
+                if steps and steps[-1].unresolved:
+                    return self._finish("completed", False, steps,
+                                        self._unresolved_reason(steps[-1]))
                 if len(steps) >= self.request.max_steps:
                     return self._finish("completed", False, steps,
                                         f"not converged in {len(steps)} steps")

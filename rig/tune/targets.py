@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 from rig.config.toml import TomlSection, parse_toml, read_toml
 from rig.errors import InputError
-from rig.tune.request import QUALITIES, _quoted, check_loop
+from rig.tune.request import MAX_READINGS, QUALITIES, _quoted, check_loop
 from sim.instruments.lighting_control import SensorTarget
 
 LIGHTING_OBJECTIVES = {"power": "least electrical power (the rig's watts and power curves)",
@@ -102,9 +102,22 @@ class TargetsRequest:
     meter_model: str | None = None
     """Simulate the heads through a meter's filters: ``lab`` (the virtual lab's) or a TOML
     with a ``[meter]`` table (``rig compare --gains --meter-model``); None: CIE XYZ."""
+    max_readings: int | None = None
+    """More readings, one at a time up to this, while a head's standard error exceeds a
+    third of a tolerance or a head is within them by less than twice it; None (a run
+    stored before it existed): ``readings`` exactly."""
+
+    @property
+    def reading_limit(self) -> int:
+        return self.readings if self.max_readings is None else max(self.max_readings,
+                                                                   self.readings)
 
     def __post_init__(self):
         self.goals  # noqa: B018 - refuse a bad targets text at once
+        if self.max_readings is not None and \
+                not self.readings <= self.max_readings <= MAX_READINGS:
+            raise InputError(f"--max-readings {self.max_readings}: expected a whole number "
+                             f"{self.readings} (--readings)..{MAX_READINGS}")
         if self.objective not in LIGHTING_OBJECTIVES:
             raise InputError(f"--objective {self.objective!r}: with several luminaires allowed "
                              f"values: {', '.join(LIGHTING_OBJECTIVES)}")
@@ -131,6 +144,8 @@ class TargetsRequest:
             lines.append(f"scene = {_quoted(self.scene)}")
         if self.meter_model is not None:
             lines.append(f"meter_model = {_quoted(self.meter_model)}")
+        if self.max_readings is not None:
+            lines.append(f"max_readings = {self.max_readings}")
         return "\n".join(lines) + "\n"
 
 
@@ -144,7 +159,7 @@ def targets_request_from_toml(text: str, source: str) -> TargetsRequest:
     tune = top.table("tune")
     tune.only(("targets_toml", "characterization", "objective", "tolerance_de", "tolerance_e",
                "max_steps", "readings", "settle_s", "warmup_s", "quality", "scene", "source",
-               "meter_model"))
+               "meter_model", "max_readings"))
     return TargetsRequest(
         tune.string("targets_toml"), tune.integer("characterization", 1),
         tune.choice("objective", tuple(LIGHTING_OBJECTIVES)),
@@ -152,4 +167,5 @@ def targets_request_from_toml(text: str, source: str) -> TargetsRequest:
         tune.number("tolerance_e", 0.0, low_open=True), tune.integer("max_steps", 1),
         tune.integer("readings", 1), tune.number("settle_s", 0.0), tune.number("warmup_s", 0.0),
         scene=tune.string("scene", None), quality=tune.choice("quality", QUALITIES),
-        source=tune.string("source", "TARGETS"), meter_model=tune.string("meter_model", None))
+        source=tune.string("source", "TARGETS"), meter_model=tune.string("meter_model", None),
+        max_readings=tune.integer("max_readings", 1) if tune.has("max_readings") else None)

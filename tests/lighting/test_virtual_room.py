@@ -130,6 +130,8 @@ def test_a_tune_to_per_sensor_targets_meets_them_at_the_lp_s_least_power(room, r
     assert abs(desk["measured"]["Y"] / 300 - 1) <= 0.01 and desk["delta_e"] <= 0.5
     assert result["sensors"]["by-the-wall"]["measured"]["Y"] >= 150 * 0.99
     assert set(desk["measured_sem"]) == {"X", "Y", "Z"} and desk["measured_sem"]["Y"] > 0
+    # met beyond the meter's noise: the error plus twice its standard error within 1 %
+    assert abs(desk["measured"]["Y"] / 300 - 1) + 2 * desk["measured_sem"]["Y"] / 300 <= 0.01
     # Δu'v' beside ΔE*ab: colour-science's u'v' of the reading against the target's
     import colour
 
@@ -149,6 +151,29 @@ def test_a_tune_to_per_sensor_targets_meets_them_at_the_lp_s_least_power(room, r
     model = lighting_model(db, TargetsRequest(targets.read_text(), 1), load_rig(paths["rig"]))
     optimum = least_power(model.G, model.D, model.targets, model.power).power_w
     assert result["power_w"] == pytest.approx(optimum, rel=0.02)
+
+
+def test_a_target_the_meter_cannot_resolve_stops_the_tune_and_says_what_it_can(room, rig,
+                                                                              tmp_path):
+    """At 2 lx the virtual meter's noise keeps the standard error of ΔE*ab above a third of
+    0.5 after every reading allowed: the tune stops (exit 1), naming the head and the
+    tolerance its readings resolve, instead of calling noise met."""
+    paths, db = room
+    targets = tmp_path / "dim.toml"
+    targets.write_text('[[targets]]\nsensor = "desk"\nE = 2\ncct = 4000\n')
+    status, out, err = rig("tune", "--rig", paths["rig"], "--db", db, "--characterization", 1,
+                           "--targets", targets, "--readings", 4, "--max-readings", 8,
+                           "--json")
+    assert status == 1, err
+    result = json.loads(out)
+    assert not result["converged"] and len(result["steps"]) == 1
+    assert "the meter cannot resolve the tolerances at sensor desk (head head-desk, 2 lx) in " \
+        "8 readings" in result["reason"]
+    with Store(db) as store:
+        run = max(r.run_id for r in store.runs())
+        _, rows = store.rows("SELECT COUNT(DISTINCT repeat) FROM meter_readings WHERE "
+                             "run_id = ?", (run,))
+    assert rows[0][0] == 8  # every reading allowed was taken first
 
 
 def test_infeasible_targets_are_refused_before_any_device(room, rig, tmp_path):
