@@ -125,27 +125,37 @@ def test_a_tune_resumed_on_another_meter_is_refused_unless_accepted(char_store, 
     assert changed == {"meter": ["Konica Minolta CL-200A", opened["meter"]]}
 
 
-def test_ctrl_c_stops_after_the_step_and_says_how_to_resume(char_store, whole, tmp_path):
+def test_ctrl_c_stops_within_the_step_and_the_resume_completes_it(char_store, whole, rig,
+                                                                  tmp_path):
+    """Ctrl-C lands between two readings (within a second, not at the step's end): the
+    readings taken are kept, and the resume takes the rest, so the tune stores exactly what
+    the uninterrupted one did."""
     db = tmp_path / "stopped.sqlite"
     shutil.copy(char_store, db)
     process = subprocess.Popen(
         [sys.executable, "-m", "rig.cli", "tune", "--db", str(db), "--characterization", "1",
          "--target", TARGET, *NEVER], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 60
-    step0 = len(steps_of(whole)[1][0])
+    whole_tune, whole_meter, _ = steps_of(whole)
+    step0 = len(whole_meter[0])
     while count(db, "meter_readings") < step0 + 4:  # in step 1
         assert process.poll() is None and time.monotonic() < deadline
         time.sleep(0.002)
     process.send_signal(signal.SIGINT)
     out, err = process.communicate(timeout=60)
     assert process.returncode == 130, err
+    assert "stopped by the user during step 1" in out + err
     assert f"continue with: rig resume --db {db} 2" in err
     tune, meter, record = steps_of(db)
-    assert record.status == "interrupted" and len(tune) == 2  # step 1 finished, then stopped
-    whole_meter = steps_of(whole)[1]
-    assert [len(meter[k]) for k in (0, 1)] == [len(whole_meter[k]) for k in (0, 1)]
-    assert tune == steps_of(whole)[0][:2]  # what the uninterrupted tune's first two are
+    assert record.status == "interrupted" and tune == whole_tune[:1]
+    assert len(meter[0]) == step0 and 4 <= len(meter[1]) < len(whole_meter[1])
     assert safe_state_log(db) == [PENDING, CONFIRMED]
+    status, _, err = rig("resume", "--db", db, 2)
+    assert status == 1, err  # not converged in 4 steps, as the uninterrupted tune
+    tune, meter, record = steps_of(db)
+    assert record.status == "completed" and tune == whole_tune
+    assert [len(meter[k]) for k in sorted(meter)] == [len(whole_meter[k])
+                                                      for k in sorted(whole_meter)]
 
 
 def test_a_tune_syncs_to_and_runs_on_a_postgresql_store(char_store, whole, pg_url, rig):
