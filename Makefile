@@ -15,9 +15,11 @@ $(STAMP): pyproject.toml setup.py sim/render/kernel.c
 	$(PY) -m pip install -q -e '.[all,test]'
 	touch $(STAMP)
 
+# the suite is CPU-bound on one core: a worker per core (at most 4) halves it on 2 cores
+# (docs/benchmarks.md, "The test suite")
 test: $(STAMP)
 	$(VENV)/bin/ruff check .
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q --numprocesses=auto --maxprocesses=4
 
 demo: $(STAMP)
 	$(VENV)/bin/rig demo
