@@ -286,7 +286,30 @@ def coating_tables(alpha: float, eta: float) -> tuple[np.ndarray, float]:
     return t, r_int
 
 
-class PlasticBSDF(BSDF):
+class _OneLobeBSDF(BSDF):
+    """A BSDF whose glossy part is one reflection lobe: a GGX lobe (``_lobe``) when rough,
+    one Dirac reflection (:meth:`delta_lobes`) when smooth (plastic's coating, a conductor)."""
+
+    def eval(self, wo, wi):
+        return super().eval(wo, wi) if self.delta else self._lobe.eval(wo, wi)
+
+    def pdf(self, wo, wi):
+        return super().pdf(wo, wi) if self.delta else self._lobe.pdf(wo, wi)
+
+    def sample(self, wo, u, inside=None):
+        if self.delta:
+            (wi, weight), = self.delta_lobes(wo)
+            return wi, weight, np.ones(len(wo)), np.ones(len(wo), dtype=bool)
+        wi, weight, pdf = self._lobe.sample(wo, u[:, 1:3])
+        return wi, weight, pdf, np.zeros(len(wo), dtype=bool)
+
+    def albedo(self, wo, samples=ALBEDO_NODES, inside=None):
+        if self.delta:
+            return self.delta_lobes(wo)[0][1]
+        return self._lobe.albedo(wo, samples)
+
+
+class PlasticBSDF(_OneLobeBSDF):
     """Mitsuba 3's ``roughplastic`` (ggx, nonlinear false, ext_ior 1): a diffuse base under
     a dielectric coating."""
 
@@ -333,31 +356,13 @@ class PlasticBSDF(BSDF):
         t_mean = 2.0 * float(np.trapezoid(self.transmittance(mu) * mu, mu))
         return t_mean * t_mean / (self.eta * self.eta * (1.0 - self.internal_reflectance))
 
-    def eval(self, wo, wi):
-        return super().eval(wo, wi) if self.delta else self._lobe.eval(wo, wi)
-
-    def pdf(self, wo, wi):
-        return super().pdf(wo, wi) if self.delta else self._lobe.pdf(wo, wi)
-
-    def sample(self, wo, u, inside=None):
-        if self.delta:
-            (wi, weight), = self.delta_lobes(wo)
-            return wi, weight, np.ones(len(wo)), np.ones(len(wo), dtype=bool)
-        wi, weight, pdf = self._lobe.sample(wo, u[:, 1:3])
-        return wi, weight, pdf, np.zeros(len(wo), dtype=bool)
-
     def delta_lobes(self, wo, inside=None):
         if not self.delta:
             return []
         return [(_mirror(wo), self._flat(fresnel_dielectric(wo[:, 2], self.eta)[0]))]
 
-    def albedo(self, wo, samples=ALBEDO_NODES, inside=None):
-        if self.delta:
-            return self.delta_lobes(wo)[0][1]
-        return self._lobe.albedo(wo, samples)
 
-
-class ConductorBSDF(BSDF):
+class ConductorBSDF(_OneLobeBSDF):
     """Mitsuba 3's ``roughconductor`` (ggx), or ``conductor`` at roughness 0."""
 
     model = "conductor"
@@ -399,26 +404,8 @@ class ConductorBSDF(BSDF):
         table = self._fresnel_table
         return (1.0 - w1) * table[index] + w1 * table[index + 1]
 
-    def eval(self, wo, wi):
-        return super().eval(wo, wi) if self.delta else self._lobe.eval(wo, wi)
-
-    def pdf(self, wo, wi):
-        return super().pdf(wo, wi) if self.delta else self._lobe.pdf(wo, wi)
-
-    def sample(self, wo, u, inside=None):
-        if self.delta:
-            (wi, weight), = self.delta_lobes(wo)
-            return wi, weight, np.ones(len(wo)), np.ones(len(wo), dtype=bool)
-        wi, weight, pdf = self._lobe.sample(wo, u[:, 1:3])
-        return wi, weight, pdf, np.zeros(len(wo), dtype=bool)
-
     def delta_lobes(self, wo, inside=None):
         return [(_mirror(wo), self.fresnel(wo[:, 2]))] if self.delta else []
-
-    def albedo(self, wo, samples=ALBEDO_NODES, inside=None):
-        if self.delta:
-            return self.delta_lobes(wo)[0][1]
-        return self._lobe.albedo(wo, samples)
 
 
 class MirrorBSDF(BSDF):
