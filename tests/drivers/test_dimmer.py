@@ -11,7 +11,10 @@ from drivers.dimmer import Dimmer, RegisterMap, parse_tcp
 from drivers.dimmer_emulator import IDENTITY, DimmerEmulator
 from drivers.errors import ConfigError, ConnectionLost, DeviceTimeout, DimmerError
 
-TIMEOUT_S = 0.3
+TIMEOUT_S = 1.0
+"""The dimmer's reply timeout here: a reply over the pty comes within it even with a test
+worker on each core (at 0.3 s a loaded machine retried a write); a fault that costs a
+timeout costs this."""
 LEVELS = (100, 200, 300, 1000)
 
 
