@@ -51,8 +51,34 @@ instruments' waits are cut (the step then stays undone for the resume). Settles 
 warm-up are cut at once: nothing of the step is stored before them."""
 
 
-class _Stopped(Exception):
-    """A wait of the runner's own cut short by a stop request."""
+class Stopped(Exception):
+    """A wait of a run's or a tune's own (or a tune's readings) cut short by a stop request."""
+
+
+class StopRequest:
+    """A stop request (Ctrl-C, SIGTERM) of a run or a tune: false until set; a real-time
+    wait ends at once when it is set, so a stop during a 1,800 s warm-up lands within a
+    second."""
+
+    def __init__(self) -> None:
+        self._event = threading.Event()
+
+    def set(self) -> None:
+        self._event.set()
+
+    def __bool__(self) -> bool:
+        return self._event.is_set()
+
+    def wait(self, seconds: float, sleep=None) -> None:
+        """Wait ``seconds``: in real time on the request where ``sleep`` is None or
+        ``time.sleep``, else as ``sleep`` does (a virtual or replayed clock);
+        :class:`Stopped` once a stop is requested."""
+        if sleep is None or sleep is time.sleep:
+            self._event.wait(max(seconds, 0.0))
+        else:
+            sleep(seconds)
+        if self:
+            raise Stopped
 
 
 @dataclass(frozen=True)
@@ -113,7 +139,7 @@ class Runner:
         request, so that a stop ends the wait at once."""
         self.begin_step = begin_step or (lambda step: None)
         self.progress_out = progress
-        self._stop_requested = threading.Event()
+        self._stop_requested = StopRequest()
         self._stop_at = 0.0
         self._shown: dict[str, tuple[int, ...]] = {}
         """Luminaire -> the levels this runner set and read back (a rig of several)."""
@@ -124,13 +150,13 @@ class Runner:
     def request_stop(self) -> None:
         """Stop (what Ctrl-C and SIGTERM do): a wait ends at once, a measurement in
         progress within :data:`FINISH_GRACE_S`."""
-        if not self._stop_requested.is_set():
+        if not self._stop_requested:
             self._stop_at = time.monotonic()
         self._stop_requested.set()
 
     def _cut_measurement(self) -> bool:
         """The instruments' stop check: true once a stop has waited out the grace."""
-        return (self._stop_requested.is_set()
+        return (bool(self._stop_requested)
                 and time.monotonic() - self._stop_at >= FINISH_GRACE_S)
 
     def run(self) -> RunOutcome:
@@ -142,17 +168,17 @@ class Runner:
         with stop_on_sigint(self.request_stop), self._stops_drivers():
             try:
                 self._warm_up()
-            except (_Stopped, WaitInterrupted):
+            except (Stopped, WaitInterrupted):
                 return self._finish("interrupted", measured, skipped,
                                     "stopped by the user during the warm-up")
             for step in todo:
-                if self._stop_requested.is_set():
+                if self._stop_requested:
                     return self._finish("interrupted", measured, skipped,
                                         f"stopped by the user before step {step.index}")
                 try:
                     self._measure_with_policy(step)
                     measured += 1
-                except (_Stopped, WaitInterrupted):
+                except (Stopped, WaitInterrupted):
                     return self._finish("interrupted", measured, skipped,
                                         f"stopped by the user during step {step.index}")
                 except StepFailed as failure:
@@ -202,13 +228,8 @@ class Runner:
 
     def _wait(self, seconds: float) -> None:
         """Wait ``seconds`` (virtual time where a ``sleep`` was given); raise
-        :class:`_Stopped` as soon as a stop is requested."""
-        if self.sleep is not None:
-            self.sleep(seconds)
-        elif seconds > 0:
-            self._stop_requested.wait(seconds)
-        if self._stop_requested.is_set():
-            raise _Stopped
+        :class:`Stopped` as soon as a stop is requested."""
+        self._stop_requested.wait(seconds, self.sleep)
 
     @contextmanager
     def _stops_drivers(self):
@@ -252,7 +273,7 @@ class Runner:
             started = time.monotonic()
             try:
                 self._wait(left)
-            except _Stopped:
+            except Stopped:
                 remaining = max(left - (time.monotonic() - started), 0.0)
                 self.store.log(self.run_id, f"warm-up stopped: {remaining:.3f} s left")
                 raise

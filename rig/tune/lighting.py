@@ -36,10 +36,9 @@ from rig.campaign.plan import Step
 from rig.config.rigs import RigConfig
 from rig.errors import InputError
 from rig.run.events import meter_event
-from rig.run.runner import stop_on_sigint
+from rig.run.runner import Stopped, StopRequest, stop_on_sigint
 from rig.store.settings import decode_setting, setting_json
 from rig.store.store import Store
-from rig.tune.loop import StopRequest, TuneStopped
 from rig.tune.session import start_tune_run
 from rig.tune.targets import LIGHTING_OBJECTIVES, TargetsRequest, check_sensors
 from sim.colour.difference import delta_uv
@@ -55,9 +54,9 @@ from sim.instruments.lighting_control import (
 from sim.instruments.tuning import Tolerances, reading_uncertainty
 
 MODEL_REFINEMENTS = 1
+"""Corrections of the model step on the model's exact tables before the first hardware step."""
 CORRECTION = "scale"
 """How the loop takes a reading in (:func:`sim.instruments.lighting_control.correct`)."""
-"""Corrections of the model step on the model's exact tables before the first hardware step."""
 
 
 @dataclass
@@ -482,8 +481,8 @@ class LightingLoop:
         for name, values in setting:
             dimmer = self.devices.dimmers[name]
             self._call(f"dimmer {name}", "set levels", lambda d=dimmer, v=values: d.set_levels(*v))
-        self._stop.wait(self.sleep, (self.request.warmup_s if warm else 0.0)
-                        + self.request.settle_s)
+        self._stop.wait((self.request.warmup_s if warm else 0.0) + self.request.settle_s,
+                        self.sleep)
         heads = {h: i for i, h in enumerate(self.model.heads)}
         rows: list[np.ndarray] = []
         stored = self._stored_repeats(index, text)
@@ -494,7 +493,7 @@ class LightingLoop:
                 rows.append(stored[repeat])
                 continue
             if self._stop:
-                raise TuneStopped
+                raise Stopped
             step = Step(index, "pattern", pattern, repeat, setting)
             self.begin_step(step)
             got = self._call("meter", "measure", self.devices.read_heads)
@@ -504,7 +503,6 @@ class LightingLoop:
             for h, r in got:
                 row[heads[h]] = (r.X, r.Y, r.Z)
             rows.append(row)
-        measured, _ = _mean_and_sem(np.stack(rows).transpose(1, 0, 2))
         predicted = self.model.predict(levels)
         result = self._scored(index, levels, predicted, np.stack(rows).transpose(1, 0, 2),
                               phase)
@@ -513,7 +511,8 @@ class LightingLoop:
         aimed = [i for i, t in enumerate(self.model.targets) if t is not None]
         worst = max(aimed, key=lambda i: result.fit[i])
         event = {**{f"predicted_{c}": float(predicted[worst, k]) for k, c in enumerate("XYZ")},
-                 **{f"measured_{c}": float(measured[worst, k]) for k, c in enumerate("XYZ")},
+                 **{f"measured_{c}": float(result.measured[worst, k])
+                    for k, c in enumerate("XYZ")},
                  "delta_e": float(np.nan_to_num(result.delta_e[worst], nan=0.0)),
                  "e_error": float(result.e_error[worst]), "phase": phase}
         self.store.record_event(self.run_id, "tune", Step(index, "pattern", pattern, 0), event,
@@ -568,7 +567,7 @@ class LightingLoop:
                 try:
                     step = self._measure(index, levels, "model" if index == 0 else "correction",
                                          warm=index == 0)
-                except TuneStopped:
+                except Stopped:
                     return self._finish("interrupted", False, steps,
                                         f"stopped by the user during step {index}")
                 except _StepFailed as failure:

@@ -23,7 +23,6 @@ errors). The standard errors are not stored: they follow from the step's stored 
 
 from __future__ import annotations
 
-import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -33,7 +32,7 @@ import numpy as np
 from drivers.errors import DriverError
 from rig.campaign.plan import Step
 from rig.run.events import meter_event
-from rig.run.runner import stop_on_sigint
+from rig.run.runner import Stopped, StopRequest, stop_on_sigint
 from rig.store.schema import LEVEL_COLUMNS
 from rig.store.store import Store
 from rig.tune.model import TuneModel
@@ -50,34 +49,6 @@ from sim.instruments.tuning import (
 )
 
 NAN3 = (float("nan"),) * 3
-
-
-class TuneStopped(Exception):
-    """Ctrl-C or SIGTERM cut a tune's wait or its readings (what was read is stored)."""
-
-
-class StopRequest:
-    """A tune's stop request (Ctrl-C, SIGTERM): false until set; a real-time wait ends at
-    once when it is set, so a stop during a 1,800 s warm-up lands within a second."""
-
-    def __init__(self) -> None:
-        self._event = threading.Event()
-
-    def set(self) -> None:
-        self._event.set()
-
-    def __bool__(self) -> bool:
-        return self._event.is_set()
-
-    def wait(self, sleep: Callable[[float], None], seconds: float) -> None:
-        """Wait ``seconds`` as ``sleep`` does (real time on the stop request; a virtual or
-        replayed clock as given); :class:`TuneStopped` once a stop is requested."""
-        if sleep is time.sleep:
-            self._event.wait(seconds)
-        else:
-            sleep(seconds)
-        if self:
-            raise TuneStopped
 
 
 class _StepFailed(Exception):
@@ -310,7 +281,7 @@ class TuneLoop:
                 step = Step(index, "pattern", levels, 0)
                 try:
                     readings = self._readings(step, [], warm=index == 0)
-                except TuneStopped:
+                except Stopped:
                     return self._finish("interrupted", False, steps,
                                         f"stopped by the user during step {index}",
                                         measured_now)
@@ -352,12 +323,12 @@ class TuneLoop:
         if not self._wanted(stored):
             return []
         self._call("dimmer", "set levels", lambda: self.devices.dimmer.set_levels(*step.levels))
-        self._stop.wait(self.sleep, (self.request.warmup_s if warm else 0.0)
-                        + self.request.settle_s)
+        self._stop.wait((self.request.warmup_s if warm else 0.0) + self.request.settle_s,
+                        self.sleep)
         out: list[tuple] = []
         while self._wanted(stored + out):
             if self._stop:
-                raise TuneStopped
+                raise Stopped
             reading_step = Step(step.index, "pattern", step.levels, len(stored) + len(out))
             self.begin_step(reading_step)
             reading = self._call("meter", "measure", self.devices.instrument("meter").measure)

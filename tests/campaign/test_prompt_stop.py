@@ -110,7 +110,7 @@ def test_a_measurement_in_progress_is_cut_only_after_the_grace(monkeypatch):
     now = [100.0]
     monkeypatch.setattr(runner_module.time, "monotonic", lambda: now[0])
     runner = Runner.__new__(Runner)  # only its stop state matters here
-    runner._stop_requested, runner._stop_at = runner_module.threading.Event(), 0.0
+    runner._stop_requested, runner._stop_at = runner_module.StopRequest(), 0.0
     assert not runner._cut_measurement()  # no stop asked
     runner.request_stop()
     now[0] += FINISH_GRACE_S / 2
