@@ -20,9 +20,15 @@ from pathlib import Path
 
 import numpy as np
 
-from rig.bench.peers import MITSUBA_VARIANT, _agreement, mitsuba_scene, radiance_spectra
+from rig.bench.peers import (
+    MITSUBA_VARIANT,
+    _agreement,
+    mitsuba_images,
+    mitsuba_scene,
+    mitsuba_xyz_scale,
+    radiance_spectra,
+)
 from rig.bench.render import PATTERN, channel_model, grown, scene_at
-from sim.colour.datasets import K_M_LM_PER_W
 from sim.render import solve_transport, transport_settings
 from sim.synthesis.channels import ChannelSynthesis
 
@@ -41,22 +47,10 @@ def mitsuba_glossy_scene(scene, spectra, folder: Path) -> dict:
     return mitsuba_scene(scene, radiance_spectra(scene, spectra), folder)
 
 
-def _mitsuba_scale(mi) -> float:
-    return K_M_LM_PER_W * float(getattr(mi, "MI_CIE_Y_NORMALIZATION", 1 / 106.856895)) ** -1
-
-
 def mitsuba_image(scene, spectra, spp: int, seed: int = 0):
     """(seconds, XYZ (H, W, 3), Y in cd/m^2) of Mitsuba's path tracer at ``spp``."""
-    import drjit as dr
-    import mitsuba as mi
-
-    mi.set_variant(MITSUBA_VARIANT)
-    with tempfile.TemporaryDirectory(prefix="rig-mitsuba-") as folder:
-        loaded = mi.load_dict(mitsuba_glossy_scene(scene, spectra, Path(folder)))
-        dr.eval(mi.render(loaded, spp=4))
-        started = time.perf_counter()
-        XYZ = np.array(mi.render(loaded, spp=spp, seed=seed), dtype=np.float64)[..., :3]
-        return time.perf_counter() - started, XYZ * _mitsuba_scale(mi)
+    _, seconds, XYZ = next(mitsuba_images(scene, spectra, [spp], [seed]))
+    return seconds, XYZ
 
 
 def mitsuba_sensor_lx(scene, spectra, spp: int = 1 << 20) -> np.ndarray:
@@ -86,7 +80,7 @@ def mitsuba_sensor_lx(scene, spectra, spp: int = 1 << 20) -> np.ndarray:
                          "rfilter": {"type": "box"}},
                 "sampler": {"type": "independent", "sample_count": 4}}
             image = np.array(mi.render(mi.load_dict(description), spp=spp), dtype=np.float64)
-            out.append(np.pi * image[0, 0, 1] * _mitsuba_scale(mi))
+            out.append(np.pi * image[0, 0, 1] * mitsuba_xyz_scale(mi))
     return np.array(out)
 
 

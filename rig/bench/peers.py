@@ -169,6 +169,12 @@ def radiance_spectra(scene, spectra) -> dict:
     return out
 
 
+def mitsuba_xyz_scale(mi) -> float:
+    """What Mitsuba's XYZ film is multiplied by for ours (Y in cd/m^2): it normalises by
+    integral ybar dl over 360..830 nm, its CIE range, where ours has K_m."""
+    return K_M_LM_PER_W * float(getattr(mi, "MI_CIE_Y_NORMALIZATION", 1 / 106.856895)) ** -1
+
+
 def mitsuba_images(scene, spectra, spp_ladder, seeds=None):
     """(spp, seconds, XYZ (H, W, 3) with Y in cd/m^2) of Mitsuba's render at each spp of
     the ladder (its sampler seeded by ``seeds``, one per rung, default 0), the scene loaded
@@ -177,9 +183,7 @@ def mitsuba_images(scene, spectra, spp_ladder, seeds=None):
     import mitsuba as mi
 
     mi.set_variant(MITSUBA_VARIANT)
-    # Mitsuba normalises its XYZ film by integral ybar dl over 360..830 nm, its CIE range
-    scale = K_M_LM_PER_W * float(mi.MI_CIE_Y_NORMALIZATION) ** -1 if hasattr(
-        mi, "MI_CIE_Y_NORMALIZATION") else K_M_LM_PER_W * 106.856895
+    scale = mitsuba_xyz_scale(mi)
     with tempfile.TemporaryDirectory(prefix="rig-mitsuba-") as folder:
         description = mitsuba_scene(scene, radiance_spectra(scene, spectra), Path(folder))
         loaded = mi.load_dict(description)
