@@ -61,6 +61,9 @@ def test_a_photograph_is_a_16_bit_tiff_marked_virtual_and_repeatable(rig, cache,
     assert np.percentile(a.max(axis=-1), 99) == pytest.approx(target_dn, abs=0.002 * 65535)
 
 
+# a hang guard, not a speed bound: the glossy lab room's `normal` solve takes 40 s alone and
+# passed the suite's 120 s with two suites of two workers on 2 cores
+@pytest.mark.timeout(600)
 def test_against_a_render_the_brightness_ratio_is_the_lights_own(rig, cache, lab_store,
                                                                   tmp_path):
     """The photograph is lit by the lab's luminaire with every channel on (their shared heat
